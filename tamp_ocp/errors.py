@@ -1,0 +1,80 @@
+"""One root for every error tamp_ocp raises; each subclass carries context and says what to do."""
+
+from __future__ import annotations
+
+from typing import Any, Iterable
+
+
+class TampOcpError(Exception):
+    """Root of all tamp_ocp errors. ``hint`` tells the user what to do about it."""
+
+    hint: str = ""
+
+    def __init__(self, message: str, *, hint: str | None = None):
+        self.message = message
+        if hint is not None:
+            self.hint = hint
+        super().__init__(f"{message}" + (f" (fix: {self.hint})" if self.hint else ""))
+
+
+class ConfigError(TampOcpError, ValueError):
+    """A configuration value is unknown or out of range."""
+
+    def __init__(self, key: str, value: Any, choices: Iterable[Any] | str, *, hint: str | None = None):
+        self.key, self.value = key, value
+        self.choices = choices if isinstance(choices, str) else sorted(map(str, choices))
+        shown = self.choices if isinstance(self.choices, str) else ", ".join(self.choices)
+        super().__init__(
+            f"{key}={value!r} is not valid; valid: {shown}",
+            hint=hint or f"set {key} to one of: {shown}",
+        )
+
+
+class PlanningFailed(TampOcpError):
+    """The task planner found no plan (unreachable goal, time-out, or planner error)."""
+
+    hint = "check that the goal is reachable from the initial state, or raise planner.timeout_s"
+
+    def __init__(self, message: str, *, status: str = "unsolvable", pddl: tuple[str, str] | None = None):
+        self.status = status
+        self.pddl = pddl
+        super().__init__(message)
+
+
+class InvalidPlan(TampOcpError):
+    """A plan failed validation: a precondition or the goal does not hold on the symbolic states."""
+
+    hint = "this is a planner or domain bug: export the problem with to_pddl() and inspect the failing step"
+
+    def __init__(self, message: str, *, step: int, missing: Iterable[str] = ()):
+        self.step = step
+        self.missing = list(missing)
+        super().__init__(message)
+
+
+class OcpInfeasible(TampOcpError):
+    """The trajectory optimiser could not satisfy the constraints.
+
+    ``violations`` maps each violated constraint's name to its largest violation; ``status`` is the
+    solver's own status string; ``solution`` is the last iterate (a :class:`tamp_ocp.ocp.Solution`).
+    """
+
+    hint = "relax the named constraints, lengthen the horizon, or give a better initial guess"
+
+    def __init__(self, status: str, violations: dict[str, float], solution: Any = None):
+        self.status = status
+        self.violations = dict(violations)
+        self.solution = solution
+        worst = ", ".join(f"{k}={v:.3g}" for k, v in sorted(self.violations.items(), key=lambda kv: -kv[1])[:5])
+        super().__init__(f"OCP infeasible ({status}); violated: {worst or 'none reported'}")
+
+
+class RefinementFailed(TampOcpError):
+    """An action's trajectory was found but its post-conditions do not hold after execution."""
+
+    hint = "the expert replans from the new state; if this persists, tighten tracking or the OCP tolerances"
+
+    def __init__(self, action: str, failed: Iterable[str]):
+        self.action = action
+        self.failed = list(failed)
+        super().__init__(f"post-conditions of {action} do not hold after execution: {', '.join(self.failed)}")

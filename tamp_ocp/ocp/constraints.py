@@ -1,0 +1,236 @@
+"""Constraint terms. Smooth ones give ``residual(problem) -> (r, lb, ub)`` in CasADi and a numeric twin
+``value(problem, Q) -> r`` computed with Pinocchio/numpy; :class:`Collision` is linearised numerically from
+coal distances at each iterate (TrajOpt-style convexification).
+
+Positions in metres, angles in radians, Q is (horizon + 1, nq).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+
+from tamp_ocp.robot import RobotModel, Scene, distance_gradient, forward_kinematics, robot_scene_distances
+
+
+@dataclass
+class StartState:
+    """q_0 = q0 (linear)."""
+
+    q0: np.ndarray
+
+    def residual(self, problem):
+        return problem.Q[0, :].T, np.asarray(self.q0, float), np.asarray(self.q0, float)
+
+    def value(self, problem, Q):
+        return np.asarray(Q)[0].copy()
+
+
+@dataclass
+class JointBounds:
+    """lower ≤ q_k[dofs] ≤ upper at ``knots`` (None = all); e.g. a gripper held open or closed (linear)."""
+
+    lower: np.ndarray | float
+    upper: np.ndarray | float
+    dofs: list[int] | None = None
+    knots: list[int] | None = None
+
+    def _dofs(self, problem):
+        return list(range(problem.nq)) if self.dofs is None else list(self.dofs)
+
+    def residual(self, problem):
+        ks, ds = problem.knots(self.knots), self._dofs(problem)
+        r = ca.vertcat(*[problem.Q[k, d] for k in ks for d in ds])
+        lo = np.tile(np.broadcast_to(np.asarray(self.lower, float), (len(ds),)), len(ks))
+        hi = np.tile(np.broadcast_to(np.asarray(self.upper, float), (len(ds),)), len(ks))
+        return r, lo, hi
+
+    def value(self, problem, Q):
+        ks, ds = problem.knots(self.knots), self._dofs(problem)
+        return np.asarray(Q)[np.ix_(ks, ds)].ravel()
+
+
+@dataclass
+class VelocityLimits:
+    """|q_{k+1} − q_k| / dt ≤ limit (nq,) on ``intervals`` (None = all); limit 0 holds joints still (linear)."""
+
+    limit: np.ndarray | float
+    dofs: list[int] | None = None
+    intervals: list[int] | None = None
+
+    def _dofs(self, problem):
+        return list(range(problem.nq)) if self.dofs is None else list(self.dofs)
+
+    def residual(self, problem):
+        ks, ds = problem.knots(self.intervals, intervals=True), self._dofs(problem)
+        Q, dt = problem.Q, problem.dt
+        r = ca.vertcat(*[(Q[k + 1, d] - Q[k, d]) / dt for k in ks for d in ds])
+        lim = np.tile(np.broadcast_to(np.asarray(self.limit, float), (problem.nq,))[ds], len(ks))
+        return r, -lim, lim
+
+    def value(self, problem, Q):
+        ks, ds = problem.knots(self.intervals, intervals=True), self._dofs(problem)
+        V = np.diff(np.asarray(Q), axis=0) / problem.dt
+        return V[np.ix_(ks, ds)].ravel()
+
+
+def _world_point(problem, q, frame: str, offset: np.ndarray):
+    R, p = problem.kinematics.frame_placement(q, frame)
+    return p + R @ ca.DM(offset)
+
+
+@dataclass
+class FramePosition:
+    """p_frame(q_k) + R_frame(q_k)·offset = target on ``axes`` at ``knots`` (default: the last knot).
+
+    ``offset`` (3,) is a point in the frame (default its origin). ``tolerance`` (m) turns it into a box.
+    """
+
+    frame: str
+    target: np.ndarray
+    knots: list[int] = field(default_factory=lambda: [-1])
+    axes: tuple[int, ...] = (0, 1, 2)
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    tolerance: float = 0.0
+
+    def residual(self, problem):
+        rows = []
+        for k in problem.knots(self.knots):
+            p = _world_point(problem, problem.Q[k, :].T, self.frame, np.asarray(self.offset, float))
+            rows += [p[a] for a in self.axes]
+        target = np.tile(np.asarray(self.target, float)[list(self.axes)] if len(self.target) == 3 else np.asarray(self.target, float), len(problem.knots(self.knots)))
+        return ca.vertcat(*rows), target - self.tolerance, target + self.tolerance
+
+    def value(self, problem, Q):
+        data = problem.robot.model.createData()
+        fid = problem.robot.frame_id(self.frame)
+        out = []
+        for k in problem.knots(self.knots):
+            pin.framesForwardKinematics(problem.robot.model, data, np.asarray(Q)[k])
+            M = data.oMf[fid]
+            p = M.translation + M.rotation @ np.asarray(self.offset, float)
+            out += [p[a] for a in self.axes]
+        return np.array(out)
+
+
+@dataclass
+class FrameOrientation:
+    """R_frame(q_k) = target (3, 3) at ``knots``: residual ½·vee(R_tᵀR − RᵀR_t) (≈ the rotation error in rad
+    for small errors; zero exactly at the target). ``axes`` selects components (e.g. (2,) for yaw only)."""
+
+    frame: str
+    target: np.ndarray
+    knots: list[int] = field(default_factory=lambda: [-1])
+    axes: tuple[int, ...] = (0, 1, 2)
+    tolerance: float = 0.0
+
+    def residual(self, problem):
+        Rt = ca.DM(np.asarray(self.target, float))
+        rows = []
+        for k in problem.knots(self.knots):
+            R, _ = problem.kinematics.frame_placement(problem.Q[k, :].T, self.frame)
+            E = Rt.T @ R - R.T @ Rt
+            vee = 0.5 * ca.vertcat(E[2, 1], E[0, 2], E[1, 0])
+            rows += [vee[a] for a in self.axes]
+        n = len(rows)
+        return ca.vertcat(*rows), -self.tolerance * np.ones(n), self.tolerance * np.ones(n)
+
+    def value(self, problem, Q):
+        data = problem.robot.model.createData()
+        fid = problem.robot.frame_id(self.frame)
+        Rt = np.asarray(self.target, float)
+        out = []
+        for k in problem.knots(self.knots):
+            pin.framesForwardKinematics(problem.robot.model, data, np.asarray(Q)[k])
+            w = pin.log3(Rt.T @ data.oMf[fid].rotation)  # exact rotation vector; residual is sin-scaled
+            theta = np.linalg.norm(w)
+            vee = w if theta < 1e-12 else w / theta * np.sin(theta)
+            out += [vee[a] for a in self.axes]
+        return np.array(out)
+
+
+@dataclass
+class Holding:
+    """An object rigidly attached to ``frame`` at ``object_in_frame`` (SE3, from the grasp) has its centre at
+    ``target`` on ``axes`` at ``knots``. Its collisions are handled by attaching its shape to the robot
+    (:meth:`RobotModel.with_attached`) for the :class:`Collision` term."""
+
+    frame: str
+    object_in_frame: pin.SE3
+    target: np.ndarray
+    knots: list[int] = field(default_factory=lambda: [-1])
+    axes: tuple[int, ...] = (0, 1, 2)
+    tolerance: float = 0.0
+
+    def _as_frame_position(self) -> FramePosition:
+        return FramePosition(self.frame, self.target, self.knots, self.axes, self.object_in_frame.translation, self.tolerance)
+
+    def residual(self, problem):
+        return self._as_frame_position().residual(problem)
+
+    def value(self, problem, Q):
+        return self._as_frame_position().value(problem, Q)
+
+
+@dataclass
+class Collision:
+    """Signed distance between the robot's geometry and ``scene`` ≥ ``d_safe`` (m) at ``knots`` (None = all)
+    and, with ``midpoints``, at the half-way configuration of each interval (so fast motions do not tunnel).
+
+    Only pairs closer than ``d_safe + activation`` enter the linearisation. ``robot`` overrides the problem's
+    robot model, e.g. with a held object attached.
+    """
+
+    scene: Scene
+    d_safe: float = 0.05
+    knots: list[int] | None = None
+    midpoints: bool = True
+    activation: float = 0.5
+    robot: RobotModel | None = None
+    _data: object = field(default=None, init=False, repr=False)
+
+    def _configurations(self, problem, Q):
+        Q = np.asarray(Q)
+        ks = problem.knots(self.knots)
+        configs = [(Q[k], {k: 1.0}, f"k{k}") for k in ks]
+        if self.midpoints:
+            kset = set(ks)
+            configs += [(0.5 * (Q[k] + Q[k + 1]), {k: 0.5, k + 1: 0.5}, f"k{k}.5") for k in range(problem.horizon) if k in kset and k + 1 in kset]
+        return configs
+
+    def _robot(self, problem) -> RobotModel:
+        return self.robot if self.robot is not None else problem.robot
+
+    def linearize(self, problem, Q):
+        robot = self._robot(problem)
+        if self._data is None:
+            self._data = robot.create_data()
+        margins, rows, labels = [], [], []
+        for q, weights, label in self._configurations(problem, Q):
+            forward_kinematics(robot, self._data, q)
+            for w in robot_scene_distances(robot, self._data, self.scene, self.d_safe + self.activation):
+                g = distance_gradient(robot, self._data, w)
+                row = np.zeros(problem.nz)
+                for k, a in weights.items():
+                    row[k * problem.nq:(k + 1) * problem.nq] += a * g
+                margins.append(w.distance - self.d_safe)
+                rows.append(row)
+                labels.append(f"{w.geometry}|{w.obstacle}@{label}")
+        if not rows:
+            return np.zeros(0), np.zeros((0, problem.nz)), []
+        return np.array(margins), np.array(rows), labels
+
+    def value(self, problem, Q):
+        m, _, _ = self.linearize(problem, Q)
+        return m
+
+    def closest(self, problem, Q) -> tuple[float, str]:
+        """Smallest margin and the pair that has it (for diagnostics and failure facts)."""
+        m, _, labels = self.linearize(problem, Q)
+        if len(m) == 0:
+            return np.inf, ""
+        i = int(np.argmin(m))
+        return float(m[i]), labels[i]

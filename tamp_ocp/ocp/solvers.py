@@ -1,0 +1,265 @@
+"""Solvers for :class:`~tamp_ocp.ocp.problem.TrajectoryProblem`.
+
+``sqp`` — a trust-region SQP with an ℓ1 penalty (TrajOpt, Schulman et al. 2014): at each iterate the cost is
+modelled by its gradient and Hessian, nonlinear constraints and coal collision distances are linearised (the
+latter through the Pinocchio Jacobian at the witness points), violations enter the QP as penalised slacks, and a
+box trust region bounds the step. Steps are accepted on the ratio of true to predicted merit decrease; the
+penalty grows until the constraints hold or ``max_penalty`` is reached. Linear constraints are exact.
+
+``ipopt`` — the same convexification of the collisions, but each subproblem keeps the exact smooth cost and
+nonlinear constraints and is solved by IPOPT (for comparison).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from tamp_ocp.errors import ConfigError, OcpInfeasible
+from tamp_ocp.ocp.problem import TrajectoryProblem
+from tamp_ocp.ocp.solution import Solution
+
+SOLVERS = ("sqp", "ipopt")
+_DEBUG = bool(__import__('os').environ.get('TAMP_OCP_DEBUG_SQP'))
+
+
+@dataclass
+class SqpOptions:
+    max_iterations: int = 60
+    trust_radius: float = 1.0
+    min_trust_radius: float = 1e-4
+    max_trust_radius: float = 5.0
+    penalty: float = 100.0
+    penalty_growth: float = 10.0
+    max_penalty: float = 1e6
+    tolerance: float = 1e-4  # largest constraint violation accepted (m, rad)
+    improve_tolerance: float = 1e-6  # stop when the model predicts less decrease than this (relative)
+    accept_ratio: float = 0.1
+    qp_solver: str = "qpoases"
+
+
+_QP_CACHE: dict[tuple, ca.Function] = {}
+
+
+def _qp(n: int, m: int, n_dense: int, solver: str) -> ca.Function:
+    """Dense QP solver for n variables (the first n_dense with a Hessian) and m rows, cached by shape."""
+    key = (n, m, n_dense, solver)
+    if key not in _QP_CACHE:
+        H = ca.Sparsity.dense(n_dense, n_dense)
+        if n > n_dense:
+            H = ca.diagcat(H, ca.Sparsity(n - n_dense, n - n_dense))
+        opts = {"printLevel": "none", "error_on_fail": False} if solver == "qpoases" else {"error_on_fail": False}
+        if solver == "osqp":
+            opts["osqp"] = {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 20000, "polish": True}
+        if solver == "qrqp":
+            opts["print_iter"] = False
+            opts["print_header"] = False
+        _QP_CACHE[key] = ca.conic("qp", solver, {"h": H, "a": ca.Sparsity.dense(m, n)}, opts)
+    return _QP_CACHE[key]
+
+
+class _Evaluator:
+    """Numeric pieces of a compiled problem at an iterate: cost model, constraint linearisations, merit."""
+
+    def __init__(self, problem: TrajectoryProblem):
+        self.p = problem
+        self.c = problem.compiled
+
+    def nonlinear(self, z):
+        g, J = self.c.g_nl(z)
+        return np.array(g).ravel(), np.array(J)
+
+    def collisions(self, z):
+        Q = self.p.unflatten(z)
+        parts = [t.linearize(self.p, Q) for t in self.p.linearised.values()]
+        if not parts:
+            return np.zeros(0), np.zeros((0, self.p.nz))
+        return np.concatenate([m for m, _, _ in parts]), np.vstack([G for _, G, _ in parts])
+
+    def violation_l1(self, z, g=None, d=None):
+        if g is None:
+            g, _ = self.nonlinear(z)
+        if d is None:
+            d, _ = self.collisions(z)
+        v = np.sum(np.maximum(self.c.nl_lb - g, 0) + np.maximum(g - self.c.nl_ub, 0))
+        return float(v + np.sum(np.maximum(-d, 0)))
+
+    def max_violation(self, z):
+        g, _ = self.nonlinear(z)
+        d, _ = self.collisions(z)
+        lin = self.c.A_lin @ z + self.c.c_lin
+        parts = [np.maximum(self.c.nl_lb - g, 0), np.maximum(g - self.c.nl_ub, 0), np.maximum(-d, 0),
+                 np.maximum(self.c.lin_lb - lin, 0), np.maximum(lin - self.c.lin_ub, 0),
+                 np.maximum(self.c.lbz - z, 0), np.maximum(z - self.c.ubz, 0)]
+        return float(max((np.max(x, initial=0.0) for x in parts)))
+
+    def cost(self, z):
+        return float(self.c.f(z))
+
+
+def _project_linear(ev: _Evaluator, z: np.ndarray, qp_solver: str) -> np.ndarray:
+    """Closest point to z satisfying the linear constraints and bounds (the SQP keeps them exact)."""
+    c = ev.c
+    n = ev.p.nz
+    m = c.A_lin.shape[0]
+    lin = c.A_lin @ z + c.c_lin
+    solver = _qp(n, m, n, qp_solver)
+    r = solver(h=np.eye(n), g=np.zeros(n), a=c.A_lin, lba=c.lin_lb - lin, uba=c.lin_ub - lin, lbx=c.lbz - z, ubx=c.ubz - z)
+    return z + np.array(r["x"]).ravel()
+
+
+def solve_sqp(problem: TrajectoryProblem, z0: np.ndarray, options: SqpOptions) -> tuple[np.ndarray, int, str]:
+    ev, c, n = _Evaluator(problem), problem.compiled, problem.nz
+    z = _project_linear(ev, np.clip(z0, c.lbz, c.ubz), options.qp_solver)
+    radius, mu, iterations = options.trust_radius, options.penalty, 0
+    m_lin, m_nl = c.A_lin.shape[0], len(c.nl_lb)
+    status = "max_iterations"
+    while True:
+        for _ in range(options.max_iterations):
+            f0, grad = ev.cost(z), np.array(c.grad(z)).ravel()
+            H = np.array(c.hess(z))
+            g, J = ev.nonlinear(z)
+            d, G = ev.collisions(z)
+            merit0 = f0 + mu * ev.violation_l1(z, g, d)
+            m_col = len(d)
+            # variables: dz (n), s_plus (m_nl), s_minus (m_nl), s_col (m_col); all slacks ≥ 0
+            nv = n + 2 * m_nl + m_col
+            lin = c.A_lin @ z + c.c_lin
+            A = np.zeros((m_lin + m_nl + m_col, nv))
+            A[:m_lin, :n] = c.A_lin
+            A[m_lin:m_lin + m_nl, :n] = J
+            A[m_lin:m_lin + m_nl, n:n + m_nl] = np.eye(m_nl)
+            A[m_lin:m_lin + m_nl, n + m_nl:n + 2 * m_nl] = -np.eye(m_nl)
+            A[m_lin + m_nl:, :n] = G
+            A[m_lin + m_nl:, n + 2 * m_nl:] = np.eye(m_col)
+            lba = np.concatenate([c.lin_lb - lin, c.nl_lb - g, -d])
+            uba = np.concatenate([c.lin_ub - lin, c.nl_ub - g, np.full(m_col, np.inf)])
+            lbx = np.concatenate([np.maximum(c.lbz - z, -radius), np.zeros(nv - n)])
+            ubx = np.concatenate([np.minimum(c.ubz - z, radius), np.full(nv - n, np.inf)])
+            gq = np.concatenate([grad, mu * np.ones(nv - n)])
+            Hq = H + 1e-9 * np.eye(n)
+            Hs = ca.diagcat(ca.DM(Hq), ca.DM(nv - n, nv - n)) if nv > n else ca.DM(Hq)
+            res = _qp(nv, A.shape[0], n, options.qp_solver)(h=Hs, g=gq, a=A, lba=lba, uba=uba, lbx=lbx, ubx=ubx)
+            iterations += 1
+            x = np.array(res["x"]).ravel()
+            dz = x[:n]
+            model = f0 + grad @ dz + 0.5 * dz @ H @ dz + mu * np.sum(x[n:])
+            predicted = merit0 - model
+            if not np.all(np.isfinite(x)) or predicted < -1e-9 * max(1.0, abs(merit0)):
+                radius *= 0.3  # the QP failed; a smaller box usually fixes it
+                if radius < options.min_trust_radius:
+                    break
+                continue
+            if predicted <= options.improve_tolerance * max(1.0, abs(merit0)):
+                break
+            z_new = z + dz
+            merit1 = ev.cost(z_new) + mu * ev.violation_l1(z_new)
+            ratio = (merit0 - merit1) / predicted
+            if _DEBUG:
+                print(f"it {iterations} mu {mu:g} radius {radius:.3g} merit {merit0:.5g} pred {predicted:.3g} ratio {ratio:.3g} viol {ev.violation_l1(z):.3g} ncol {m_col}")
+            if ratio > options.accept_ratio:
+                z = z_new
+                if ratio > 0.75:
+                    radius = min(2.0 * radius, options.max_trust_radius)
+            else:
+                radius *= 0.3
+                if radius < options.min_trust_radius:
+                    break
+        if ev.max_violation(z) <= options.tolerance:
+            status = "converged"
+            break
+        if mu * options.penalty_growth > options.max_penalty or iterations >= 4 * options.max_iterations:
+            status = "infeasible"
+            break
+        mu *= options.penalty_growth
+        radius = max(radius, 0.1 * options.trust_radius)
+    return z, iterations, status
+
+
+@dataclass
+class IpoptOptions:
+    max_outer: int = 20
+    trust_radius: float = 1.0
+    penalty: float = 1e3
+    tolerance: float = 1e-4
+    print_level: int = 0
+
+
+def solve_ipopt(problem: TrajectoryProblem, z0: np.ndarray, options: IpoptOptions) -> tuple[np.ndarray, int, str]:
+    """Sequential convexification of the collisions; each subproblem (exact smooth part) solved by IPOPT."""
+    ev, c, n = _Evaluator(problem), problem.compiled, problem.nz
+    z = np.clip(z0, c.lbz, c.ubz)
+    radius, iterations, solver, m_pad = options.trust_radius, 0, None, 0
+    status = "max_iterations"
+    for _ in range(options.max_outer):
+        d, G = ev.collisions(z)
+        if solver is None or len(d) > m_pad:
+            m_pad = max(16, 2 * len(d))
+            zs, s = problem.z, ca.SX.sym("s", m_pad)
+            Gp, cp = ca.SX.sym("G", m_pad, n), ca.SX.sym("c", m_pad)
+            g_all = ca.vertcat(problem.compiled.lin_expr, problem.compiled.g_nl_expr, Gp @ zs + s - cp)
+            nlp = {"x": ca.vertcat(zs, s), "p": ca.vertcat(ca.vec(Gp), cp),
+                   "f": problem.compiled.f_expr + options.penalty * ca.sum1(s), "g": g_all}
+            solver = ca.nlpsol("ipopt_sub", "ipopt", nlp, {"print_time": False, "ipopt": {"print_level": options.print_level, "sb": "yes", "max_iter": 500}})
+        Gpad = np.zeros((m_pad, n))
+        cpad = np.full(m_pad, -1e6)
+        Gpad[:len(d)] = G
+        cpad[:len(d)] = G @ z - d  # d + G (z' − z) + s ≥ 0  ⇔  G z' + s ≥ G z − d
+        lbx = np.concatenate([np.maximum(c.lbz, z - radius), np.zeros(m_pad)])
+        ubx = np.concatenate([np.minimum(c.ubz, z + radius), np.full(m_pad, np.inf)])
+        lin_off = c.c_lin
+        lbg = np.concatenate([c.lin_lb - lin_off, c.nl_lb, np.zeros(m_pad)])
+        ubg = np.concatenate([c.lin_ub - lin_off, c.nl_ub, np.full(m_pad, np.inf)])
+        r = solver(x0=np.concatenate([z, np.zeros(m_pad)]), p=np.concatenate([Gpad.T.ravel(), cpad]), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        iterations += int(solver.stats()["iter_count"])
+        z_new = np.array(r["x"]).ravel()[:n]
+        step = np.max(np.abs(z_new - z))
+        z = z_new
+        if ev.max_violation(z) <= options.tolerance and step < 1e-3:
+            status = "converged"
+            break
+    else:
+        if ev.max_violation(z) <= options.tolerance:
+            status = "converged"
+        else:
+            status = "infeasible"
+    return z, iterations, status
+
+
+def solve(problem: TrajectoryProblem, init: np.ndarray | None = None, solver: str = "sqp",
+          options=None, raise_on_infeasible: bool = True) -> Solution:
+    """Solve ``problem`` from ``init`` ((horizon + 1, nq), default: the start state held still).
+
+    Raises :class:`~tamp_ocp.errors.OcpInfeasible` (with the violated terms by name and the last iterate as
+    ``.solution``) unless ``raise_on_infeasible`` is False.
+    """
+    if solver not in SOLVERS:
+        raise ConfigError("solver", solver, SOLVERS)
+    t0 = time.perf_counter()
+    if init is None:
+        init = np.tile(0.5 * (problem.robot.lower + problem.robot.upper), (problem.n_knots, 1))
+        start = [t for t in problem.constraints.values() if type(t).__name__ == "StartState"]
+        if start:
+            init = np.tile(np.asarray(start[0].q0, float), (problem.n_knots, 1))
+    init = np.asarray(init, float)
+    if init.shape != (problem.n_knots, problem.nq):
+        raise ConfigError("init shape", init.shape, f"({problem.n_knots}, {problem.nq}) = (horizon + 1, nq)")
+    z0 = problem.flatten(init)
+    if solver == "sqp":
+        z, iterations, status = solve_sqp(problem, z0, options or SqpOptions())
+    else:
+        z, iterations, status = solve_ipopt(problem, z0, options or IpoptOptions())
+    Q = problem.unflatten(z)
+    violations = problem.violations(Q)
+    tol = (options.tolerance if options is not None else 1e-4)
+    sol = Solution(xs=Q, us=np.diff(Q, axis=0) / problem.dt, cost=float(problem.compiled.f(z)), iterations=iterations,
+                   time=time.perf_counter() - t0, violation=max(violations.values(), default=0.0), status=status,
+                   costs=problem.cost_values(Q), violations=violations, solver=solver)
+    if status != "converged" and sol.violation <= tol:
+        sol.status = "converged"
+    if not sol.success and raise_on_infeasible:
+        raise OcpInfeasible(status, {k: v for k, v in violations.items() if v > tol}, sol)
+    return sol
