@@ -14,7 +14,7 @@ class Solution:
     xs: (horizon + 1, nq) joint positions at the knots; us: (horizon, nq) joint velocities (units/s);
     cost: weighted total; costs: weighted value per cost name; iterations: QP (SQP) or NLP (IPOPT) iterations;
     time: wall time in s; violation: largest constraint violation; violations: per constraint name;
-    status: 'converged', 'infeasible' or 'max_iterations'.
+    status: 'converged', 'infeasible' or 'max_iterations'; worst_collision: the closest pair.
     """
 
     xs: np.ndarray
@@ -27,6 +27,8 @@ class Solution:
     costs: dict[str, float] = field(default_factory=dict)
     violations: dict[str, float] = field(default_factory=dict)
     solver: str = "sqp"
+    worst_collision: str = ""  # "geometry|obstacle@knot" of the smallest collision margin, if any
+
 
     @property
     def success(self) -> bool:

@@ -108,7 +108,13 @@ def _project_linear(ev: _Evaluator, z: np.ndarray, qp_solver: str) -> np.ndarray
     lin = c.A_lin @ z + c.c_lin
     solver = _qp(n, m, n, qp_solver)
     r = solver(h=np.eye(n), g=np.zeros(n), a=c.A_lin, lba=c.lin_lb - lin, uba=c.lin_ub - lin, lbx=c.lbz - z, ubx=c.ubz - z)
-    return z + np.array(r["x"]).ravel()
+    z_new = z + np.array(r["x"]).ravel()
+    lin_new = c.A_lin @ z_new + c.c_lin
+    bad = np.maximum(c.lin_lb - lin_new, 0) + np.maximum(lin_new - c.lin_ub, 0)
+    if np.max(bad, initial=0.0) > 1e-6 or np.any(z_new < c.lbz - 1e-6) or np.any(z_new > c.ubz + 1e-6):
+        names = sorted({c.lin_names[i] for i in np.flatnonzero(bad > 1e-6)}) or ["joint limits"]
+        raise OcpInfeasible("linear constraints are inconsistent", {n: float(np.max(bad, initial=0.0)) for n in names})
+    return z_new
 
 
 def solve_sqp(problem: TrajectoryProblem, z0: np.ndarray, options: SqpOptions) -> tuple[np.ndarray, int, str]:
@@ -258,6 +264,9 @@ def solve(problem: TrajectoryProblem, init: np.ndarray | None = None, solver: st
     sol = Solution(xs=Q, us=np.diff(Q, axis=0) / problem.dt, cost=float(problem.compiled.f(z)), iterations=iterations,
                    time=time.perf_counter() - t0, violation=max(violations.values(), default=0.0), status=status,
                    costs=problem.cost_values(Q), violations=violations, solver=solver)
+    closest = [t.closest(problem, Q) for t in problem.linearised.values() if hasattr(t, "closest")]
+    if closest:
+        sol.worst_collision = min(closest)[1]
     if status != "converged" and sol.violation <= tol:
         sol.status = "converged"
     if not sol.success and raise_on_infeasible:

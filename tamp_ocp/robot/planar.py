@@ -39,7 +39,7 @@ class PlanarGripperParams:
     workspace: tuple[float, float, float, float] = (-8.5, 8.5, -9.5, 3.5)  # x_min, x_max, y_min, y_max
     max_speed: float = 8.0  # m/s for x and y
     max_yaw_rate: float = 6.0  # rad/s
-    max_gripper_rate: float = 4.0  # m/s
+    max_gripper_rate: float = 8.0  # m/s: open to closed within one 0.1 s knot
     planning_height: float = 2.0
 
     @property

@@ -1,0 +1,121 @@
+"""pick2d: the 2D pick-place domain of the report in dm_control (DESIGN.md §4).
+
+:class:`Pick2DDomain` gathers what the TAMP expert needs: the symbolic domain, the problem sampler, the
+simulator, each action's OCP, execution, post-condition checks, failure facts and the success test.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tamp_ocp.domains.pick2d.actions import Pick2DOcpParams, build_ocp, controls
+from tamp_ocp.domains.pick2d.layout import MAX_OBJECTS, N_TARGETS, TARGETS, Pick2DLayout
+from tamp_ocp.domains.pick2d.observation import observation, observation_slices
+from tamp_ocp.domains.pick2d.sampler import Pick2DProblem, check_n_objects, sample_problem
+from tamp_ocp.domains.pick2d.sim import Pick2DSim, Pick2DState, build_scene
+from tamp_ocp.domains.pick2d.symbolic import make_domain, obj_index, task_problem
+from tamp_ocp.errors import OcpInfeasible
+from tamp_ocp.robot import build_planar_gripper_robot
+from tamp_ocp.task import Atom, GroundAction, check_literals, evaluate_state, ground_literals
+
+
+@dataclass
+class Pick2DDomain:
+    """pick2d with ``n_objects`` objects. ``control_dt`` is the knot spacing and control period (s)."""
+
+    n_objects: int = 1
+    control_dt: float = 0.1
+    image_size: int = 0
+    ocp: Pick2DOcpParams = field(default_factory=Pick2DOcpParams)
+    layout: Pick2DLayout = field(default_factory=Pick2DLayout)
+    name: str = "pick2d"
+
+    def __post_init__(self):
+        self.n_objects = check_n_objects(self.n_objects)
+        self.robot = build_planar_gripper_robot(self.layout.robot)
+        self.symbolic = make_domain()
+
+    # -- problems and simulation ----------------------------------------------------------------------
+    def sample_problem(self, rng) -> Pick2DProblem:
+        return sample_problem(self.n_objects, rng, self.layout)
+
+    def make_sim(self) -> Pick2DSim:
+        return Pick2DSim(self.n_objects, self.layout, self.control_dt, self.image_size)
+
+    def reset(self, sim: Pick2DSim, problem: Pick2DProblem) -> Pick2DState:
+        return sim.reset(problem.robot_q, problem.objects, problem.goal)
+
+    def observe(self, sim: Pick2DSim) -> np.ndarray:
+        return observation(sim.state(with_lidar=True))
+
+    # -- symbolic -------------------------------------------------------------------------------------
+    def objects(self) -> dict[str, str]:
+        return {**{f"obj{i}": "obj" for i in range(self.n_objects)}, **{f"targ{j}": "targ" for j in range(N_TARGETS)}}
+
+    def symbolic_state(self, state: Pick2DState, facts=()) -> frozenset:
+        return evaluate_state(self.symbolic, self.objects(), state, facts)
+
+    def task_problem(self, state: Pick2DState, facts=()):
+        return task_problem(self.symbolic, self.symbolic_state(state, facts), state.goal, N_TARGETS)
+
+    def failed_post(self, action: GroundAction, state: Pick2DState) -> list:
+        return check_literals(self.symbolic, ground_literals(self.symbolic, action, "post"), state)
+
+    def failed_pre(self, action: GroundAction, state: Pick2DState) -> list:
+        return check_literals(self.symbolic, ground_literals(self.symbolic, action, "pre"), state)
+
+    def failure_facts(self, action: GroundAction, state: Pick2DState, error: Exception | None = None) -> set[Atom]:
+        """Geometric facts a failed refinement reveals: the object nearest to the failing collision, or nearest
+        to the grasp target, obstructs the grasp (report §1.3.3). Only grasps can be obstructed here."""
+        if action.name != "moveto_and_grasp" or self.n_objects < 2:
+            return set()
+        o = action.args[0]
+        culprit = None
+        if isinstance(error, OcpInfeasible) and error.solution is not None:
+            names = [k for k in error.violations if k.startswith("clear")]
+            if names:
+                culprit = _closest_obstacle(error)
+        if culprit is None or culprit == o or not culprit.startswith("obj"):
+            others = [j for j in range(self.n_objects) if f"obj{j}" != o]
+            po = state.objects[obj_index(o)]
+            culprit = f"obj{min(others, key=lambda j: np.linalg.norm(state.objects[j] - po))}"
+        return {Atom("obstructs", (culprit, o)), Atom("blocked", (o,))}
+
+    # -- motion ---------------------------------------------------------------------------------------
+    def build_ocp(self, action: GroundAction, state: Pick2DState):
+        """(TrajectoryProblem, cold initial guess)."""
+        horizon = self.symbolic.action(action.name).horizon
+        return build_ocp(action, state, self.robot, self.control_dt, self.ocp, horizon)
+
+    def execute(self, sim: Pick2DSim, xs: np.ndarray, record: bool = True):
+        """Track the knots ``xs`` (T + 1, nq) in the simulator. Returns (observations (T, d), controls (T, 4),
+        executed configurations (T + 1, 4))."""
+        p = self.layout.robot
+        obs, us, qs = [], [], [sim.state().robot]
+        for k in range(len(xs) - 1):
+            state = sim.state(with_lidar=record)
+            u = controls(xs, state.robot, k, self.control_dt, self.robot, p.gripper_open, p.gripper_closed)
+            if record:
+                obs.append(observation(state))
+            us.append(u)
+            sim.step(u)
+            qs.append(sim.state().robot)
+        d = len(observation_slices(self.n_objects)) and sum(s.stop - s.start for s in observation_slices(self.n_objects).values())
+        return (np.array(obs, dtype=np.float32).reshape(-1, d), np.array(us).reshape(-1, 4), np.array(qs))
+
+    def success(self, state: Pick2DState) -> bool:
+        """Every object within its radius of its target: ‖p_obj − p_targ‖₂ ≤ r_obj."""
+        return bool(np.all(np.linalg.norm(state.objects - state.targets[state.goal], axis=1) <= self.layout.object_radius))
+
+
+def _closest_obstacle(error: OcpInfeasible) -> str | None:
+    """Obstacle of the most violated collision pair in the last iterate of a failed OCP."""
+    sol = error.solution
+    worst = getattr(sol, "worst_collision", None)
+    return worst.split("|")[1].split("@")[0] if worst else None
+
+
+__all__ = ["Pick2DDomain", "Pick2DSim", "Pick2DState", "Pick2DProblem", "Pick2DOcpParams", "Pick2DLayout", "TARGETS",
+           "N_TARGETS", "MAX_OBJECTS", "build_scene", "sample_problem", "observation", "observation_slices", "make_domain"]

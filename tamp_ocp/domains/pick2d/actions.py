@@ -1,0 +1,151 @@
+"""The OCP of each pick2d action, built from the simulator state at the action's start.
+
+Every action: start state, joint and velocity limits, velocity-norm smoothness, collision avoidance (coal,
+SQP-linearised) against walls and the objects not involved. Per action:
+
+- moveto_and_grasp(o): drive to a pre-grasp pose ``approach`` m behind o along the heading, move straight in
+  (yaw still), stop with o at the grip site, close the fingers while holding still;
+- transfer(o, t): carry o (attached to the grip frame at its measured offset) until its centre is over t;
+- place_and_retreat(o, t): open the fingers while still, back away ``retreat`` m along the heading.
+
+The horizon is the schema's default, lengthened when the distance needs it at ``speed_fraction`` of the
+speed limit. Knot spacing is the simulator's control step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from tamp_ocp.domains.pick2d.sim import Pick2DState
+from tamp_ocp.domains.pick2d.symbolic import obj_index, object_in_robot_frame, targ_index
+from tamp_ocp.ocp import TrajectoryProblem, constraints, costs
+from tamp_ocp.robot import RobotModel, Scene
+from tamp_ocp.task import GroundAction
+
+
+@dataclass
+class Pick2DOcpParams:
+    d_safe: float = 0.1
+    approach: float = 0.8  # m: pre-grasp distance behind the object
+    approach_knots: int = 4
+    close_knots: int = 4
+    open_knots: int = 3
+    retreat: float = 1.0
+    speed_fraction: float = 0.55
+    smooth_weights: tuple[float, float, float, float] = (1.0, 1.0, 0.3, 0.1)
+    yaw_regularization: float = 0.0
+
+
+def planning_scene(state: Pick2DState, exclude: tuple[int, ...] = ()) -> Scene:
+    """Walls and objects (as tall cylinders so coal's normals stay in the plane) except ``exclude``."""
+    L, p = state.layout, state.layout.robot
+    scene = Scene()
+    x0, x1, y0, y1 = p.workspace
+    t, h = L.wall_thickness, p.planning_height
+    cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+    for name, pos, size in (("wall_left", (x0 - t, cy), (2 * t, y1 - y0 + 4 * t)), ("wall_right", (x1 + t, cy), (2 * t, y1 - y0 + 4 * t)),
+                            ("wall_bottom", (cx, y0 - t), (x1 - x0 + 4 * t, 2 * t)), ("wall_top", (cx, y1 + t), (x1 - x0 + 4 * t, 2 * t))):
+        scene.add(name, coal.Box(size[0], size[1], h), pin.SE3(np.eye(3), np.array([pos[0], pos[1], 0.0])))
+    for i, xy in enumerate(state.objects):
+        if i not in exclude:
+            scene.add(f"obj{i}", coal.Cylinder(L.object_radius, h), pin.SE3(np.eye(3), np.array([xy[0], xy[1], 0.0])))
+    return scene
+
+
+def _heading(yaw: float) -> np.ndarray:
+    return np.array([np.cos(yaw), np.sin(yaw)])
+
+
+def _knots_for(distance: float, robot: RobotModel, dt: float, fraction: float, minimum: int) -> int:
+    return max(minimum, int(np.ceil(distance / (fraction * robot.velocity_limit[0] * dt))))
+
+
+def _base(robot: RobotModel, state: Pick2DState, horizon: int, dt: float, prm: Pick2DOcpParams, name: str) -> TrajectoryProblem:
+    prob = TrajectoryProblem(robot, horizon, dt, name=name)
+    prob.add_cost("smooth", costs.VelocityNorm(weights=np.asarray(prm.smooth_weights)), weight=1.0)
+    prob.add_constraint("start", constraints.StartState(state.robot.copy()))
+    prob.add_constraint("velocity", constraints.VelocityLimits(robot.velocity_limit))
+    return prob
+
+
+def _unwrap_towards(yaw_from: float, yaw_to: float) -> float:
+    return yaw_from + (yaw_to - yaw_from + np.pi) % (2 * np.pi) - np.pi
+
+
+def build_ocp(action: GroundAction, state: Pick2DState, robot: RobotModel, dt: float,
+              prm: Pick2DOcpParams = Pick2DOcpParams(), default_horizon: int = 20) -> tuple[TrajectoryProblem, np.ndarray]:
+    """(problem, cold initial guess (horizon + 1, nq)) for ``action`` from ``state``."""
+    p = state.layout.robot
+    q0 = state.robot.copy()
+    if action.name == "moveto_and_grasp":
+        i = obj_index(action.args[0])
+        po = state.objects[i]
+        yaw = _unwrap_towards(q0[2], np.arctan2(*(po - q0[:2])[::-1]))
+        pre = po - (p.grip_offset + prm.approach) * _heading(yaw)
+        n_move = _knots_for(np.linalg.norm(pre - q0[:2]), robot, dt, prm.speed_fraction, default_horizon - prm.approach_knots - prm.close_knots)
+        k_pre, k_grasp = n_move, n_move + prm.approach_knots
+        T = k_grasp + prm.close_knots
+        prob = _base(robot, state, T, dt, prm, str(action))
+        prob.add_constraint("pregrasp", constraints.FramePosition("grip_site", po, knots=[k_pre], axes=(0, 1), offset=np.array([prm.approach, 0, 0])))
+        prob.add_constraint("grasp", constraints.FramePosition("grip_site", po, knots=[k_grasp], axes=(0, 1)))
+        prob.add_constraint("approach_straight", constraints.VelocityLimits(0.0, dofs=[2], intervals=list(range(k_pre, k_grasp))))
+        prob.add_constraint("hold_still", constraints.VelocityLimits(0.0, dofs=[0, 1, 2], intervals=list(range(k_grasp, T))))
+        prob.add_constraint("gripper_open", constraints.JointBounds(p.gripper_open, p.gripper_open, dofs=[3], knots=list(range(1, k_grasp + 1))))
+        prob.add_constraint("gripper_close", constraints.JointBounds(p.gripper_closed, p.gripper_closed, dofs=[3], knots=list(range(k_grasp + 1, T + 1))))
+        prob.add_constraint("clear", constraints.Collision(planning_scene(state, exclude=(i,)), d_safe=prm.d_safe))
+        target_only = planning_scene(state).without(*[n for n in planning_scene(state).names if n != f"obj{i}"])
+        prob.add_constraint("clear_target", constraints.Collision(target_only, d_safe=0.02, knots=list(range(0, k_pre + 1))))
+        q_pre = np.array([*(pre), yaw, p.gripper_open])
+        q_grasp = np.array([*(po - p.grip_offset * _heading(yaw)), yaw, p.gripper_open])
+        init = np.vstack([np.linspace(q0, q_pre, k_pre + 1), np.linspace(q_pre, q_grasp, prm.approach_knots + 1)[1:], np.tile(q_grasp, (prm.close_knots, 1))])
+        init[k_grasp + 1:, 3] = p.gripper_closed
+        return prob, init
+    if action.name == "transfer":
+        i, j = obj_index(action.args[0]), targ_index(action.args[1])
+        pt = state.targets[j]
+        local = object_in_robot_frame(state, action.args[0])
+        offset = pin.SE3(np.eye(3), np.array([local[0], local[1], 0.0]))
+        shift = pt - state.objects[i]
+        T = _knots_for(np.linalg.norm(shift), robot, dt, prm.speed_fraction, default_horizon - 2) + 2
+        prob = _base(robot, state, T, dt, prm, str(action))
+        carried = robot.with_attached(f"held_obj{i}", coal.Cylinder(state.layout.object_radius, p.planning_height), "grip_site", offset)
+        prob.add_constraint("over_target", constraints.Holding("grip_site", offset, pt, knots=[T - 2], axes=(0, 1)))
+        prob.add_constraint("hold_still", constraints.VelocityLimits(0.0, dofs=[0, 1, 2], intervals=[T - 2, T - 1]))
+        prob.add_constraint("gripper_closed", constraints.JointBounds(p.gripper_closed, p.gripper_closed, dofs=[3], knots=list(range(1, T + 1))))
+        prob.add_constraint("clear", constraints.Collision(planning_scene(state, exclude=(i,)), d_safe=prm.d_safe, robot=carried))
+        q1 = q0.copy()
+        q1[:2] += shift
+        q1[3] = p.gripper_closed
+        init = np.vstack([np.linspace(q0, q1, T - 1), np.tile(q1, (2, 1))])
+        return prob, init
+    if action.name == "place_and_retreat":
+        i = obj_index(action.args[0])
+        T = prm.open_knots + max(default_horizon - prm.open_knots, 4)
+        prob = _base(robot, state, T, dt, prm, str(action))
+        grip0 = q0[:2] + p.grip_offset * _heading(q0[2])
+        back = grip0 - prm.retreat * _heading(q0[2])
+        prob.add_constraint("hold_still", constraints.VelocityLimits(0.0, dofs=[0, 1, 2], intervals=list(range(prm.open_knots))))
+        prob.add_constraint("keep_yaw", constraints.VelocityLimits(0.0, dofs=[2]))
+        prob.add_constraint("gripper_open", constraints.JointBounds(p.gripper_open, p.gripper_open, dofs=[3], knots=list(range(1, T + 1))))
+        prob.add_constraint("retreat", constraints.FramePosition("grip_site", back, knots=[-1], axes=(0, 1)))
+        prob.add_constraint("clear", constraints.Collision(planning_scene(state, exclude=(i,)), d_safe=0.5 * prm.d_safe))
+        q1 = q0.copy()
+        q1[:2] -= prm.retreat * _heading(q0[2])
+        q1[3] = p.gripper_open
+        init = np.vstack([np.tile(np.r_[q0[:3], p.gripper_open], (prm.open_knots, 1)), np.linspace(np.r_[q0[:3], p.gripper_open], q1, T - prm.open_knots + 1)])
+        init[0] = q0
+        return prob, init
+    raise ValueError(f"unknown pick2d action {action.name}")
+
+
+def controls(xs: np.ndarray, state_q: np.ndarray, k: int, dt: float, robot: RobotModel, gripper_open: float, gripper_closed: float) -> np.ndarray:
+    """Control u (4,) that tracks knot k+1 of ``xs`` from the measured configuration ``state_q``:
+    velocity aiming at the next knot (feedback on the tracking error), gripper command from the planned opening."""
+    v = (xs[k + 1, :3] - state_q[:3]) / dt
+    v = np.clip(v, -1.2 * robot.velocity_limit[:3], 1.2 * robot.velocity_limit[:3])
+    frac = (gripper_open - xs[k + 1, 3]) / (gripper_open - gripper_closed)
+    return np.r_[v, 2.0 * np.clip(frac, 0, 1) - 1.0]

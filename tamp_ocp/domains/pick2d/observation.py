@@ -1,0 +1,41 @@
+"""Observation of the report for pick2d (state variant), a flat float32 vector with named slices:
+
+``goal``        (n·8)  one-hot target of each object
+``grip_to_obj`` (n·2)  world-frame displacement from the grip site to each object (m)
+``obj_to_targ`` (n·2)  world-frame displacement from each object to its goal target (m)
+``heading``     (2)    cos, sin of the robot yaw (the displacements are in the world frame)
+``gripper``     (1)    finger half-opening (m)
+``velocity``    (3)    robot x, y velocity (m/s) and yaw rate (rad/s)
+``lidar``       (39)   ray distances (m)
+
+Stage 1 of a motion policy can select e.g. ``grip_to_obj[i]`` exactly (an affine selection).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tamp_ocp.domains.pick2d.layout import N_TARGETS
+from tamp_ocp.domains.pick2d.sim import Pick2DState
+
+
+def observation_slices(n_objects: int, lidar_rays: int = 39) -> dict[str, slice]:
+    sizes = [("goal", n_objects * N_TARGETS), ("grip_to_obj", 2 * n_objects), ("obj_to_targ", 2 * n_objects),
+             ("heading", 2), ("gripper", 1), ("velocity", 3), ("lidar", lidar_rays)]
+    out, start = {}, 0
+    for name, size in sizes:
+        out[name] = slice(start, start + size)
+        start += size
+    return out
+
+
+def observation(state: Pick2DState) -> np.ndarray:
+    if state.lidar is None:
+        raise ValueError("observation() needs the LIDAR: read the state with sim.state(with_lidar=True)")
+    n = state.n_objects
+    goal = np.zeros((n, N_TARGETS))
+    goal[np.arange(n), state.goal] = 1.0
+    x, y, yaw = state.robot[:3]
+    grip = np.array([x, y]) + state.layout.robot.grip_offset * np.array([np.cos(yaw), np.sin(yaw)])
+    return np.concatenate([goal.ravel(), (state.objects - grip).ravel(), (state.targets[state.goal] - state.objects).ravel(),
+                           [np.cos(yaw), np.sin(yaw)], state.robot[3:4], state.robot_velocity, state.lidar]).astype(np.float32)

@@ -1,0 +1,105 @@
+"""Symbolic domain of pick2d: predicates with their ``holds`` tests on :class:`Pick2DState`, and the three
+action schemas moveto_and_grasp / transfer / place_and_retreat (knots 20 / 20 / 7 as in the authors' code).
+
+Discovered facts (from failed refinements, report §1.3.3): ``(obstructs ?b ?o)`` — object b is in the way of
+grasping o — together with ``(blocked ?o)``. Grasping b clears what b obstructed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tamp_ocp.domains.pick2d.sim import Pick2DState
+from tamp_ocp.task import ActionSchema, Atom, ForallWhen, Predicate, Problem, SymbolicDomain, lit, neg
+
+
+def obj_index(name: str) -> int:
+    return int(name[3:])
+
+
+def targ_index(name: str) -> int:
+    return int(name[4:])
+
+
+def object_in_robot_frame(state: Pick2DState, o: str) -> np.ndarray:
+    """Object centre in the robot's frame, relative to the grip site (m)."""
+    x, y, yaw = state.robot[:3]
+    d = state.objects[obj_index(o)] - np.array([x, y])
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([c * d[0] + s * d[1] - state.layout.robot.grip_offset, -s * d[0] + c * d[1]])
+
+
+def in_gripper(state: Pick2DState, o: str) -> bool:
+    local = object_in_robot_frame(state, o)
+    return abs(local[0]) <= 0.2 and abs(local[1]) <= 0.15
+
+
+def holding(state: Pick2DState, o: str) -> bool:
+    return in_gripper(state, o) and state.robot[3] <= state.layout.object_radius + 0.05
+
+
+def handempty(state: Pick2DState) -> bool:
+    return not any(holding(state, f"obj{i}") for i in range(state.n_objects))
+
+
+def at(state: Pick2DState, o: str, t: str) -> bool:
+    """Released on the target: ‖p_obj − p_targ‖ ≤ r_obj (the success test) and not in the gripper."""
+    close = np.linalg.norm(state.objects[obj_index(o)] - state.targets[targ_index(t)]) <= state.layout.object_radius
+    return bool(close and not in_gripper(state, o))
+
+
+def over(state: Pick2DState, o: str, t: str) -> bool:
+    """Held with its centre within half a radius of the target (margin for the release)."""
+    close = np.linalg.norm(state.objects[obj_index(o)] - state.targets[targ_index(t)]) <= 0.5 * state.layout.object_radius
+    return bool(close and holding(state, o))
+
+
+def occupied(state: Pick2DState, t: str) -> bool:
+    p = state.targets[targ_index(t)]
+    return bool(np.any(np.linalg.norm(state.objects - p, axis=1) <= 2 * state.layout.object_radius))
+
+
+def make_domain() -> SymbolicDomain:
+    O, T = "obj", "targ"
+    predicates = {
+        "handempty": Predicate("handempty", (), handempty, doc="no object is held"),
+        "holding": Predicate("holding", (("?o", O),), holding, doc="o between the closed fingers"),
+        "over": Predicate("over", (("?o", O), ("?t", T)), over, doc="o held above t"),
+        "at": Predicate("at", (("?o", O), ("?t", T)), at, doc="o released on t"),
+        "occupied": Predicate("occupied", (("?t", T),), occupied, doc="some object covers t"),
+        "obstructs": Predicate("obstructs", (("?b", O), ("?o", O)), discovered=True, doc="b is in the way of grasping o"),
+        "blocked": Predicate("blocked", (("?o", O),), discovered=True, doc="something is in the way of grasping o"),
+    }
+    actions = {
+        "moveto_and_grasp": ActionSchema(
+            "moveto_and_grasp", (("?o", O),),
+            pre=(lit("handempty"), neg("blocked", "?o")),
+            post=(lit("holding", "?o"), neg("handempty")),
+            conditional=(ForallWhen("?t", T, Atom("at", ("?o", "?t")), (neg("at", "?o", "?t"), neg("occupied", "?t"))),
+                         ForallWhen("?x", O, Atom("obstructs", ("?o", "?x")), (neg("obstructs", "?o", "?x"), neg("blocked", "?x")))),
+            horizon=20, doc="drive to o, enter it between the open fingers, close them"),
+        "transfer": ActionSchema(
+            "transfer", (("?o", O), ("?t", T)),
+            pre=(lit("holding", "?o"), neg("occupied", "?t")),
+            mid=(lit("holding", "?o"),),
+            post=(lit("over", "?o", "?t"), lit("holding", "?o")),
+            horizon=20, doc="carry o until its centre is over t"),
+        "place_and_retreat": ActionSchema(
+            "place_and_retreat", (("?o", O), ("?t", T)),
+            pre=(lit("holding", "?o"), lit("over", "?o", "?t")),
+            post=(lit("at", "?o", "?t"), lit("occupied", "?t"), lit("handempty"), neg("holding", "?o"), neg("over", "?o", "?t")),
+            horizon=7, doc="open the fingers and back away"),
+    }
+    return SymbolicDomain("pick2d", (O, T), predicates, actions)
+
+
+def objects_of(n_objects: int, n_targets: int) -> dict[str, str]:
+    return {**{f"obj{i}": "obj" for i in range(n_objects)}, **{f"targ{j}": "targ" for j in range(n_targets)}}
+
+
+def goal_literals(goal: np.ndarray) -> tuple:
+    return tuple(lit("at", f"obj{i}", f"targ{int(t)}") for i, t in enumerate(goal))
+
+
+def task_problem(domain: SymbolicDomain, init: frozenset, goal: np.ndarray, n_targets: int, name: str = "pick2d") -> Problem:
+    return Problem(domain, objects_of(len(goal), n_targets), init, goal_literals(goal), name=name)

@@ -1,0 +1,140 @@
+"""The planner-as-expert (report §1.3.3, Algorithms 2–3 without the learned parts):
+
+plan (Fast Downward on the symbolic state of the simulator) → for each action, build and solve its OCP from
+the current simulator state → execute the trajectory in the simulator → check the post-conditions on the
+simulator state → continue; on failure add the discovered facts and replan from the current state, at most
+``max_replans`` times.
+
+Supervision is what the simulator did: the (observation, control) samples of an action are kept only if its
+post-conditions hold after execution. ``initializer(action, state, problem, cold_init)`` can replace the cold
+initial guess (the learning loop passes a motion-policy rollout there).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from tamp_ocp.errors import InvalidPlan, OcpInfeasible, PlanningFailed
+from tamp_ocp.ocp import solve
+from tamp_ocp.task import GroundAction
+
+
+@dataclass
+class ActionRecord:
+    """One refined and executed action."""
+
+    action: str
+    solve_time_s: float
+    iterations: int
+    horizon: int
+    success: bool
+    status: str
+    observations: np.ndarray | None = None
+    controls: np.ndarray | None = None
+    failed: list[str] = field(default_factory=list)
+
+
+@dataclass
+class TampResult:
+    success: bool
+    status: str  # 'success', 'planning_failed', 'gave_up', 'goal_not_reached'
+    plan: list[str]
+    actions: list[ActionRecord]
+    replans: int
+    time_to_first_action_s: float | None
+    total_time_s: float
+    planning_time_s: float
+    trajectory: np.ndarray  # executed robot configurations (N, nq)
+    final_state: Any = None
+    message: str = ""
+
+    def samples(self):
+        """(observations, controls, action labels) of the successful actions: the supervision."""
+        ok = [a for a in self.actions if a.success and a.observations is not None and len(a.observations)]
+        if not ok:
+            return np.zeros((0, 0), np.float32), np.zeros((0, 0)), []
+        return (np.concatenate([a.observations for a in ok]), np.concatenate([a.controls for a in ok]),
+                [a.action for a in ok for _ in range(len(a.observations))])
+
+
+@dataclass
+class TampExpert:
+    """``domain``: a domain object (e.g. :class:`~tamp_ocp.domains.pick2d.Pick2DDomain`); ``planner``: a
+    task planner with ``plan(problem)``; ``solver``: 'sqp' or 'ipopt'."""
+
+    domain: Any
+    planner: Any
+    solver: str = "sqp"
+    solver_options: Any = None
+    max_replans: int = 5
+    initializer: Callable | None = None
+    record: bool = True
+
+    def solve(self, sim, problem) -> TampResult:
+        t0 = time.perf_counter()
+        state = self.domain.reset(sim, problem)
+        facts: set = set()
+        records: list[ActionRecord] = []
+        plan_log: list[str] = []
+        trajectory = [state.robot.copy()]
+        first_action_s = None
+        planning_s = 0.0
+        replans = 0
+        message = ""
+        while True:
+            try:
+                tp = time.perf_counter()
+                plan = self.planner.plan(self.domain.task_problem(state, facts))
+                planning_s += time.perf_counter() - tp
+            except (PlanningFailed, InvalidPlan) as e:
+                planning_s += time.perf_counter() - tp
+                return self._result(False, "planning_failed", plan_log, records, replans, first_action_s, t0, planning_s, trajectory, state, str(e))
+            plan_log = [str(a) for a in plan]
+            failed = False
+            for action in plan:
+                ok, state, error = self._refine_and_execute(sim, action, state, records, trajectory)
+                if first_action_s is None and records and records[-1].status != "infeasible":
+                    first_action_s = records[-1].start_time - t0  # type: ignore[attr-defined]
+                if not ok:
+                    facts |= self.domain.failure_facts(action, state, error)
+                    message = f"{action}: {error if error else 'post-conditions failed: ' + ', '.join(records[-1].failed)}"
+                    failed = True
+                    break
+            if not failed:
+                success = self.domain.success(state)
+                return self._result(success, "success" if success else "goal_not_reached", plan_log, records, replans, first_action_s, t0, planning_s, trajectory, state, message)
+            replans += 1
+            if replans > self.max_replans:
+                return self._result(False, "gave_up", plan_log, records, replans - 1, first_action_s, t0, planning_s, trajectory, state,
+                                    f"gave up after {self.max_replans} replans; last failure: {message}")
+
+    def _refine_and_execute(self, sim, action: GroundAction, state, records, trajectory):
+        prob, init = self.domain.build_ocp(action, state)
+        if self.initializer is not None:
+            init = self.initializer(action, state, prob, init)
+        try:
+            sol = solve(prob, init=init, solver=self.solver, options=self.solver_options)
+        except OcpInfeasible as e:
+            sol = e.solution
+            rec = ActionRecord(str(action), sol.time if sol else 0.0, sol.iterations if sol else 0, prob.horizon, False, "infeasible",
+                               failed=list(e.violations))
+            records.append(rec)
+            return False, state, e
+        start = time.perf_counter()
+        obs, us, qs = self.domain.execute(sim, sol.xs, record=self.record)
+        trajectory.extend(qs[1:])
+        new_state = sim.state()
+        failed = self.domain.failed_post(action, new_state)
+        rec = ActionRecord(str(action), sol.time, sol.iterations, prob.horizon, not failed, "executed" if not failed else "post_failed",
+                           obs if not failed else None, us if not failed else None, [str(l) for l in failed])
+        rec.start_time = start  # type: ignore[attr-defined]
+        records.append(rec)
+        return not failed, new_state, None
+
+    def _result(self, success, status, plan, records, replans, first, t0, planning_s, trajectory, state, message):
+        return TampResult(success, status, plan, records, replans, first, time.perf_counter() - t0, planning_s,
+                          np.array(trajectory), state, message)

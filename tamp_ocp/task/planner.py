@@ -1,0 +1,64 @@
+"""Task-planner backends. :class:`FastDownwardPlanner` runs Fast Downward (the static build shipped by
+``up-fast-downward``) through unified-planning on the PDDL export of a problem, with a time-out.
+
+Every plan is validated (:func:`~tamp_ocp.task.symbolic.validate`) before it is returned.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from tamp_ocp.errors import ConfigError, PlanningFailed
+from tamp_ocp.task.pddl import to_pddl
+from tamp_ocp.task.symbolic import GroundAction, Plan, Problem, validate
+
+SEARCHES = {
+    "lama-first": None,  # up-fast-downward's default satisficing configuration
+    "astar-lmcut": "astar(lmcut())",
+}
+
+
+@dataclass
+class FastDownwardPlanner:
+    """``search``: one of SEARCHES; ``timeout_s``: wall-clock limit of one call."""
+
+    search: str = "lama-first"
+    timeout_s: float = 30.0
+
+    def __post_init__(self):
+        if self.search not in SEARCHES:
+            raise ConfigError("planner.search", self.search, SEARCHES)
+        self.last_time_s = 0.0
+
+    def plan(self, problem: Problem) -> Plan:
+        """A validated plan, or :class:`~tamp_ocp.errors.PlanningFailed` with the planner's status."""
+        import unified_planning as up
+        from unified_planning.engines import PlanGenerationResultStatus as S
+        from unified_planning.io import PDDLReader
+        from unified_planning.shortcuts import OneshotPlanner
+
+        up.shortcuts.get_environment().credits_stream = None
+        t0 = time.perf_counter()
+        domain_text, problem_text = to_pddl(problem)
+        up_problem = PDDLReader().parse_problem_string(domain_text, problem_text)
+        params = {} if SEARCHES[self.search] is None else {"fast_downward_search_config": SEARCHES[self.search]}
+        engine = "fast-downward" if self.search == "lama-first" else "fast-downward-opt"
+        with OneshotPlanner(name=engine, params=params) as planner:
+            result = planner.solve(up_problem, timeout=self.timeout_s)
+        self.last_time_s = time.perf_counter() - t0
+        if result.status not in (S.SOLVED_SATISFICING, S.SOLVED_OPTIMALLY):
+            status = {S.UNSOLVABLE_PROVEN: "unsolvable", S.UNSOLVABLE_INCOMPLETELY: "unsolvable", S.TIMEOUT: "timeout"}.get(result.status, result.status.name.lower())
+            raise PlanningFailed(f"Fast Downward found no plan for {problem.name}: {status}", status=status, pddl=(domain_text, problem_text))
+        plan = [GroundAction(a.action.name, tuple(str(p) for p in a.actual_parameters)) for a in result.plan.actions]
+        validate(problem, plan)
+        return plan
+
+
+PLANNERS = {"fast_downward": FastDownwardPlanner}
+
+
+def make_planner(name: str = "fast_downward", **kwargs):
+    if name not in PLANNERS:
+        raise ConfigError("planner.name", name, PLANNERS)
+    return PLANNERS[name](**kwargs)
