@@ -12,6 +12,9 @@ nonlinear constraints and is solved by IPOPT (for comparison).
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 import time
 from dataclasses import dataclass
 
@@ -44,10 +47,26 @@ class SqpOptions:
 _QP_CACHE: dict[tuple, ca.Function] = {}
 
 
+@contextlib.contextmanager
+def _quiet_stdout():
+    """qpOASES prints its licence banner from C on every solver creation; keep stdout clean."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
 def _qp(n: int, m: int, n_dense: int, solver: str) -> ca.Function:
     """Dense QP solver for n variables (the first n_dense with a Hessian) and m rows, cached by shape."""
     key = (n, m, n_dense, solver)
     if key not in _QP_CACHE:
+        if len(_QP_CACHE) >= 512:  # row counts vary with active collision pairs: bound the cache
+            _QP_CACHE.pop(next(iter(_QP_CACHE)))
         H = ca.Sparsity.dense(n_dense, n_dense)
         if n > n_dense:
             H = ca.diagcat(H, ca.Sparsity(n - n_dense, n - n_dense))
@@ -57,7 +76,8 @@ def _qp(n: int, m: int, n_dense: int, solver: str) -> ca.Function:
         if solver == "qrqp":
             opts["print_iter"] = False
             opts["print_header"] = False
-        _QP_CACHE[key] = ca.conic("qp", solver, {"h": H, "a": ca.Sparsity.dense(m, n)}, opts)
+        with _quiet_stdout():
+            _QP_CACHE[key] = ca.conic("qp", solver, {"h": H, "a": ca.Sparsity.dense(m, n)}, opts)
     return _QP_CACHE[key]
 
 

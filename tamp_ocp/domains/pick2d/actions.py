@@ -37,7 +37,8 @@ class Pick2DOcpParams:
     retreat: float = 1.0
     speed_fraction: float = 0.55
     smooth_weights: tuple[float, float, float, float] = (1.0, 1.0, 0.3, 0.1)
-    yaw_regularization: float = 0.0
+    place_yaw: float = np.pi / 2  # heading when over a target (targets are the top row: retreat downwards)
+    settle_knots: int = 3  # still knots at the end of a transfer
 
 
 def planning_scene(state: Pick2DState, exclude: tuple[int, ...] = ()) -> Scene:
@@ -109,18 +110,22 @@ def build_ocp(action: GroundAction, state: Pick2DState, robot: RobotModel, dt: f
         pt = state.targets[j]
         local = object_in_robot_frame(state, action.args[0])
         offset = pin.SE3(np.eye(3), np.array([local[0], local[1], 0.0]))
-        shift = pt - state.objects[i]
-        T = _knots_for(np.linalg.norm(shift), robot, dt, prm.speed_fraction, default_horizon - 2) + 2
+        # arrive facing the target row from below, so that the retreat after the release is free
+        yaw1 = _unwrap_towards(q0[2], prm.place_yaw)
+        hold = prm.settle_knots
+        c, s_ = np.cos(yaw1), np.sin(yaw1)
+        grip_local = np.array([p.grip_offset + local[0], local[1]])
+        robot1 = pt - np.array([c * grip_local[0] - s_ * grip_local[1], s_ * grip_local[0] + c * grip_local[1]])
+        T = _knots_for(np.linalg.norm(robot1 - q0[:2]), robot, dt, prm.speed_fraction, default_horizon - hold) + hold
         prob = _base(robot, state, T, dt, prm, str(action))
         carried = robot.with_attached(f"held_obj{i}", coal.Cylinder(state.layout.object_radius, p.planning_height), "grip_site", offset)
-        prob.add_constraint("over_target", constraints.Holding("grip_site", offset, pt, knots=[T - 2], axes=(0, 1)))
-        prob.add_constraint("hold_still", constraints.VelocityLimits(0.0, dofs=[0, 1, 2], intervals=[T - 2, T - 1]))
+        prob.add_constraint("over_target", constraints.Holding("grip_site", offset, pt, knots=[T - hold], axes=(0, 1)))
+        prob.add_constraint("place_heading", constraints.JointBounds(yaw1, yaw1, dofs=[2], knots=[T - hold]))
+        prob.add_constraint("hold_still", constraints.VelocityLimits(0.0, dofs=[0, 1, 2], intervals=list(range(T - hold, T))))
         prob.add_constraint("gripper_closed", constraints.JointBounds(p.gripper_closed, p.gripper_closed, dofs=[3], knots=list(range(1, T + 1))))
         prob.add_constraint("clear", constraints.Collision(planning_scene(state, exclude=(i,)), d_safe=prm.d_safe, robot=carried))
-        q1 = q0.copy()
-        q1[:2] += shift
-        q1[3] = p.gripper_closed
-        init = np.vstack([np.linspace(q0, q1, T - 1), np.tile(q1, (2, 1))])
+        q1 = np.array([robot1[0], robot1[1], yaw1, p.gripper_closed])
+        init = np.vstack([np.linspace(q0, q1, T - hold + 1), np.tile(q1, (hold, 1))])
         return prob, init
     if action.name == "place_and_retreat":
         i = obj_index(action.args[0])

@@ -55,8 +55,10 @@ def over(state: Pick2DState, o: str, t: str) -> bool:
 
 
 def occupied(state: Pick2DState, t: str) -> bool:
+    """Some object that is not in the gripper lies within two radii of t."""
     p = state.targets[targ_index(t)]
-    return bool(np.any(np.linalg.norm(state.objects - p, axis=1) <= 2 * state.layout.object_radius))
+    free = [i for i in range(state.n_objects) if not in_gripper(state, f"obj{i}")]
+    return bool(np.any(np.linalg.norm(state.objects[free] - p, axis=1) <= 2 * state.layout.object_radius))
 
 
 def make_domain() -> SymbolicDomain:

@@ -1,0 +1,3 @@
+name: pick2d
+n_objects: 1        # 1..5
+control_dt: 0.1     # s per control step = knot spacing of the OCPs

@@ -1,0 +1,7 @@
+solver: sqp         # trust-region SQP with l1 penalty, qpOASES subproblems
+options:
+  max_iterations: 60
+  trust_radius: 1.0
+  penalty: 100.0
+  tolerance: 1.0e-4
+  qp_solver: qpoases

@@ -1,0 +1,49 @@
+"""What a TAMP run writes: ``result.json`` (summary) and ``trajectory.npz`` (executed trajectory)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from tamp_ocp.io import write_json, write_npz
+from tamp_ocp.tamp.expert import TampResult
+
+
+def result_summary(result: TampResult, domain, problem) -> dict:
+    state = result.final_state
+    return {
+        "success": bool(result.success),
+        "status": result.status,
+        "message": result.message,
+        "domain": domain.name,
+        "n_objects": domain.n_objects,
+        "seed": problem.seed,
+        "plan": result.plan,
+        "replans": result.replans,
+        "actions": [{"action": a.action, "solve_time_s": a.solve_time_s, "iterations": a.iterations, "horizon": a.horizon,
+                     "status": a.status, "failed": a.failed} for a in result.actions],
+        "time_to_first_action_s": result.time_to_first_action_s,
+        "total_time_s": result.total_time_s,
+        "planning_time_s": result.planning_time_s,
+        "final_object_positions": np.asarray(state.objects).tolist(),
+        "target_positions": np.asarray(state.targets[state.goal]).tolist(),
+        "object_radius": domain.layout.object_radius,
+    }
+
+
+def write_run(out_dir: str | Path, result: TampResult, domain, problem) -> dict:
+    out_dir = Path(out_dir)
+    summary = result_summary(result, domain, problem)
+    write_json(out_dir / "result.json", summary)
+    obs, us, labels = result.samples()
+    write_npz(out_dir / "trajectory.npz", configurations=result.trajectory, observations=obs, controls=us,
+              actions=np.array(labels, dtype=str), dt=np.array(domain.control_dt))
+    return summary
+
+
+def one_line(summary: dict) -> str:
+    first = summary["time_to_first_action_s"]
+    return (f"{'SUCCESS' if summary['success'] else 'FAILED'} [{summary['status']}] {summary['domain']} "
+            f"n_objects={summary['n_objects']} seed={summary['seed']} actions={len(summary['plan'])} replans={summary['replans']} "
+            f"first_action={first if first is None else round(first, 2)}s total={summary['total_time_s']:.2f}s")
