@@ -68,8 +68,8 @@ def _qp(n: int, m: int, n_dense: int, solver: str) -> ca.Function:
         if len(_QP_CACHE) >= 512:  # row counts vary with active collision pairs: bound the cache
             _QP_CACHE.pop(next(iter(_QP_CACHE)))
         H = ca.Sparsity.dense(n_dense, n_dense)
-        if n > n_dense:
-            H = ca.diagcat(H, ca.Sparsity(n - n_dense, n - n_dense))
+        if n > n_dense:  # slacks: a tiny diagonal keeps the Hessian positive definite for the active-set solver
+            H = ca.diagcat(H, ca.Sparsity.diag(n - n_dense))
         opts = {"printLevel": "none", "error_on_fail": False} if solver == "qpoases" else {"error_on_fail": False}
         if solver == "osqp":
             opts["osqp"] = {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 20000, "polish": True}
@@ -79,6 +79,23 @@ def _qp(n: int, m: int, n_dense: int, solver: str) -> ca.Function:
         with _quiet_stdout():
             _QP_CACHE[key] = ca.conic("qp", solver, {"h": H, "a": ca.Sparsity.dense(m, n)}, opts)
     return _QP_CACHE[key]
+
+
+def _solve_qp(n: int, m: int, n_dense: int, solver: str, **qp_args) -> dict:
+    """Solve one QP; if the solver reports failure, forget its (now warm-started from garbage) instance and
+    retry with a fresh one, then with qrqp. Returns {'x': nan...} if all fail."""
+    for name, fresh in ((solver, False), (solver, True), ("qrqp", True)):
+        key = (n, m, n_dense, name)
+        if fresh:
+            _QP_CACHE.pop(key, None)
+        qp = _qp(n, m, n_dense, name)
+        res = qp(**qp_args)
+        if qp.stats().get("success", False):
+            return res
+        _QP_CACHE.pop(key, None)
+        if _DEBUG:
+            print("qp failed:", name, qp.stats().get("return_status"))
+    return {"x": np.full(n, np.nan)}
 
 
 class _Evaluator:
@@ -167,8 +184,8 @@ def solve_sqp(problem: TrajectoryProblem, z0: np.ndarray, options: SqpOptions) -
             ubx = np.concatenate([np.minimum(c.ubz - z, radius), np.full(nv - n, np.inf)])
             gq = np.concatenate([grad, mu * np.ones(nv - n)])
             Hq = H + 1e-9 * np.eye(n)
-            Hs = ca.diagcat(ca.DM(Hq), ca.DM(nv - n, nv - n)) if nv > n else ca.DM(Hq)
-            res = _qp(nv, A.shape[0], n, options.qp_solver)(h=Hs, g=gq, a=A, lba=lba, uba=uba, lbx=lbx, ubx=ubx)
+            Hs = ca.diagcat(ca.DM(Hq), 1e-8 * ca.DM.eye(nv - n)) if nv > n else ca.DM(Hq)
+            res = _solve_qp(nv, A.shape[0], n, options.qp_solver, h=Hs, g=gq, a=A, lba=lba, uba=uba, lbx=lbx, ubx=ubx)
             iterations += 1
             x = np.array(res["x"]).ravel()
             dz = x[:n]

@@ -69,6 +69,8 @@ class Witness:
 
 _REQUEST = coal.DistanceRequest()
 _REQUEST.enable_signed_distance = True
+_REQUEST.gjk_tolerance = 1e-9  # curved shapes: GJK converges to its tolerance, gradients need better
+_REQUEST.epa_tolerance = 1e-9
 
 
 def pair_distance(shape_a, tf_a: coal.Transform3s, shape_b, tf_b: coal.Transform3s):

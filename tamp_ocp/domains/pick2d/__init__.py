@@ -30,12 +30,21 @@ class Pick2DDomain:
     image_size: int = 0
     ocp: Pick2DOcpParams = field(default_factory=Pick2DOcpParams)
     layout: Pick2DLayout = field(default_factory=Pick2DLayout)
+    horizons: dict[str, int] | None = None  # per-action minimum knots; default: the schemas' (20 / 20 / 7)
     name: str = "pick2d"
 
     def __post_init__(self):
         self.n_objects = check_n_objects(self.n_objects)
         self.robot = build_planar_gripper_robot(self.layout.robot)
         self.symbolic = make_domain()
+        if isinstance(self.ocp, dict):
+            self.ocp = Pick2DOcpParams(**self.ocp)
+        for name in self.horizons or {}:
+            self.symbolic.action(name)  # unknown action names raise ConfigError listing the actions
+
+    @property
+    def observation_size(self) -> int:
+        return max(s.stop for s in observation_slices(self.n_objects).values())
 
     # -- problems and simulation ----------------------------------------------------------------------
     def sample_problem(self, rng) -> Pick2DProblem:
@@ -86,7 +95,7 @@ class Pick2DDomain:
     # -- motion ---------------------------------------------------------------------------------------
     def build_ocp(self, action: GroundAction, state: Pick2DState):
         """(TrajectoryProblem, cold initial guess)."""
-        horizon = self.symbolic.action(action.name).horizon
+        horizon = (self.horizons or {}).get(action.name, self.symbolic.action(action.name).horizon)
         return build_ocp(action, state, self.robot, self.control_dt, self.ocp, horizon)
 
     def execute(self, sim: Pick2DSim, xs: np.ndarray, record: bool = True):
@@ -102,7 +111,7 @@ class Pick2DDomain:
             us.append(u)
             sim.step(u)
             qs.append(sim.state().robot)
-        d = len(observation_slices(self.n_objects)) and sum(s.stop - s.start for s in observation_slices(self.n_objects).values())
+        d = self.observation_size
         return (np.array(obs, dtype=np.float32).reshape(-1, d), np.array(us).reshape(-1, 4), np.array(qs))
 
     def success(self, state: Pick2DState) -> bool:

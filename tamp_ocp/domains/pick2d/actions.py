@@ -1,7 +1,8 @@
 """The OCP of each pick2d action, built from the simulator state at the action's start.
 
 Every action: start state, joint and velocity limits, velocity-norm smoothness, collision avoidance (coal,
-SQP-linearised) against walls and the objects not involved. Per action:
+SQP-linearised) against walls and the objects not involved, from knot 1 on (the start is where the robot is;
+constraining it could only make the problem infeasible). Per action:
 
 - moveto_and_grasp(o): drive to a pre-grasp pose ``approach`` m behind o along the heading, move straight in
   (yaw still), stop with o at the grip site, close the fingers while holding still;
@@ -68,7 +69,8 @@ def _knots_for(distance: float, robot: RobotModel, dt: float, fraction: float, m
 def _base(robot: RobotModel, state: Pick2DState, horizon: int, dt: float, prm: Pick2DOcpParams, name: str) -> TrajectoryProblem:
     prob = TrajectoryProblem(robot, horizon, dt, name=name)
     prob.add_cost("smooth", costs.VelocityNorm(weights=np.asarray(prm.smooth_weights)), weight=1.0)
-    prob.add_constraint("start", constraints.StartState(state.robot.copy()))
+    # MuJoCo's soft joint limits let a finger sit a hair past its range: clip so the linear constraints agree
+    prob.add_constraint("start", constraints.StartState(np.clip(state.robot, robot.lower, robot.upper)))
     prob.add_constraint("velocity", constraints.VelocityLimits(robot.velocity_limit))
     return prob
 
@@ -81,7 +83,7 @@ def build_ocp(action: GroundAction, state: Pick2DState, robot: RobotModel, dt: f
               prm: Pick2DOcpParams = Pick2DOcpParams(), default_horizon: int = 20) -> tuple[TrajectoryProblem, np.ndarray]:
     """(problem, cold initial guess (horizon + 1, nq)) for ``action`` from ``state``."""
     p = state.layout.robot
-    q0 = state.robot.copy()
+    q0 = np.clip(state.robot, robot.lower, robot.upper)
     if action.name == "moveto_and_grasp":
         i = obj_index(action.args[0])
         po = state.objects[i]
@@ -97,7 +99,7 @@ def build_ocp(action: GroundAction, state: Pick2DState, robot: RobotModel, dt: f
         prob.add_constraint("hold_still", constraints.VelocityLimits(0.0, dofs=[0, 1, 2], intervals=list(range(k_grasp, T))))
         prob.add_constraint("gripper_open", constraints.JointBounds(p.gripper_open, p.gripper_open, dofs=[3], knots=list(range(1, k_grasp + 1))))
         prob.add_constraint("gripper_close", constraints.JointBounds(p.gripper_closed, p.gripper_closed, dofs=[3], knots=list(range(k_grasp + 1, T + 1))))
-        prob.add_constraint("clear", constraints.Collision(planning_scene(state, exclude=(i,)), d_safe=prm.d_safe))
+        prob.add_constraint("clear", constraints.Collision(planning_scene(state, exclude=(i,)), d_safe=prm.d_safe, knots=list(range(1, T + 1))))
         target_only = planning_scene(state).without(*[n for n in planning_scene(state).names if n != f"obj{i}"])
         prob.add_constraint("clear_target", constraints.Collision(target_only, d_safe=0.02, knots=list(range(0, k_pre + 1))))
         q_pre = np.array([*(pre), yaw, p.gripper_open])
@@ -123,7 +125,7 @@ def build_ocp(action: GroundAction, state: Pick2DState, robot: RobotModel, dt: f
         prob.add_constraint("place_heading", constraints.JointBounds(yaw1, yaw1, dofs=[2], knots=[T - hold]))
         prob.add_constraint("hold_still", constraints.VelocityLimits(0.0, dofs=[0, 1, 2], intervals=list(range(T - hold, T))))
         prob.add_constraint("gripper_closed", constraints.JointBounds(p.gripper_closed, p.gripper_closed, dofs=[3], knots=list(range(1, T + 1))))
-        prob.add_constraint("clear", constraints.Collision(planning_scene(state, exclude=(i,)), d_safe=prm.d_safe, robot=carried))
+        prob.add_constraint("clear", constraints.Collision(planning_scene(state, exclude=(i,)), d_safe=prm.d_safe, robot=carried, knots=list(range(1, T + 1))))
         q1 = np.array([robot1[0], robot1[1], yaw1, p.gripper_closed])
         init = np.vstack([np.linspace(q0, q1, T - hold + 1), np.tile(q1, (hold, 1))])
         return prob, init
@@ -137,7 +139,7 @@ def build_ocp(action: GroundAction, state: Pick2DState, robot: RobotModel, dt: f
         prob.add_constraint("keep_yaw", constraints.VelocityLimits(0.0, dofs=[2]))
         prob.add_constraint("gripper_open", constraints.JointBounds(p.gripper_open, p.gripper_open, dofs=[3], knots=list(range(1, T + 1))))
         prob.add_constraint("retreat", constraints.FramePosition("grip_site", back, knots=[-1], axes=(0, 1)))
-        prob.add_constraint("clear", constraints.Collision(planning_scene(state, exclude=(i,)), d_safe=0.5 * prm.d_safe))
+        prob.add_constraint("clear", constraints.Collision(planning_scene(state, exclude=(i,)), d_safe=0.5 * prm.d_safe, knots=list(range(1, T + 1))))
         q1 = q0.copy()
         q1[:2] -= prm.retreat * _heading(q0[2])
         q1[3] = p.gripper_open

@@ -1,0 +1,168 @@
+"""OCP builders: every term vs its numeric twin, solutions checked by independent kinematics and coal distances."""
+
+import casadi as ca
+import coal
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from tamp_ocp.errors import ConfigError, OcpInfeasible
+from tamp_ocp.ocp import TrajectoryProblem, constraints, costs, solve
+from tamp_ocp.robot import Scene, build_planar_gripper_robot, pair_distance
+
+ROBOT = build_planar_gripper_robot()
+
+
+def scene_with_post(xy=(0.0, 0.0)) -> Scene:
+    scene = Scene()
+    scene.add("post", coal.Cylinder(0.3, 2.0), pin.SE3(np.eye(3), np.array([xy[0], xy[1], 0.0])))
+    return scene
+
+
+def random_Q(prob, seed=0):
+    rng = np.random.default_rng(seed)
+    return rng.uniform(ROBOT.lower * 0.3, ROBOT.upper * 0.3, size=(prob.n_knots, prob.nq)) + np.array([0, 0, 0, 0.35])
+
+
+def all_terms():
+    ref = random_Q(TrajectoryProblem(ROBOT, 6, 0.1), seed=5)
+    Rt = pin.exp3(np.array([0.0, 0.0, 0.7]))
+    held = pin.SE3(np.eye(3), np.array([0.05, -0.02, 0.0]))
+    cost_terms = {"velocity": costs.VelocityNorm(weights=[1, 2, 0.3, 0.1]), "deviation": costs.PolicyDeviation(ref, weights=[1, 1, 0.5, 0.1]),
+                  "posture": costs.StateRegularization(np.zeros(4), knots=[0, -1])}
+    con_terms = {"start": constraints.StartState(np.array([0.1, 0.2, 0.3, 0.4])),
+                 "bounds": constraints.JointBounds(0.2, 0.4, dofs=[3], knots=[1, 2]),
+                 "velocity": constraints.VelocityLimits(ROBOT.velocity_limit, intervals=[0, -1]),
+                 "position": constraints.FramePosition("grip_site", np.array([1.0, 2.0, 0.0]), knots=[2, -1], axes=(0, 1), offset=np.array([0.1, 0.0, 0.0])),
+                 "orientation": constraints.FrameOrientation("grip_site", Rt, knots=[-1]),
+                 "holding": constraints.Holding("grip_site", held, np.array([1.0, -1.0, 0.0]), knots=[3], axes=(0, 1))}
+    return cost_terms, con_terms
+
+
+def test_every_cost_matches_its_numeric_twin():
+    prob = TrajectoryProblem(ROBOT, 6, 0.1)
+    for name, term in all_terms()[0].items():
+        f = ca.Function("cost_of_term", [prob.z], [term.expression(prob)])
+        for seed in range(3):
+            Q = random_Q(prob, seed)
+            assert float(f(prob.flatten(Q))) == pytest.approx(term.value(prob, Q), rel=1e-10, abs=1e-12), name
+
+
+def test_every_constraint_matches_its_numeric_twin():
+    prob = TrajectoryProblem(ROBOT, 6, 0.1)
+    for name, term in all_terms()[1].items():
+        r, lb, ub = term.residual(prob)
+        f = ca.Function("residual_of_term", [prob.z], [r])
+        for seed in range(3):
+            Q = random_Q(prob, seed)
+            assert np.allclose(np.array(f(prob.flatten(Q))).ravel(), term.value(prob, Q), atol=1e-10), name
+        assert len(np.atleast_1d(lb)) == r.shape[0] and np.all(np.asarray(lb) <= np.asarray(ub))
+
+
+def test_orientation_residual_is_zero_at_target_and_the_rotation_error_for_small_errors():
+    prob = TrajectoryProblem(ROBOT, 2, 0.1)
+    term = constraints.FrameOrientation("grip_site", pin.exp3(np.array([0, 0, 0.5])), knots=[-1], axes=(2,))
+    Q = np.zeros((3, 4))
+    Q[:, 3] = 0.3
+    Q[-1, 2] = 0.5
+    assert abs(term.value(prob, Q)[0]) < 1e-12
+    Q[-1, 2] = 0.5 + 1e-3
+    assert term.value(prob, Q)[0] == pytest.approx(1e-3, rel=1e-5)
+
+
+def test_policy_deviation_ignores_a_constant_offset_but_not_a_velocity_change():
+    prob = TrajectoryProblem(ROBOT, 8, 0.1)
+    ref = random_Q(prob, 1)
+    term = costs.PolicyDeviation(ref)
+    assert term.value(prob, ref + np.array([0.5, -0.3, 0.2, 0.0])) == pytest.approx(0.0, abs=1e-12)
+    bent = ref.copy()
+    bent[4, 0] += 0.1
+    assert term.value(prob, bent) > 1e-3
+
+
+def test_collision_linearisation_matches_finite_differences():
+    prob = TrajectoryProblem(ROBOT, 3, 0.1)
+    term = constraints.Collision(scene_with_post((0.5, 0.0)), d_safe=0.05, activation=10.0)
+    Q = np.array([[-1.5, 0.1, 0.2, 0.55], [-1.4, 0.2, 0.3, 0.55], [-1.3, 0.3, 0.4, 0.55], [-1.2, 0.4, 0.5, 0.55]])
+    m, G, labels = term.linearize(prob, Q)
+    assert len(m) == len(labels) == G.shape[0] > 0
+    eps = 1e-4
+    for j in range(prob.nz):
+        dz = np.zeros(prob.nz)
+        dz[j] = eps
+        mp, _, lp = term.linearize(prob, prob.unflatten(prob.flatten(Q) + dz))
+        mm, _, lm = term.linearize(prob, prob.unflatten(prob.flatten(Q) - dz))
+        assert lp == lm == labels
+        assert np.allclose((mp - mm) / (2 * eps), G[:, j], atol=1e-4)
+
+
+def reach_around_post(horizon=10, solver="sqp"):
+    scene = scene_with_post((0.0, 0.0))
+    q0 = np.array([-2.5, -0.2, 0.0, 0.55])
+    goal = np.array([2.5, 0.3, 0.0])
+    prob = TrajectoryProblem(ROBOT, horizon, 0.1)
+    prob.add_cost("smooth", costs.VelocityNorm(weights=[1, 1, 0.3, 0.1]))
+    prob.add_constraint("start", constraints.StartState(q0))
+    prob.add_constraint("velocity", constraints.VelocityLimits(ROBOT.velocity_limit))
+    prob.add_constraint("goal", constraints.FramePosition("grip_site", goal, axes=(0, 1)))
+    prob.add_constraint("clear", constraints.Collision(scene, d_safe=0.1))
+    init = np.linspace(q0, np.r_[goal[:2] - [0.75, 0.0], 0.0, 0.55], horizon + 1)  # straight through the post
+    return prob, scene, q0, goal, solve(prob, init=init, solver=solver)
+
+
+@pytest.mark.parametrize("solver", ["sqp", "ipopt"])
+def test_solution_checked_by_pinocchio_and_coal(solver):
+    prob, scene, q0, goal, sol = reach_around_post(solver=solver)
+    assert sol.status == "converged" and sol.violation <= 1e-4
+    assert sol.xs.shape == (11, 4) and sol.us.shape == (10, 4)
+    assert np.allclose(sol.xs[0], q0, atol=1e-8)
+    data = ROBOT.model.createData()
+    fid = ROBOT.frame_id("grip_site")
+    pin.framesForwardKinematics(ROBOT.model, data, sol.xs[-1])
+    assert np.allclose(data.oMf[fid].translation[:2], goal[:2], atol=1e-4)
+    assert np.all(np.abs(sol.us) <= ROBOT.velocity_limit + 1e-6)
+    gdata = ROBOT.geometry.createData()
+    post = scene.obstacles[0]
+    for q in list(sol.xs) + [0.5 * (a + b) for a, b in zip(sol.xs[:-1], sol.xs[1:])]:
+        pin.updateGeometryPlacements(ROBOT.model, data, ROBOT.geometry, gdata, q)
+        for i, g in enumerate(ROBOT.geometry.geometryObjects):
+            M = gdata.oMg[i]
+            d, *_ = pair_distance(g.geometry, coal.Transform3s(M.rotation, M.translation), post.shape, post.transform)
+            assert d >= 0.1 - 1e-3
+
+
+def test_unreachable_goal_raises_ocp_infeasible_naming_the_terms():
+    prob = TrajectoryProblem(ROBOT, 3, 0.1)
+    prob.add_cost("smooth", costs.VelocityNorm())
+    prob.add_constraint("start", constraints.StartState(np.array([-6.0, -6.0, 0.0, 0.55])))
+    prob.add_constraint("velocity", constraints.VelocityLimits(ROBOT.velocity_limit))
+    prob.add_constraint("goal", constraints.FramePosition("grip_site", np.array([6.0, 2.0, 0.0]), axes=(0, 1)))
+    with pytest.raises(OcpInfeasible) as err:
+        solve(prob)
+    assert "goal" in err.value.violations and err.value.solution is not None
+    assert "goal" in str(err.value)
+
+
+def test_inconsistent_linear_constraints_are_named():
+    prob = TrajectoryProblem(ROBOT, 3, 0.1)
+    prob.add_constraint("start", constraints.StartState(np.array([0.0, 0.0, 0.0, 0.55])))
+    prob.add_constraint("still", constraints.VelocityLimits(0.0))
+    prob.add_constraint("moved", constraints.JointBounds(1.0, 1.0, dofs=[0], knots=[-1]))
+    with pytest.raises(OcpInfeasible, match="linear constraints"):
+        solve(prob)
+
+
+def test_terms_are_named_and_reweightable():
+    prob = TrajectoryProblem(ROBOT, 3, 0.1)
+    prob.add_cost("smooth", costs.VelocityNorm())
+    with pytest.raises(ConfigError, match="smooth"):
+        prob.add_cost("smooth", costs.VelocityNorm())
+    Q = random_Q(prob)
+    before = prob.cost_values(Q)["smooth"]
+    prob.set_weight("smooth", 3.0)
+    assert prob.cost_values(Q)["smooth"] == pytest.approx(3 * before)
+    assert float(prob.compiled.f(prob.flatten(Q))) == pytest.approx(3 * before)
+    with pytest.raises(ConfigError, match="smooth"):
+        prob.set_weight("nope", 1.0)
+    with pytest.raises(ConfigError):
+        solve(prob, solver="newton")
