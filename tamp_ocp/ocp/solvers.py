@@ -160,6 +160,7 @@ def solve_sqp(problem: TrajectoryProblem, z0: np.ndarray, options: SqpOptions) -
     radius, mu, iterations = options.trust_radius, options.penalty, 0
     m_lin, m_nl = c.A_lin.shape[0], len(c.nl_lb)
     status = "max_iterations"
+    previous_violation = np.inf
     while True:
         for _ in range(options.max_iterations):
             f0, grad = ev.cost(z), np.array(c.grad(z)).ravel()
@@ -211,12 +212,15 @@ def solve_sqp(problem: TrajectoryProblem, z0: np.ndarray, options: SqpOptions) -
                 radius *= 0.3
                 if radius < options.min_trust_radius:
                     break
-        if ev.max_violation(z) <= options.tolerance:
+        violation = ev.max_violation(z)
+        if violation <= options.tolerance:
             status = "converged"
             break
-        if mu * options.penalty_growth > options.max_penalty or iterations >= 4 * options.max_iterations:
+        stalled = violation > 0.9 * previous_violation  # a larger penalty bought nothing: locally infeasible
+        if stalled or mu * options.penalty_growth > options.max_penalty or iterations >= 4 * options.max_iterations:
             status = "infeasible"
             break
+        previous_violation = violation
         mu *= options.penalty_growth
         radius = max(radius, 0.1 * options.trust_radius)
     return z, iterations, status

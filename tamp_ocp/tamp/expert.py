@@ -71,6 +71,7 @@ class TampExpert:
     solver: str = "sqp"
     solver_options: Any = None
     max_replans: int = 5
+    max_init_retries: int = 2  # further initial guesses (domain.retry_inits) before a refinement fails
     initializer: Callable | None = None
     record: bool = True
 
@@ -112,24 +113,37 @@ class TampExpert:
                 return self._result(False, "gave_up", plan_log, records, replans - 1, first_action_s, t0, planning_s, trajectory, state,
                                     f"gave up after {self.max_replans} replans; last failure: {message}")
 
+    def _solve(self, action: GroundAction, state, prob, init):
+        """Solve from ``init``; on failure retry from the domain's further guesses. Returns (solution or
+        None, last OcpInfeasible or None, wall time of all attempts)."""
+        guesses, error, spent = [init], None, 0.0
+        while guesses:
+            try:
+                sol = solve(prob, init=guesses.pop(0), solver=self.solver, options=self.solver_options)
+                return sol, None, spent + sol.time
+            except OcpInfeasible as err:
+                spent += err.solution.time if err.solution is not None else 0.0
+                if error is None and hasattr(self.domain, "retry_inits"):
+                    guesses += list(self.domain.retry_inits(action, state, prob, init, err))[: self.max_init_retries]
+                error = err
+        return None, error, spent
+
     def _refine_and_execute(self, sim, action: GroundAction, state, records, trajectory):
         prob, init = self.domain.build_ocp(action, state)
         if self.initializer is not None:
             init = self.initializer(action, state, prob, init)
-        try:
-            sol = solve(prob, init=init, solver=self.solver, options=self.solver_options)
-        except OcpInfeasible as e:
-            sol = e.solution
-            rec = ActionRecord(str(action), sol.time if sol else 0.0, sol.iterations if sol else 0, prob.horizon, False, "infeasible",
-                               failed=list(e.violations))
-            records.append(rec)
-            return False, state, e
+        sol, error, spent = self._solve(action, state, prob, init)
+        if sol is None:
+            last = error.solution
+            records.append(ActionRecord(str(action), spent, last.iterations if last else 0, prob.horizon, False, "infeasible",
+                                        failed=list(error.violations)))
+            return False, state, error
         start = time.perf_counter()
         obs, us, qs = self.domain.execute(sim, sol.xs, record=self.record)
         trajectory.extend(qs[1:])
         new_state = sim.state()
         failed = self.domain.failed_post(action, new_state)
-        rec = ActionRecord(str(action), sol.time, sol.iterations, prob.horizon, not failed, "executed" if not failed else "post_failed",
+        rec = ActionRecord(str(action), spent, sol.iterations, prob.horizon, not failed, "executed" if not failed else "post_failed",
                            obs if not failed else None, us if not failed else None, [str(l) for l in failed])
         rec.start_time = start  # type: ignore[attr-defined]
         records.append(rec)

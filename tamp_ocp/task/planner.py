@@ -6,6 +6,9 @@ Every plan is validated (:func:`~tamp_ocp.task.symbolic.validate`) before it is 
 
 from __future__ import annotations
 
+import contextlib
+import os
+import tempfile
 import time
 from dataclasses import dataclass
 
@@ -17,6 +20,16 @@ SEARCHES = {
     "lama-first": None,  # up-fast-downward's default satisficing configuration
     "astar-lmcut": "astar(lmcut())",
 }
+
+
+@contextlib.contextmanager
+def _working_directory(path: str):
+    previous = os.getcwd()
+    os.chdir(path)
+    try:
+        yield
+    finally:
+        os.chdir(previous)
 
 
 @dataclass
@@ -44,8 +57,11 @@ class FastDownwardPlanner:
         up_problem = PDDLReader().parse_problem_string(domain_text, problem_text)
         params = {} if SEARCHES[self.search] is None else {"fast_downward_search_config": SEARCHES[self.search]}
         engine = "fast-downward" if self.search == "lama-first" else "fast-downward-opt"
-        with OneshotPlanner(name=engine, params=params) as planner:
-            result = planner.solve(up_problem, timeout=self.timeout_s)
+        # Fast Downward's translator writes output.sas into the working directory: give every call its own,
+        # or concurrent planners (tests, workers) read each other's tasks.
+        with tempfile.TemporaryDirectory(prefix="tamp_ocp_fd_") as scratch, _working_directory(scratch):
+            with OneshotPlanner(name=engine, params=params) as planner:
+                result = planner.solve(up_problem, timeout=self.timeout_s)
         self.last_time_s = time.perf_counter() - t0
         if result.status not in (S.SOLVED_SATISFICING, S.SOLVED_OPTIMALLY):
             status = {S.UNSOLVABLE_PROVEN: "unsolvable", S.UNSOLVABLE_INCOMPLETELY: "unsolvable", S.TIMEOUT: "timeout"}.get(result.status, result.status.name.lower())

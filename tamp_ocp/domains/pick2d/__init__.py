@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tamp_ocp.domains.pick2d.actions import Pick2DOcpParams, build_ocp, controls
+from tamp_ocp.domains.pick2d.actions import Pick2DOcpParams, build_ocp, controls, detour_inits, moving_knots
 from tamp_ocp.domains.pick2d.layout import MAX_OBJECTS, N_TARGETS, TARGETS, Pick2DLayout
 from tamp_ocp.domains.pick2d.observation import observation, observation_slices
 from tamp_ocp.domains.pick2d.sampler import Pick2DProblem, check_n_objects, sample_problem
@@ -83,9 +83,8 @@ class Pick2DDomain:
         o = action.args[0]
         culprit = None
         if isinstance(error, OcpInfeasible) and error.solution is not None:
-            names = [k for k in error.violations if k.startswith("clear")]
-            if names:
-                culprit = _closest_obstacle(error)
+            worst = error.solution.worst_collision
+            culprit = worst.split("|")[1].split("@")[0] if "|" in worst else None
         if culprit is None or culprit == o or not culprit.startswith("obj"):
             others = [j for j in range(self.n_objects) if f"obj{j}" != o]
             po = state.objects[obj_index(o)]
@@ -97,6 +96,16 @@ class Pick2DDomain:
         """(TrajectoryProblem, cold initial guess)."""
         horizon = (self.horizons or {}).get(action.name, self.symbolic.action(action.name).horizon)
         return build_ocp(action, state, self.robot, self.control_dt, self.ocp, horizon)
+
+    def retry_inits(self, action: GroundAction, state: Pick2DState, problem, init: np.ndarray, error: OcpInfeasible) -> list[np.ndarray]:
+        """Further initial guesses after a failed solve: detours on both sides of the obstacle of the worst
+        collision."""
+        worst = getattr(error.solution, "worst_collision", "") if error.solution is not None else ""
+        name = worst.split("|")[1].split("@")[0] if "|" in worst else ""
+        if not name.startswith("obj"):
+            return []
+        clearance = self.layout.object_radius + self.layout.robot.body_radius + self.layout.robot.finger_length + 0.3
+        return detour_inits(init, moving_knots(action, problem.horizon, self.ocp), state.objects[obj_index(name)], clearance)
 
     def execute(self, sim: Pick2DSim, xs: np.ndarray, record: bool = True):
         """Track the knots ``xs`` (T + 1, nq) in the simulator. Returns (observations (T, d), controls (T, 4),
@@ -117,13 +126,6 @@ class Pick2DDomain:
     def success(self, state: Pick2DState) -> bool:
         """Every object within its radius of its target: ‖p_obj − p_targ‖₂ ≤ r_obj."""
         return bool(np.all(np.linalg.norm(state.objects - state.targets[state.goal], axis=1) <= self.layout.object_radius))
-
-
-def _closest_obstacle(error: OcpInfeasible) -> str | None:
-    """Obstacle of the most violated collision pair in the last iterate of a failed OCP."""
-    sol = error.solution
-    worst = getattr(sol, "worst_collision", None)
-    return worst.split("|")[1].split("@")[0] if worst else None
 
 
 __all__ = ["Pick2DDomain", "Pick2DSim", "Pick2DState", "Pick2DProblem", "Pick2DOcpParams", "Pick2DLayout", "TARGETS",

@@ -156,3 +156,35 @@ def controls(xs: np.ndarray, state_q: np.ndarray, k: int, dt: float, robot: Robo
     v = np.clip(v, -1.2 * robot.velocity_limit[:3], 1.2 * robot.velocity_limit[:3])
     frac = (gripper_open - xs[k + 1, 3]) / (gripper_open - gripper_closed)
     return np.r_[v, 2.0 * np.clip(frac, 0, 1) - 1.0]
+
+
+def moving_knots(action: GroundAction, horizon: int, prm: Pick2DOcpParams) -> int:
+    """Last knot of the free motion of ``action`` (after it come the approach / settle / hold knots)."""
+    if action.name == "moveto_and_grasp":
+        return horizon - prm.approach_knots - prm.close_knots
+    if action.name == "transfer":
+        return horizon - prm.settle_knots
+    return horizon
+
+
+def detour_inits(init: np.ndarray, k_end: int, obstacle_xy: np.ndarray, clearance: float) -> list[np.ndarray]:
+    """Initial guesses that pass the obstacle on either side: start → waypoint → the knot ``k_end`` of
+    ``init``, with the waypoint ``clearance`` m from the obstacle, perpendicular to the straight path.
+
+    Straight-line guesses through an obstacle can leave the SQP in a local minimum (TrajOpt restarts from
+    several guesses for the same reason)."""
+    start, end = init[0, :2], init[k_end, :2]
+    d = end - start
+    if np.linalg.norm(d) < 1e-6 or k_end < 2:
+        return []
+    normal = np.array([-d[1], d[0]]) / np.linalg.norm(d)
+    out = []
+    for side in (1.0, -1.0):
+        w = obstacle_xy + side * clearance * normal
+        l1, l2 = np.linalg.norm(w - start), np.linalg.norm(end - w)
+        k_w = int(np.clip(round(k_end * l1 / (l1 + l2)), 1, k_end - 1))
+        guess = init.copy()
+        guess[:k_w + 1, :2] = np.linspace(start, w, k_w + 1)
+        guess[k_w:k_end + 1, :2] = np.linspace(w, end, k_end - k_w + 1)
+        out.append(guess)
+    return out

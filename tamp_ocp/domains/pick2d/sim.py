@@ -81,7 +81,7 @@ def build_scene(n_objects: int, layout: Pick2DLayout = Pick2DLayout(), image_siz
         finger.add("joint", name=f"finger_{side}", type="slide", axis=(0, s, 0), range=(p.gripper_closed, p.gripper_open), limited=True, damping=2.0)
         finger.add("geom", name=f"finger_{side}_bar", type="box", pos=(p.finger_centre, s * 0.5 * p.finger_width, 0), size=(0.5 * p.finger_length, 0.5 * p.finger_width, 0.5 * p.height), mass=0.2, rgba=(0.3, 0.3, 0.3, 1), group=ROBOT_GROUP)
         finger.add("geom", name=f"finger_{side}_tip", type="box", pos=(p.finger_end - 0.5 * tip_len, -s * 0.5 * p.tip_depth, 0), size=(0.5 * tip_len, 0.5 * p.tip_depth, 0.5 * p.height), mass=0.02, rgba=(0.3, 0.3, 0.3, 1), group=ROBOT_GROUP)
-        root.actuator.add("position", name=f"finger_{side}", joint=f"finger_{side}", kp=300.0, kv=15.0, forcerange=(-40, 40), forcelimited=True, ctrlrange=(p.gripper_closed, p.gripper_open), ctrllimited=True)
+        root.actuator.add("position", name=f"finger_{side}", joint=f"finger_{side}", kp=600.0, kv=20.0, forcerange=(-100, 100), forcelimited=True, ctrlrange=(p.gripper_closed, p.gripper_open), ctrllimited=True)
     for name, kv in (("robot_x", 1000.0), ("robot_y", 1000.0), ("robot_yaw", 100.0)):
         root.actuator.add("velocity", name=name, joint=name, kv=kv, forcerange=(-5000, 5000), forcelimited=True)
 

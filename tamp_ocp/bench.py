@@ -1,0 +1,153 @@
+"""Benchmarks that write JSON (never timed tests).
+
+    python -m tamp_ocp.bench tamp --domain pick2d --objects 1 2 5 --problems 20 --out bench_tamp.json
+    python -m tamp_ocp.bench ocp  --domain pick2d --objects 2 --problems 5 --out bench_ocp.json
+
+``tamp``: success rate (judged by the domain's success test on the simulator state after execution), median
+and 90th-percentile time to first action and total time, per object count. Problem seeds start at
+``--seed-offset`` (default 100000, away from the seeds training uses).
+
+``ocp``: the OCPs met while solving the problems, each solved cold (the domain's initial guess) and
+warm-started from its solution perturbed by ``--noise`` (m, rad), side by side in one run: iterations and the
+wall-time ratio cold / warm.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import statistics
+import time
+
+import numpy as np
+from rich.progress import Progress
+
+from tamp_ocp.domains import make_domain
+from tamp_ocp.errors import OcpInfeasible
+from tamp_ocp.io import write_json
+from tamp_ocp.ocp import solve
+from tamp_ocp.task import make_planner
+from tamp_ocp.tamp import TampExpert
+
+
+def _pct(values, q):
+    return float(np.percentile(values, q)) if values else None
+
+
+def bench_tamp(args) -> dict:
+    out = {"benchmark": "tamp", "domain": args.domain, "solver": args.solver, "problems": args.problems,
+           "seed_offset": args.seed_offset, "machine": platform.processor() or platform.machine(), "by_objects": {}}
+    with Progress() as progress:
+        for n in args.objects:
+            domain = make_domain(args.domain, n_objects=n)
+            expert = TampExpert(domain, make_planner("fast_downward", timeout_s=args.planner_timeout), solver=args.solver)
+            sim = domain.make_sim()
+            rows = []
+            task = progress.add_task(f"{args.domain} {n} objects", total=args.problems)
+            for i in range(args.problems):
+                seed = args.seed_offset + i
+                r = expert.solve(sim, domain.sample_problem(seed))
+                rows.append({"seed": seed, "success": r.success, "status": r.status, "replans": r.replans,
+                             "time_to_first_action_s": r.time_to_first_action_s, "total_time_s": r.total_time_s,
+                             "planning_time_s": r.planning_time_s, "n_actions": len(r.actions), "message": r.message})
+                ok = sum(x["success"] for x in rows)
+                progress.update(task, advance=1, description=f"{args.domain} {n} objects: {ok}/{len(rows)} ok")
+            first = [x["time_to_first_action_s"] for x in rows if x["time_to_first_action_s"] is not None]
+            total = [x["total_time_s"] for x in rows]
+            out["by_objects"][str(n)] = {
+                "success_rate": sum(x["success"] for x in rows) / len(rows),
+                "time_to_first_action_s": {"median": _pct(first, 50), "p90": _pct(first, 90)},
+                "total_time_s": {"median": _pct(total, 50), "p90": _pct(total, 90)},
+                "problems": rows,
+            }
+    return out
+
+
+def bench_ocp(args) -> dict:
+    """Collect (action, state) pairs by running the expert, then solve each OCP cold and warm side by side."""
+    rng = np.random.default_rng(0)
+    pairs = []
+    rows = []
+    for n in args.objects:
+        domain = make_domain(args.domain, n_objects=n)
+        expert = TampExpert(domain, make_planner("fast_downward", timeout_s=args.planner_timeout), solver=args.solver, record=False)
+        sim = domain.make_sim()
+        seen = []
+        original = domain.build_ocp
+
+        def recording(action, state, _orig=original, _seen=seen):
+            _seen.append((action, state))
+            return _orig(action, state)
+
+        domain.build_ocp = recording  # record every OCP the expert builds
+        for i in range(args.problems):
+            expert.solve(sim, domain.sample_problem(args.seed_offset + i))
+        domain.build_ocp = original
+        pairs += [(domain, a, s) for a, s in seen]
+    with Progress() as progress:
+        task = progress.add_task("cold vs warm", total=len(pairs))
+        for k, (domain, action, state) in enumerate(pairs):
+            prob, cold_init = domain.build_ocp(action, state)
+            try:
+                ref = solve(prob, init=cold_init, solver=args.solver)
+            except OcpInfeasible:
+                progress.update(task, advance=1)
+                continue
+            noise = rng.normal(scale=args.noise, size=ref.xs.shape)
+            noise[0] = 0.0
+            warm_init = ref.xs + noise
+            order = ("cold", "warm") if k % 2 == 0 else ("warm", "cold")  # alternate to cancel drift
+            res = {}
+            for which in order:
+                try:
+                    s = solve(prob, init=cold_init if which == "cold" else warm_init, solver=args.solver)
+                    res[which] = (s.time, s.iterations, True)
+                except OcpInfeasible as e:
+                    res[which] = (e.solution.time if e.solution else np.nan, e.solution.iterations if e.solution else 0, False)
+            rows.append({"action": str(action), "horizon": prob.horizon, "cold_time_s": res["cold"][0], "warm_time_s": res["warm"][0],
+                         "cold_iterations": res["cold"][1], "warm_iterations": res["warm"][1],
+                         "cold_ok": res["cold"][2], "warm_ok": res["warm"][2]})
+            progress.update(task, advance=1)
+    both = [r for r in rows if r["cold_ok"] and r["warm_ok"]]
+    return {
+        "benchmark": "ocp", "domain": args.domain, "solver": args.solver, "noise": args.noise, "n_ocps": len(rows),
+        "cold_success_rate": float(np.mean([r["cold_ok"] for r in rows])) if rows else None,
+        "warm_success_rate": float(np.mean([r["warm_ok"] for r in rows])) if rows else None,
+        "median_cold_iterations": statistics.median([r["cold_iterations"] for r in both]) if both else None,
+        "median_warm_iterations": statistics.median([r["warm_iterations"] for r in both]) if both else None,
+        "total_cold_time_s": float(sum(r["cold_time_s"] for r in both)),
+        "total_warm_time_s": float(sum(r["warm_time_s"] for r in both)),
+        "time_ratio_cold_over_warm": float(sum(r["cold_time_s"] for r in both) / max(sum(r["warm_time_s"] for r in both), 1e-12)) if both else None,
+        "ocps": rows,
+    }
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="python -m tamp_ocp.bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("which", choices=["tamp", "ocp"])
+    parser.add_argument("--domain", default="pick2d")
+    parser.add_argument("--objects", type=int, nargs="+", default=[1, 2, 5])
+    parser.add_argument("--problems", type=int, default=20)
+    parser.add_argument("--solver", default="sqp", choices=["sqp", "ipopt"])
+    parser.add_argument("--seed-offset", type=int, default=100000)
+    parser.add_argument("--planner-timeout", type=float, default=30.0)
+    parser.add_argument("--noise", type=float, default=0.2)
+    parser.add_argument("--out", default=None)
+    args = parser.parse_args(argv)
+    t0 = time.perf_counter()
+    result = bench_tamp(args) if args.which == "tamp" else bench_ocp(args)
+    result["wall_time_s"] = time.perf_counter() - t0
+    out = args.out or f"bench_{args.which}.json"
+    write_json(out, result)
+    if args.which == "tamp":
+        for n, r in result["by_objects"].items():
+            print(f"{n} objects: success {r['success_rate']:.0%}, first action median {r['time_to_first_action_s']['median']}, "
+                  f"total median {r['total_time_s']['median']:.2f}s p90 {r['total_time_s']['p90']:.2f}s")
+    else:
+        print(f"{result['n_ocps']} OCPs: cold/warm time ratio {result['time_ratio_cold_over_warm']}, iterations "
+              f"{result['median_cold_iterations']} vs {result['median_warm_iterations']}")
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,95 @@
+"""pick2d in dm_control: scene, LIDAR against geometry, control, grasp physics, predicates, sampler, errors."""
+
+import numpy as np
+import pytest
+
+from tamp_ocp.domains import make_domain
+from tamp_ocp.domains.pick2d import Pick2DSim, observation, observation_slices, sample_problem
+from tamp_ocp.domains.pick2d.symbolic import at, handempty, holding, occupied, over
+from tamp_ocp.errors import ConfigError
+
+
+@pytest.fixture(scope="module")
+def sim1():
+    return Pick2DSim(1)
+
+
+def test_scene_has_robot_objects_targets_and_walls():
+    sim = Pick2DSim(3)
+    m = sim.physics.model
+    names = {m.id2name(i, "geom") for i in range(m.ngeom)}
+    assert {"obj0", "obj1", "obj2", "robot_body", "wall_left", "wall_top"} <= names
+    assert m.nsite == 8 and m.nu == 5
+    state = sim.reset(np.array([0.0, -3.0, 0.3]), np.array([[1.0, -5.0], [3.0, -5.0], [5.0, -6.0]]), np.array([0, 4, 7]))
+    assert np.allclose(state.objects, [[1.0, -5.0], [3.0, -5.0], [5.0, -6.0]])
+    assert np.allclose(state.robot[:3], [0.0, -3.0, 0.3]) and state.robot[3] == pytest.approx(0.55)
+
+
+def test_lidar_matches_the_geometry(sim1):
+    sim1.reset(np.array([0.0, 0.0, 0.0]), np.array([[3.0, 0.0]]), np.array([0]))
+    rays = sim1.lidar()
+    assert rays.shape == (39,)
+    assert rays[0] == pytest.approx(3.0 - 0.3, abs=1e-6)  # ray 0 along the heading hits the object's side
+    angles = sim1.lidar_angles
+    up = int(np.argmin(np.abs(angles - np.pi / 2)))
+    # top wall inner face at y = 3.5: a ray at angle a reaches it after 3.5 / sin(a)
+    assert rays[up] == pytest.approx(3.5 / np.sin(angles[up]), abs=1e-6)
+    sim1.reset(np.array([0.0, 0.0, np.pi]), np.array([[3.0, 0.0]]), np.array([0]))
+    assert sim1.lidar()[0] == pytest.approx(8.5, abs=1e-6)  # now facing the left wall at x = -8.5
+
+
+def test_velocity_control_moves_the_robot(sim1):
+    sim1.reset(np.array([0.0, -3.0, 0.0]), np.array([[5.0, -7.0]]), np.array([0]))
+    for _ in range(10):
+        sim1.step(np.array([1.0, -0.5, 0.2, -1.0]))
+    q = sim1.state().robot
+    assert q[0] == pytest.approx(1.0, abs=0.05) and q[1] == pytest.approx(-3.5, abs=0.05) and q[2] == pytest.approx(0.2, abs=0.02)
+
+
+def test_closed_gripper_carries_the_object_and_predicates_follow(sim1):
+    # object exactly at the grip site (0.75 ahead of the robot): close, then drive
+    state = sim1.reset(np.array([0.0, -5.0, 0.0]), np.array([[0.75, -5.0]]), np.array([3]))
+    assert handempty(state) and not holding(state, "obj0")
+    for _ in range(4):
+        sim1.step(np.array([0.0, 0.0, 0.0, 1.0]))
+    state = sim1.state()
+    assert holding(state, "obj0") and not handempty(state)
+    for _ in range(10):
+        sim1.step(np.array([0.0, 2.0, 0.5, 1.0]))
+    state = sim1.state()
+    assert holding(state, "obj0")
+    grip = state.robot[:2] + 0.75 * np.array([np.cos(state.robot[2]), np.sin(state.robot[2])])
+    assert np.linalg.norm(state.objects[0] - grip) < 0.1  # MuJoCo agrees with the planner's rigid-grasp model
+
+
+def test_at_over_occupied_on_states(sim1):
+    t = sim1.layout.targets[3]
+    state = sim1.reset(np.array([t[0], t[1] - 3.0, np.pi / 2]), np.array([t + [0.1, 0.0]]), np.array([3]))
+    assert at(state, "obj0", "targ3") and occupied(state, "targ3") and not occupied(state, "targ4")
+    assert not over(state, "obj0", "targ3")  # not held
+    state = sim1.reset(np.array([t[0], t[1] - 3.0, np.pi / 2]), np.array([t + [0.5, 0.0]]), np.array([3]))
+    assert not at(state, "obj0", "targ3")
+
+
+def test_sampler_spacing_targets_and_bad_counts():
+    for n in (1, 5):
+        p = sample_problem(n, 7)
+        pts = np.vstack([p.robot_q[:2], p.objects])
+        d = np.linalg.norm(pts[:, None] - pts[None], axis=-1) + 1e9 * np.eye(n + 1)
+        assert d.min() >= 2.0 and len(set(p.goal)) == n and np.all((p.objects[:, 1] >= -8) & (p.objects[:, 1] < -2))
+    for bad in (0, 6):
+        with pytest.raises(ConfigError, match="1, 2, 3, 4, 5"):
+            make_domain("pick2d", n_objects=bad)
+    with pytest.raises(ConfigError, match="pick2d"):
+        make_domain("pick3d")
+
+
+def test_observation_layout(sim1):
+    sim1.reset(np.array([0.0, -5.0, 0.0]), np.array([[2.0, -4.0]]), np.array([6]))
+    obs = observation(sim1.state(with_lidar=True))
+    sl = observation_slices(1)
+    assert obs.shape == (max(s.stop for s in sl.values()),)
+    assert obs[sl["goal"]].argmax() == 6
+    assert np.allclose(obs[sl["grip_to_obj"]], [2.0 - 0.75, 1.0], atol=1e-5)
+    assert np.allclose(obs[sl["obj_to_targ"]], sim1.layout.targets[6] - [2.0, -4.0], atol=1e-5)
+    assert len(obs[sl["lidar"]]) == 39
