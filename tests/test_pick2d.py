@@ -93,3 +93,10 @@ def test_observation_layout(sim1):
     assert np.allclose(obs[sl["grip_to_obj"]], [2.0 - 0.75, 1.0], atol=1e-5)
     assert np.allclose(obs[sl["obj_to_targ"]], sim1.layout.targets[6] - [2.0, -4.0], atol=1e-5)
     assert len(obs[sl["lidar"]]) == 39
+
+
+def test_headless_top_down_image():
+    sim = Pick2DSim(2, image_size=112)
+    sim.reset(np.array([0.0, -3.0, 0.5]), np.array([[2.0, -5.0], [-3.0, -6.0]]), np.array([1, 5]))
+    img = sim.render()
+    assert img.shape == (112, 112, 3) and img.dtype == np.uint8 and img.std() > 5

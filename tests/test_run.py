@@ -1,0 +1,32 @@
+"""run.py as a user runs it: bad input gets a named error listing the valid choices."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run(*overrides, tmp_path):
+    return subprocess.run([sys.executable, "run.py", f"hydra.run.dir={tmp_path}", *overrides], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.parametrize("override,expected", [
+    ("domain.n_objects=7", "1, 2, 3, 4, 5"),
+    ("mode=fly", "plan"),
+    ("domain.name=pick3d", "pick2d"),
+    ("planner.search=bfs", "lama-first"),
+    ("+ocp.options.trust=2", "trust_radius"),
+])
+def test_bad_config_values_name_the_valid_choices(override, expected, tmp_path):
+    r = run(override, tmp_path=tmp_path)
+    assert r.returncode == 2, r.stderr[-2000:]
+    assert "error:" in r.stderr and expected in r.stderr
+
+
+def test_unknown_config_group_option_lists_the_available_ones(tmp_path):
+    r = run("domain=pick3d", tmp_path=tmp_path)
+    assert r.returncode != 0 and "pick2d" in r.stderr
