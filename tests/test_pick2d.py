@@ -92,6 +92,7 @@ def test_observation_layout(sim1):
     assert obs[sl["goal"]].argmax() == 6
     assert np.allclose(obs[sl["grip_to_obj"]], [2.0 - 0.75, 1.0], atol=1e-5)
     assert np.allclose(obs[sl["obj_to_targ"]], sim1.layout.targets[6] - [2.0, -4.0], atol=1e-5)
+    assert np.allclose(obs[sl["grip_to_targ"]].reshape(8, 2), sim1.layout.targets - [0.75, -5.0], atol=1e-5)
     assert len(obs[sl["lidar"]]) == 39
 
 

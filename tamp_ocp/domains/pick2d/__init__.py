@@ -123,6 +123,30 @@ class Pick2DDomain:
         d = self.observation_size
         return (np.array(obs, dtype=np.float32).reshape(-1, d), np.array(us).reshape(-1, 4), np.array(qs))
 
+    # -- learning ----------------------------------------------------------------------------------
+    ACTIONS = ("moveto_and_grasp", "transfer", "place_and_retreat")
+
+    def policy_spec(self) -> dict:
+        """Plain-data description for :class:`tamp_ocp.policy.PolicySpec`: heads (action 3, object n, target 8),
+        which heads each action uses, and stage 1 as affine selections of the observation."""
+        sl = observation_slices(self.n_objects)
+        g_obj, g_targ = sl["grip_to_obj"].start, sl["grip_to_targ"].start
+        to_object = ((1.0, g_obj, "object", 2),)
+        object_to_target = ((1.0, g_targ, "target", 2), (-1.0, g_obj, "object", 2))
+        return {"obs_dim": self.observation_size, "control_dim": 4, "actions": self.ACTIONS,
+                "heads": {"action": 3, "object": self.n_objects, "target": N_TARGETS},
+                "uses": {"moveto_and_grasp": ("object",), "transfer": ("object", "target"), "place_and_retreat": ("object", "target")},
+                "selection": {"moveto_and_grasp": to_object, "transfer": object_to_target, "place_and_retreat": object_to_target}}
+
+    def action_labels(self, action: str) -> dict[str, int]:
+        """'transfer(obj1, targ4)' → {'action': 1, 'object': 1, 'target': 4} (unused heads get 0)."""
+        name, args = action.rstrip(")").split("(")
+        args = [a.strip() for a in args.split(",") if a.strip()]
+        labels = {"action": self.ACTIONS.index(name), "object": 0, "target": 0}
+        for a in args:
+            labels["object" if a.startswith("obj") else "target"] = int(a[3:] if a.startswith("obj") else a[4:])
+        return labels
+
     def success(self, state: Pick2DState) -> bool:
         """Every object within its radius of its target: ‖p_obj − p_targ‖₂ ≤ r_obj."""
         return bool(np.all(np.linalg.norm(state.objects - state.targets[state.goal], axis=1) <= self.layout.object_radius))

@@ -3,12 +3,14 @@
 ``goal``        (n·8)  one-hot target of each object
 ``grip_to_obj`` (n·2)  world-frame displacement from the grip site to each object (m)
 ``obj_to_targ`` (n·2)  world-frame displacement from each object to its goal target (m)
+``grip_to_targ`` (8·2) world-frame displacement from the grip site to every target (m)
 ``heading``     (2)    cos, sin of the robot yaw (the displacements are in the world frame)
 ``gripper``     (1)    finger half-opening (m)
 ``velocity``    (3)    robot x, y velocity (m/s) and yaw rate (rad/s)
 ``lidar``       (39)   ray distances (m)
 
-Stage 1 of a motion policy can select e.g. ``grip_to_obj[i]`` exactly (an affine selection).
+Stage 1 of a motion policy can select e.g. ``grip_to_obj[i]``, or object i → target j as
+``grip_to_targ[j] − grip_to_obj[i]``, exactly (an affine selection).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from tamp_ocp.domains.pick2d.sim import Pick2DState
 
 
 def observation_slices(n_objects: int, lidar_rays: int = 39) -> dict[str, slice]:
-    sizes = [("goal", n_objects * N_TARGETS), ("grip_to_obj", 2 * n_objects), ("obj_to_targ", 2 * n_objects),
+    sizes = [("goal", n_objects * N_TARGETS), ("grip_to_obj", 2 * n_objects), ("obj_to_targ", 2 * n_objects), ("grip_to_targ", 2 * N_TARGETS),
              ("heading", 2), ("gripper", 1), ("velocity", 3), ("lidar", lidar_rays)]
     out, start = {}, 0
     for name, size in sizes:
@@ -38,4 +40,5 @@ def observation(state: Pick2DState) -> np.ndarray:
     x, y, yaw = state.robot[:3]
     grip = np.array([x, y]) + state.layout.robot.grip_offset * np.array([np.cos(yaw), np.sin(yaw)])
     return np.concatenate([goal.ravel(), (state.objects - grip).ravel(), (state.targets[state.goal] - state.objects).ravel(),
+                           (state.targets - grip).ravel(),
                            [np.cos(yaw), np.sin(yaw)], state.robot[3:4], state.robot_velocity, state.lidar]).astype(np.float32)

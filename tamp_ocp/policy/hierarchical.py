@@ -1,0 +1,62 @@
+"""Key-addressed policies (TensorDictModule) and the hierarchy as one TensorDictSequential a TorchRL collector
+can run.
+
+Keys: the task policy reads ``"observation"`` and writes ``("plan", "<head>_logits")``; the choice module
+writes ``("plan", "<head>")`` (argmax, or a sample at temperature λ); stage 1 writes ``("plan", "params")``;
+stage 2 writes ``"action"`` (the controls, TorchRL's key).
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torch import nn
+
+from tamp_ocp.policy.networks import AffineSelection, FlatPolicyNet, MotionPolicyNet, TaskPolicyNet
+from tamp_ocp.policy.spec import PolicySpec
+
+
+class Choose(nn.Module):
+    """Logits → indices: argmax when ``temperature`` is 0, else a sample from softmax(logits / temperature)."""
+
+    def __init__(self, temperature: float = 0.0):
+        super().__init__()
+        self.temperature = temperature
+
+    def forward(self, *logits: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        if self.temperature <= 0:
+            return tuple(lg.argmax(-1) for lg in logits)
+        return tuple(torch.distributions.Categorical(logits=lg / self.temperature).sample() for lg in logits)
+
+
+class _Stage1(nn.Module):
+    def __init__(self, spec: PolicySpec):
+        super().__init__()
+        self.spec, self.select = spec, AffineSelection(spec)
+
+    def forward(self, observation, *choices):
+        return self.select(observation, dict(zip(self.spec.heads, choices)))
+
+
+def task_policy(spec: PolicySpec, net: TaskPolicyNet) -> TensorDictModule:
+    return TensorDictModule(net, in_keys=["observation"], out_keys=[("plan", f"{h}_logits") for h in spec.heads])
+
+
+def choice_module(spec: PolicySpec, temperature: float = 0.0) -> TensorDictModule:
+    return TensorDictModule(Choose(temperature), in_keys=[("plan", f"{h}_logits") for h in spec.heads],
+                            out_keys=[("plan", h) for h in spec.heads])
+
+
+def motion_policy(spec: PolicySpec, net: MotionPolicyNet) -> TensorDictSequential:
+    """Stage 1 + stage 2, reading the chosen ``("plan", head)`` indices."""
+    stage1 = TensorDictModule(_Stage1(spec), in_keys=["observation"] + [("plan", h) for h in spec.heads], out_keys=[("plan", "params")])
+    stage2 = TensorDictModule(net, in_keys=["observation", ("plan", "action"), ("plan", "params")], out_keys=["action"])
+    return TensorDictSequential(stage1, stage2)
+
+
+def hierarchical_policy(spec: PolicySpec, task_net: TaskPolicyNet, motion_net: MotionPolicyNet, temperature: float = 0.0) -> TensorDictSequential:
+    return TensorDictSequential(task_policy(spec, task_net), choice_module(spec, temperature), motion_policy(spec, motion_net))
+
+
+def flat_policy(net: FlatPolicyNet) -> TensorDictModule:
+    return TensorDictModule(net, in_keys=["observation"], out_keys=["action"])

@@ -1,0 +1,83 @@
+"""Task, motion and flat policies as torch modules, with the sizes of the report's Appendix A as defaults
+(2 hidden layers, ReLU; task heads are logits of softmax heads)."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from tamp_ocp.policy.spec import PolicySpec
+
+
+def mlp(inp: int, out: int, hidden: tuple[int, ...] = (96, 96)) -> nn.Sequential:
+    layers, d = [], inp
+    for h in hidden:
+        layers += [nn.Linear(d, h), nn.ReLU()]
+        d = h
+    layers.append(nn.Linear(d, out))
+    return nn.Sequential(*layers)
+
+
+class TaskPolicyNet(nn.Module):
+    """observation (B, obs_dim) → one logits tensor per head (B, n_choices)."""
+
+    def __init__(self, spec: PolicySpec, hidden: tuple[int, ...] = (96, 96)):
+        super().__init__()
+        self.spec = spec
+        self.body = mlp(spec.obs_dim, sum(spec.heads.values()), hidden)
+
+    def forward(self, observation: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        return tuple(torch.split(self.body(observation), list(self.spec.heads.values()), dim=-1))
+
+
+class AffineSelection(nn.Module):
+    """Stage 1 for state observations: the continuous parameters of the chosen action, an exact affine
+    selection of the observation (B, param_dim). No weights."""
+
+    def __init__(self, spec: PolicySpec):
+        super().__init__()
+        self.spec = spec
+
+    def forward(self, observation: torch.Tensor, choices: dict[str, torch.Tensor]) -> torch.Tensor:
+        out = observation.new_zeros(observation.shape[:-1] + (self.spec.param_dim,))
+        action = choices["action"]
+        for a, name in enumerate(self.spec.actions):
+            mask = (action == a).unsqueeze(-1)
+            value = observation.new_zeros(out.shape)
+            for term in self.spec.selection.get(name, ()):
+                start = term.offset + term.width * choices[term.index_head]
+                idx = start.unsqueeze(-1) + torch.arange(term.width, device=observation.device)
+                value = value + term.coef * torch.gather(observation, -1, idx)
+            out = torch.where(mask, value, out)
+        return out
+
+
+class MotionPolicyNet(nn.Module):
+    """Stage 2: (observation, one-hot action, stage-1 parameters) → controls (B, control_dim), either one network
+    conditioned on the action or one network per action (``separate=True``)."""
+
+    def __init__(self, spec: PolicySpec, hidden: tuple[int, ...] = (64, 64), separate: bool = False):
+        super().__init__()
+        self.spec, self.separate = spec, separate
+        n_act = spec.heads["action"]
+        inp = spec.obs_dim + n_act + spec.param_dim
+        self.nets = nn.ModuleList([mlp(inp, spec.control_dim, hidden) for _ in range(n_act if separate else 1)])
+
+    def forward(self, observation: torch.Tensor, action: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
+        onehot = nn.functional.one_hot(action.long(), self.spec.heads["action"]).to(observation.dtype)
+        x = torch.cat([observation, onehot, params], dim=-1)
+        if not self.separate:
+            return self.nets[0](x)
+        outs = torch.stack([net(x) for net in self.nets], dim=-2)  # (B, n_act, control_dim)
+        return torch.gather(outs, -2, action.long().view(*action.shape, 1, 1).expand(*action.shape, 1, outs.shape[-1])).squeeze(-2)
+
+
+class FlatPolicyNet(nn.Module):
+    """The flat baseline: observation (goal included) → controls."""
+
+    def __init__(self, spec: PolicySpec, hidden: tuple[int, ...] = (96, 96)):
+        super().__init__()
+        self.net = mlp(spec.obs_dim, spec.control_dim, hidden)
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        return self.net(observation)

@@ -1,0 +1,36 @@
+"""What a policy needs to know about a domain, as plain data (no simulator import): the observation size,
+the task heads, which heads each action uses, and the stage-1 affine selection of each action.
+
+A selection term ``(coef, offset, index_head, width)`` adds ``coef · obs[offset + width·choice : … + width]``
+where ``choice`` is the index chosen by head ``index_head``; e.g. object i → target j in pick2d is
+``grip_to_targ[j] − grip_to_obj[i]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class SelectionTerm:
+    coef: float
+    offset: int
+    index_head: str
+    width: int
+
+
+@dataclass
+class PolicySpec:
+    obs_dim: int
+    control_dim: int
+    actions: tuple[str, ...]  # names, in the order of the "action" head
+    heads: dict[str, int]  # head name -> number of choices; "action" first
+    uses: dict[str, tuple[str, ...]]  # action -> parameter heads it uses
+    selection: dict[str, tuple[SelectionTerm, ...]] = field(default_factory=dict)
+    param_dim: int = 2
+
+    def __post_init__(self):
+        self.selection = {a: tuple(t if isinstance(t, SelectionTerm) else SelectionTerm(*t) for t in terms)
+                          for a, terms in self.selection.items()}
+        if next(iter(self.heads)) != "action" or self.heads["action"] != len(self.actions):
+            raise ValueError("heads must start with 'action', sized like actions")

@@ -1,0 +1,73 @@
+"""Policies: losses, stage-1 selection vs a hand computation, negatives lower the rejected choice, the hierarchy
+as one TensorDictSequential."""
+
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+
+from tamp_ocp.domains import make_domain
+from tamp_ocp.domains.pick2d import observation_slices
+from tamp_ocp.policy import (AffineSelection, FlatPolicyNet, MotionPolicyNet, PolicySpec, TaskPolicyNet, flat_policy,
+                             hierarchical_policy, log_likelihood, motion_loss, negative_loss, task_loss)
+
+DOMAIN = make_domain("pick2d", n_objects=2)
+SPEC = PolicySpec(**DOMAIN.policy_spec())
+
+
+def batch(n=5, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    return torch.randn(n, SPEC.obs_dim, generator=g)
+
+
+def test_stage1_is_the_exact_selection():
+    obs = batch(3)
+    sl = observation_slices(2)
+    choices = {"action": torch.tensor([0, 1, 2]), "object": torch.tensor([1, 0, 1]), "target": torch.tensor([3, 5, 7])}
+    out = AffineSelection(SPEC)(obs, choices)
+    o = obs.numpy()
+    grip_to_obj = o[:, sl["grip_to_obj"]].reshape(3, 2, 2)
+    grip_to_targ = o[:, sl["grip_to_targ"]].reshape(3, 8, 2)
+    expected = np.stack([grip_to_obj[0, 1], grip_to_targ[1, 5] - grip_to_obj[1, 0], grip_to_targ[2, 7] - grip_to_obj[2, 1]])
+    assert np.allclose(out.numpy(), expected, atol=1e-6)
+
+
+def test_task_loss_sums_cross_entropy_over_used_heads():
+    net = TaskPolicyNet(SPEC)
+    obs = batch(2)
+    labels = {"action": torch.tensor([0, 1]), "object": torch.tensor([1, 0]), "target": torch.tensor([4, 2])}
+    logits = net(obs)
+    ce = [torch.nn.functional.cross_entropy(lg, labels[h], reduction="none") for h, lg in zip(SPEC.heads, logits)]
+    # sample 0 is a grasp: its target head is masked out
+    expected = ((ce[0][0] + ce[1][0]) + (ce[0][1] + ce[1][1] + ce[2][1])) / 2
+    assert task_loss(SPEC, logits, labels).item() == pytest.approx(expected.item(), rel=1e-6)
+    assert motion_loss(torch.ones(3, 4), torch.zeros(3, 4)).item() == pytest.approx(1.0)
+
+
+def test_negative_examples_lower_the_rejected_choice():
+    torch.manual_seed(0)
+    net = TaskPolicyNet(SPEC)
+    obs = batch(8)
+    rejected = {"action": torch.full((8,), 1), "object": torch.zeros(8, dtype=torch.long), "target": torch.full((8,), 3)}
+    before = log_likelihood(SPEC, net(obs), rejected).exp().mean().item()
+    opt = torch.optim.Adam(net.parameters(), lr=1e-2)
+    for _ in range(20):
+        opt.zero_grad()
+        negative_loss(SPEC, net(obs), rejected).backward()
+        opt.step()
+    after = log_likelihood(SPEC, net(obs), rejected).exp().mean().item()
+    assert after < 0.5 * before
+
+
+@pytest.mark.parametrize("separate", [False, True])
+def test_hierarchy_runs_as_one_tensordict_sequential(separate):
+    policy = hierarchical_policy(SPEC, TaskPolicyNet(SPEC), MotionPolicyNet(SPEC, separate=separate))
+    td = policy(TensorDict({"observation": batch(4)}, batch_size=[4]))
+    assert td["action"].shape == (4, 4) and td["plan", "params"].shape == (4, 2)
+    assert td["plan", "object"].max() < 2 and td["plan", "target"].max() < 8
+    assert flat_policy(FlatPolicyNet(SPEC))(TensorDict({"observation": batch(4)}, batch_size=[4]))["action"].shape == (4, 4)
+
+
+def test_action_labels_from_plan_text():
+    assert DOMAIN.action_labels("transfer(obj1, targ4)") == {"action": 1, "object": 1, "target": 4}
+    assert DOMAIN.action_labels("moveto_and_grasp(obj0)")["action"] == 0
