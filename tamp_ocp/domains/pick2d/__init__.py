@@ -59,6 +59,10 @@ class Pick2DDomain:
     def observe(self, sim: Pick2DSim) -> np.ndarray:
         return observation(sim.state(with_lidar=True))
 
+    def observe_state(self, state: Pick2DState) -> np.ndarray:
+        """Observation (obs_dim,) of a state read with LIDAR."""
+        return observation(state)
+
     # -- symbolic -------------------------------------------------------------------------------------
     def objects(self) -> dict[str, str]:
         return {**{f"obj{i}": "obj" for i in range(self.n_objects)}, **{f"targ{j}": "targ" for j in range(N_TARGETS)}}
