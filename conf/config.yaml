@@ -4,12 +4,31 @@ defaults:
   - domain: pick2d
   - planner: fast_downward
   - ocp: sqp
+  - feedback: none
+  - policy: hierarchical
+  - runtime: inline
   - _self_
 
-mode: plan          # plan: solve one problem with the TAMP expert, execute it, write result.json
+mode: plan          # plan: one problem with the TAMP expert | train: the learning loop | eval: a checkpoint alone
 seed: 0             # problem seed
 tamp:
   max_replans: 5    # replans after failed refinements before giving up
+
+budget:
+  minutes: 1.0      # wall-clock training budget (mode=train)
+  iterations: null  # or a number of round-robin iterations
+train:
+  steps_per_iteration: 20   # gradient steps per trainer per iteration
+  batch_size: 128
+  p_new: 0.5                # probability of a new problem rather than one from Q_task
+  deviation_weight: 0.1     # weight of ||tau - tau_hat||_A^2 when feedback uses the motion policy
+  checkpoint_every_s: 60
+resume: null        # RUN_DIR of a killed run to continue
+checkpoint: null    # mode=eval: a run directory or its checkpoint.pt
+eval:
+  problems: 20
+  max_steps: 300
+  seed_offset: 1000000   # held-out problem seeds
 
 hydra:
   run:

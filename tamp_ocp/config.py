@@ -10,7 +10,9 @@ from tamp_ocp.ocp import SOLVERS, IpoptOptions, SqpOptions
 from tamp_ocp.task import make_planner
 from tamp_ocp.tamp import TampExpert
 
-MODES = ("plan",)
+MODES = ("plan", "train", "eval")
+FEEDBACK = ("none", "motion")  # "task" and "full" need the structured-rollout worker (not built yet)
+POLICIES = ("hierarchical", "flat")
 
 
 def _plain(cfg) -> dict:
@@ -52,3 +54,21 @@ def check_mode(mode: str) -> str:
     if mode not in MODES:
         raise ConfigError("mode", mode, MODES)
     return mode
+
+
+def build_runtime(cfg: Any, domain, expert, out_dir):
+    """The training runtime of ``cfg.runtime`` (inline only, for now)."""
+    from tamp_ocp.runtime import RUNTIMES, InlineRuntime
+
+    cfg = _plain(cfg)
+    if cfg["runtime"]["name"] not in RUNTIMES:
+        raise ConfigError("runtime", cfg["runtime"]["name"], RUNTIMES)
+    if cfg["feedback"]["name"] not in FEEDBACK:
+        raise ConfigError("feedback", cfg["feedback"]["name"], FEEDBACK, hint="task/full feedback needs structured rollouts, not built yet")
+    if cfg["policy"]["name"] not in POLICIES:
+        raise ConfigError("policy", cfg["policy"]["name"], POLICIES)
+    t = cfg["train"]
+    return InlineRuntime(domain, expert, out_dir, policy=cfg["policy"]["name"], feedback=cfg["feedback"]["name"], seed=int(cfg["seed"]),
+                         train_steps=int(t["steps_per_iteration"]), batch_size=int(t["batch_size"]), p_new=float(t["p_new"]),
+                         checkpoint_every_s=float(t["checkpoint_every_s"]), deviation_weight=float(t["deviation_weight"]),
+                         separate_motion_nets=bool(cfg["policy"].get("separate_motion_nets", False)))

@@ -30,7 +30,7 @@ class PolicySpec:
     param_dim: int = 2
 
     def __post_init__(self):
-        self.selection = {a: tuple(t if isinstance(t, SelectionTerm) else SelectionTerm(*t) for t in terms)
+        self.selection = {a: tuple(t if isinstance(t, SelectionTerm) else SelectionTerm(**t) if isinstance(t, dict) else SelectionTerm(*t) for t in terms)
                           for a, terms in self.selection.items()}
         if next(iter(self.heads)) != "action" or self.heads["action"] != len(self.actions):
             raise ValueError("heads must start with 'action', sized like actions")

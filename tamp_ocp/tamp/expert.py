@@ -36,6 +36,7 @@ class ActionRecord:
     observations: np.ndarray | None = None
     controls: np.ndarray | None = None
     failed: list[str] = field(default_factory=list)
+    start_time: float | None = None  # perf_counter when execution began
 
 
 @dataclass
@@ -95,16 +96,14 @@ class TampExpert:
                 planning_s += time.perf_counter() - tp
                 return self._result(False, "planning_failed", plan_log, records, replans, first_action_s, t0, planning_s, trajectory, state, str(e))
             plan_log = [str(a) for a in plan]
-            failed = False
-            for action in plan:
-                ok, state, error = self._refine_and_execute(sim, action, state, records, trajectory)
-                if first_action_s is None and records and records[-1].status != "infeasible":
-                    first_action_s = records[-1].start_time - t0  # type: ignore[attr-defined]
-                if not ok:
-                    facts |= self.domain.failure_facts(action, state, error)
-                    message = f"{action}: {error if error else 'post-conditions failed: ' + ', '.join(records[-1].failed)}"
-                    failed = True
-                    break
+            ok, state, failed_action, error = self.refine_plan(sim, state, plan, records, trajectory)
+            if first_action_s is None:
+                started = [r.start_time for r in records if r.start_time is not None]
+                first_action_s = started[0] - t0 if started else None
+            failed = not ok
+            if failed:
+                facts |= self.domain.failure_facts(failed_action, state, error)
+                message = f"{failed_action}: {error if error else 'post-conditions failed: ' + ', '.join(records[-1].failed)}"
             if not failed:
                 success = self.domain.success(state)
                 return self._result(success, "success" if success else "goal_not_reached", plan_log, records, replans, first_action_s, t0, planning_s, trajectory, state, message)
@@ -112,6 +111,17 @@ class TampExpert:
             if replans > self.max_replans:
                 return self._result(False, "gave_up", plan_log, records, replans - 1, first_action_s, t0, planning_s, trajectory, state,
                                     f"gave up after {self.max_replans} replans; last failure: {message}")
+
+    def refine_plan(self, sim, state, plan, records: list, trajectory: list):
+        """Refine and execute ``plan`` action by action from ``state`` (Algorithm 3's inner loop).
+
+        Returns (all succeeded, state after the last executed action, the failed action or None, its
+        OcpInfeasible or None). ``records`` and ``trajectory`` are appended to."""
+        for action in plan:
+            ok, state, error = self._refine_and_execute(sim, action, state, records, trajectory)
+            if not ok:
+                return False, state, action, error
+        return True, state, None, None
 
     def _solve(self, action: GroundAction, state, prob, init):
         """Solve from ``init``; on failure retry from the domain's further guesses. Returns (solution or
@@ -145,7 +155,7 @@ class TampExpert:
         failed = self.domain.failed_post(action, new_state)
         rec = ActionRecord(str(action), spent, sol.iterations, prob.horizon, not failed, "executed" if not failed else "post_failed",
                            obs if not failed else None, us if not failed else None, [str(l) for l in failed])
-        rec.start_time = start  # type: ignore[attr-defined]
+        rec.start_time = start
         records.append(rec)
         return not failed, new_state, None
 

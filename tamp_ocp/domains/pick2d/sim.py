@@ -144,6 +144,17 @@ class Pick2DSim:
         return Pick2DState(robot, vel, objects, self.goal.copy(), self.layout.targets, self.layout,
                            self.lidar() if with_lidar else None)
 
+    def snapshot(self):
+        """Everything needed to come back to this instant (for policy rollouts that must not count)."""
+        return self.physics.get_state().copy(), self.physics.data.ctrl.copy(), self.goal.copy()
+
+    def restore(self, snapshot) -> None:
+        physics_state, ctrl, goal = snapshot
+        self.physics.set_state(physics_state)
+        self.physics.data.ctrl[:] = ctrl
+        self.goal = goal.copy()
+        self.physics.forward()
+
     def gripper_target(self, command: float) -> float:
         """Finger half-opening (m) for a gripper command in [−1 open, 1 closed]."""
         p = self.layout.robot

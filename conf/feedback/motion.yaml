@@ -1,0 +1,3 @@
+name: motion
+motion_init: true
+structured_rollouts: false

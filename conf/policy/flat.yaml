@@ -1,0 +1,2 @@
+name: flat
+separate_motion_nets: false

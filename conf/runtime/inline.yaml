@@ -1,0 +1,1 @@
+name: inline        # every worker in one process, round-robin

@@ -1,0 +1,84 @@
+"""The datasets D_task, D_motion and D_neg: TorchRL replay buffers, one per source, saved to disk so a run
+survives a restart.
+
+Each row is a TensorDict. Rows carry a ``source`` (e.g. ``optimal`` — from the planner, ``rollout`` — from
+structured rollouts, ``negative``); :meth:`Dataset.sample` draws from the sources in the configured mix
+(the authors' per-source sampling), renormalised over the sources that have rows.
+
+:meth:`Dataset.save` writes ``<dir>/<name>/<source>/`` with ``ReplayBuffer.dumps`` into a temporary folder and
+swaps it in, so a kill during a save leaves the previous copy readable; :meth:`Dataset.load` restores it.
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+from torchrl.data import LazyTensorStorage, ReplayBuffer
+
+logging.getLogger("torchrl").setLevel(logging.WARNING)
+
+
+class Dataset:
+    def __init__(self, name: str, capacity: int = 200_000, mix: dict[str, float] | None = None, seed: int = 0):
+        self.name, self.capacity = name, int(capacity)
+        self.mix = dict(mix or {"optimal": 1.0})
+        self.buffers: dict[str, ReplayBuffer] = {}
+        self._rng = np.random.default_rng(seed)
+
+    def _buffer(self, source: str) -> ReplayBuffer:
+        if source not in self.buffers:
+            self.buffers[source] = ReplayBuffer(storage=LazyTensorStorage(self.capacity))
+        return self.buffers[source]
+
+    def extend(self, rows: TensorDict, source: str = "optimal") -> None:
+        if rows.batch_size[0] > 0:
+            self._buffer(source).extend(rows)
+
+    def __len__(self) -> int:
+        return sum(len(b) for b in self.buffers.values())
+
+    def sizes(self) -> dict[str, int]:
+        return {s: len(b) for s, b in self.buffers.items()}
+
+    def sample(self, batch_size: int) -> TensorDict:
+        """``batch_size`` rows split over the sources by the mix (sources without rows are skipped)."""
+        live = [s for s, b in self.buffers.items() if len(b) and self.mix.get(s, 0.0) > 0]
+        if not live:
+            raise ValueError(f"dataset {self.name} has no rows to sample from sources {sorted(self.mix)}")
+        w = np.array([self.mix[s] for s in live], float)
+        counts = self._rng.multinomial(batch_size, w / w.sum())
+        parts = [self.buffers[s].sample(int(c)) for s, c in zip(live, counts) if c > 0]
+        return torch.cat(parts, 0)
+
+    def save(self, directory: str | Path) -> Path:
+        target = Path(directory) / self.name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{self.name}."))
+        for source, buf in self.buffers.items():
+            if len(buf):
+                buf.dumps(tmp / source)
+        old = target.with_name(f".{self.name}.old")
+        if old.exists():
+            shutil.rmtree(old)
+        if target.exists():
+            target.rename(old)
+        tmp.rename(target)
+        if old.exists():
+            shutil.rmtree(old)
+        return target
+
+    def load(self, directory: str | Path) -> "Dataset":
+        target = Path(directory) / self.name
+        if not target.exists() and target.with_name(f".{self.name}.old").exists():
+            target = target.with_name(f".{self.name}.old")  # killed between the two renames of save()
+        if not target.exists():
+            raise FileNotFoundError(f"no saved dataset {self.name} under {directory}")
+        for src in sorted(p for p in target.iterdir() if p.is_dir()):
+            self._buffer(src.name).loads(src)
+        return self

@@ -1,0 +1,144 @@
+"""``runtime=inline``: every worker in one process, round-robin, reproducible for a seed.
+
+One iteration = TaskPlanner.step → MotionPlanner.step → each PolicyTrainer takes ``train_steps`` gradient
+steps → the motion planner receives the motion trainer's weights (a copy, as Ray would broadcast them).
+Every ``checkpoint_every_s`` the datasets are saved, then ``checkpoint.pt`` is written atomically; a killed
+run resumes from it with ``resume=RUN_DIR`` and loses no dataset row written before that checkpoint.
+Metrics go to ``metrics.csv`` and TensorBoard (``tb/``).
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import io
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import torch
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+from tamp_ocp.data import Dataset
+from tamp_ocp.io import atomic_write_bytes
+from tamp_ocp.policy import PolicySpec
+from tamp_ocp.workers import MotionPlanner, PolicyTrainer, PriorityQueue, ProblemSampler, TaskPlanner
+
+CHECKPOINT = "checkpoint.pt"
+
+
+class InlineRuntime:
+    def __init__(self, domain, expert, out_dir: str | Path, policy: str = "hierarchical", feedback: str = "none",
+                 seed: int = 0, train_steps: int = 20, batch_size: int = 128, p_new: float = 0.5,
+                 checkpoint_every_s: float = 60.0, deviation_weight: float = 0.1, separate_motion_nets: bool = False):
+        self.domain, self.out_dir = domain, Path(out_dir)
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        self.policy, self.feedback, self.train_steps, self.checkpoint_every_s = policy, feedback, train_steps, checkpoint_every_s
+        self.spec = PolicySpec(**domain.policy_spec())
+        self.q_task, self.q_motion = PriorityQueue("Q_task"), PriorityQueue("Q_motion")
+        self.d_task, self.d_motion, self.d_neg = Dataset("D_task", seed=seed), Dataset("D_motion", seed=seed + 1), Dataset("D_neg", mix={"negative": 1.0}, seed=seed + 2)
+        self.sampler = ProblemSampler(domain, self.q_task, p_new=p_new, seed=seed)
+        self.task_planner = TaskPlanner(domain, expert.planner, self.sampler, self.q_motion)
+        if policy == "hierarchical":
+            self.trainers = {"task": PolicyTrainer("task", self.spec, self.d_task, self.d_neg, batch_size=batch_size, seed=seed),
+                             "motion": PolicyTrainer("motion", self.spec, self.d_motion, batch_size=batch_size, separate=separate_motion_nets, seed=seed)}
+        else:
+            self.trainers = {"flat": PolicyTrainer("flat", self.spec, self.d_motion, batch_size=batch_size, seed=seed)}
+        use_policy = feedback in ("motion", "full") and policy == "hierarchical"
+        self.motion_planner = MotionPlanner(domain, expert, self.q_motion, self.q_task, self.d_motion, self.d_task,
+                                            use_policy=use_policy, deviation_weight=deviation_weight)
+        self.iteration, self.elapsed_s = 0, 0.0
+        self._tb = None
+
+    # -- weights ---------------------------------------------------------------------------------------
+    def _broadcast(self) -> None:
+        if "motion" in self.trainers and self.motion_planner.use_policy and self.trainers["motion"].steps > 0:
+            t = self.trainers["motion"]
+            copy_net = copy.deepcopy(t.net)
+            copy_net.load_state_dict(t.weights())
+            stage1 = t.stage1
+            self.motion_planner.motion_policy = lambda obs, labels: copy_net(obs, labels["action"], stage1(obs, labels))
+
+    # -- checkpoints -----------------------------------------------------------------------------------
+    def checkpoint(self) -> Path:
+        for d in (self.d_task, self.d_motion, self.d_neg):
+            d.save(self.out_dir / "datasets")
+        state = {"iteration": self.iteration, "elapsed_s": self.elapsed_s, "policy": self.policy, "feedback": self.feedback,
+                 "spec": asdict(self.spec), "stats": asdict(self.motion_planner.stats),
+                 "trainers": {k: {"net": t.net.state_dict(), "optimizer": t.optimizer.state_dict(), "version": t.version, "steps": t.steps}
+                              for k, t in self.trainers.items()},
+                 "q_task": list(self.q_task._heap), "sampler_rng": self.sampler.rng.bit_generator.state}
+        buf = io.BytesIO()
+        torch.save(state, buf)
+        return atomic_write_bytes(self.out_dir / CHECKPOINT, buf.getvalue())
+
+    def resume(self, run_dir: str | Path) -> None:
+        run_dir = Path(run_dir)
+        state = torch.load(run_dir / CHECKPOINT, weights_only=False)
+        for d in (self.d_task, self.d_motion, self.d_neg):
+            if (run_dir / "datasets" / d.name).exists() or (run_dir / "datasets" / f".{d.name}.old").exists():
+                d.load(run_dir / "datasets")
+        for k, t in self.trainers.items():
+            t.net.load_state_dict(state["trainers"][k]["net"])
+            t.optimizer.load_state_dict(state["trainers"][k]["optimizer"])
+            t.version, t.steps = state["trainers"][k]["version"], state["trainers"][k]["steps"]
+        for key, value in state["stats"].items():
+            setattr(self.motion_planner.stats, key, value)
+        self.q_task._heap = list(state["q_task"])
+        self.sampler.rng.bit_generator.state = state["sampler_rng"]
+        self.iteration, self.elapsed_s = state["iteration"], state["elapsed_s"]
+        self._broadcast()
+
+    # -- metrics ---------------------------------------------------------------------------------------
+    def metrics(self) -> dict:
+        s = self.motion_planner.stats
+        row = {"iteration": self.iteration, "elapsed_s": round(self.elapsed_s, 2), "D_task": len(self.d_task),
+               "D_motion": len(self.d_motion), "D_neg": len(self.d_neg), "plans_done": s.plans_done, "plans_failed": s.plans_failed,
+               "refine_s_per_step": s.time_per_supervised_step, "Q_task": len(self.q_task)}
+        row.update({f"loss_{k}": t.last_loss for k, t in self.trainers.items()})
+        return row
+
+    def _log(self, row: dict) -> None:
+        path = self.out_dir / "metrics.csv"
+        new = not path.exists()
+        with open(path, "a", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(row))
+            if new:
+                w.writeheader()
+            w.writerow(row)
+        if self._tb is None:
+            from torch.utils.tensorboard import SummaryWriter
+
+            self._tb = SummaryWriter(str(self.out_dir / "tb"))
+        for k, v in row.items():
+            if k != "iteration":
+                self._tb.add_scalar(k, v, self.iteration)
+
+    # -- the loop --------------------------------------------------------------------------------------
+    def run(self, budget_s: float | None = None, max_iterations: int | None = None, progress: bool = True) -> dict:
+        start, last_ckpt = time.perf_counter() - self.elapsed_s, time.perf_counter()
+        cols = [TextColumn("[bold]train"), BarColumn(), TextColumn("{task.description}"), TimeElapsedColumn()]
+        with Progress(*cols, disable=not progress) as bar:
+            task = bar.add_task("", total=budget_s or max_iterations)
+            while True:
+                self.elapsed_s = time.perf_counter() - start
+                if (budget_s is not None and self.elapsed_s >= budget_s) or (max_iterations is not None and self.iteration >= max_iterations):
+                    break
+                self.task_planner.step()
+                self.motion_planner.step()
+                for t in self.trainers.values():
+                    t.step(self.train_steps)
+                self._broadcast()
+                self.iteration += 1
+                row = self.metrics()
+                self._log(row)
+                bar.update(task, completed=self.elapsed_s if budget_s else self.iteration,
+                           description=f"it {self.iteration} D_motion {row['D_motion']} D_task {row['D_task']} "
+                                       f"refine {row['refine_s_per_step'] * 1000:.0f} ms/step")
+                if time.perf_counter() - last_ckpt >= self.checkpoint_every_s:
+                    self.checkpoint()
+                    last_ckpt = time.perf_counter()
+        self.checkpoint()
+        if self._tb is not None:
+            self._tb.close()
+        return self.metrics()

@@ -1,0 +1,164 @@
+"""The planning workers of the report: ProblemSampler (P_prob + Q_task), TaskPlanner (Algorithm 2) and
+MotionPlanner (Algorithm 3).
+
+A :class:`ProblemItem` is a problem as the queues carry it: a start configuration x (a domain problem), the
+discovered facts Θ, and how it was reached (``origin``). The motion planner refines a plan action by action:
+with ``use_policy`` it first rolls the motion policy π_motion(·|a_i) out from the current state (the rollout
+is undone), initialises the OCP with that rollout and adds the policy-deviation cost ‖τ − τ̂‖²_A; it executes
+every refined action in the simulator and keeps its samples only if the post-conditions hold (D_motion); a
+failure adds the discovered facts and pushes the current state back to Q_task; a plan that reaches the goal
+labels D_task.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from tamp_ocp.errors import InvalidPlan, PlanningFailed
+from tamp_ocp.ocp import costs
+from tamp_ocp.tamp import TampExpert
+from tamp_ocp.workers.queues import PriorityQueue
+
+
+@dataclass
+class ProblemItem:
+    problem: Any
+    facts: frozenset = frozenset()
+    origin: str = "new"  # new | failure | rollout
+    plan: list | None = None
+    priority: float = 0.0
+
+
+class ProblemSampler:
+    """Next problem: a new one from P_prob with probability ``p_new`` (or when Q_task is empty), else Q_task's
+    highest-priority item."""
+
+    def __init__(self, domain, q_task: PriorityQueue, p_new: float = 0.5, seed: int = 0):
+        self.domain, self.q_task, self.p_new = domain, q_task, p_new
+        self.rng = np.random.default_rng(seed)
+
+    def next(self) -> ProblemItem:
+        if len(self.q_task) and self.rng.random() >= self.p_new:
+            return self.q_task.pop()
+        return ProblemItem(self.domain.sample_problem(int(self.rng.integers(2**31))))
+
+
+class TaskPlanner:
+    """Algorithm 2: pop a problem, plan from the symbolic state of x and Θ, push (problem, plan) to Q_motion."""
+
+    def __init__(self, domain, planner, sampler: ProblemSampler, q_motion: PriorityQueue):
+        self.domain, self.planner, self.sampler, self.q_motion = domain, planner, sampler, q_motion
+        self.sim = domain.make_sim()
+        self.plans = self.failures = 0
+
+    def step(self) -> bool:
+        item = self.sampler.next()
+        state = self.domain.reset(self.sim, item.problem)
+        try:
+            item.plan = self.planner.plan(self.domain.task_problem(state, item.facts))
+        except (PlanningFailed, InvalidPlan):
+            self.failures += 1
+            return False
+        self.q_motion.push(item, item.priority)
+        self.plans += 1
+        return True
+
+
+def state_as_problem(domain, state, seed=None):
+    """The current simulator state as a new problem (x0 := x), for pushing back to Q_task."""
+    from dataclasses import replace
+
+    proto = domain.sample_problem(0)
+    return replace(proto, robot_q=state.robot.copy(), objects=state.objects.copy(), goal=state.goal.copy(), seed=seed)
+
+
+@dataclass
+class MotionStats:
+    supervised_steps: int = 0
+    refinement_time_s: float = 0.0
+    plans_done: int = 0
+    plans_failed: int = 0
+    actions_refined: int = 0
+
+    @property
+    def time_per_supervised_step(self) -> float:
+        return self.refinement_time_s / max(self.supervised_steps, 1)
+
+
+class MotionPlanner:
+    """Algorithm 3. ``motion_policy(obs (B, d) tensor, labels dict) -> controls (B, 4)``; None = cold start."""
+
+    def __init__(self, domain, expert: TampExpert, q_motion: PriorityQueue, q_task: PriorityQueue, d_motion, d_task,
+                 motion_policy: Callable | None = None, use_policy: bool = False, deviation_weight: float = 0.1):
+        self.domain, self.expert, self.q_motion, self.q_task = domain, expert, q_motion, q_task
+        self.d_motion, self.d_task = d_motion, d_task
+        self.motion_policy, self.use_policy, self.deviation_weight = motion_policy, use_policy, deviation_weight
+        self.sim = domain.make_sim()
+        self.stats = MotionStats()
+        expert.initializer = self._initializer
+
+    def _initializer(self, action, state, problem, cold_init):
+        if not (self.use_policy and self.motion_policy is not None):
+            return cold_init
+        tau = policy_rollout(self.domain, self.sim, self.motion_policy, str(action), problem.horizon)
+        tau = np.clip(tau, problem.robot.lower, problem.robot.upper)
+        tau[:, 3] = cold_init[:, 3]  # the gripper schedule is the action's own; the policy proposes the motion
+        problem.add_cost("follow_policy", costs.PolicyDeviation(tau, weights=np.array([1.0, 1.0, 0.3, 0.0])), self.deviation_weight)
+        return tau
+
+    def step(self) -> bool:
+        item = self.q_motion.pop()
+        if item is None:
+            return False
+        state = self.domain.reset(self.sim, item.problem)
+        records, trajectory = [], [state.robot.copy()]
+        t0 = time.perf_counter()
+        ok, state, failed_action, error = self.expert.refine_plan(self.sim, state, item.plan, records, trajectory)
+        self.stats.refinement_time_s += time.perf_counter() - t0
+        self.stats.actions_refined += len(records)
+        for rec in records:
+            if rec.success:
+                self.d_motion.extend(motion_rows(self.domain, rec))
+                self.stats.supervised_steps += len(rec.observations)
+        if not ok:
+            self.stats.plans_failed += 1
+            facts = frozenset(item.facts | self.domain.failure_facts(failed_action, state, error))
+            self.q_task.push(ProblemItem(state_as_problem(self.domain, state), facts, "failure", priority=1.0), 1.0)
+            return False
+        self.stats.plans_done += 1
+        if self.domain.success(state):
+            for rec in records:
+                self.d_task.extend(motion_rows(self.domain, rec), "optimal")
+        return True
+
+
+def motion_rows(domain, rec) -> TensorDict:
+    """Rows of one executed action: observation, controls and the action's labels (one per head)."""
+    n = len(rec.observations)
+    labels = domain.action_labels(rec.action)
+    data = {"observation": torch.as_tensor(rec.observations), "control": torch.as_tensor(rec.controls, dtype=torch.float32)}
+    data.update({k: torch.full((n,), v, dtype=torch.long) for k, v in labels.items()})
+    return TensorDict(data, batch_size=[n])
+
+
+def policy_rollout(domain, sim, motion_policy, action: str, horizon: int) -> np.ndarray:
+    """Configurations (horizon + 1, nq) of π_motion(·|action) run in the simulator from its current state; the
+    simulator is restored afterwards."""
+    snap = sim.snapshot()
+    labels = {k: torch.tensor([v]) for k, v in domain.action_labels(action).items()}
+    qs = [sim.state().robot.copy()]
+    with torch.no_grad():
+        for _ in range(horizon):
+            obs = torch.as_tensor(domain.observe(sim)).unsqueeze(0)
+            u = motion_policy(obs, labels)[0].numpy().astype(float)
+            lim = np.r_[domain.robot.velocity_limit[:3], 1.0]
+            sim.step(np.clip(u, -lim, lim))
+            qs.append(sim.state().robot.copy())
+    sim.restore(snap)
+    return np.array(qs)

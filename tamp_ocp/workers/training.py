@@ -1,0 +1,66 @@
+"""Algorithm 1: a PolicyTrainer per network samples its dataset, takes gradient steps (Adam, learning rate
+2e-4, L2 regularisation as weight decay: Appendix A) and publishes its weights with a version number."""
+
+from __future__ import annotations
+
+import torch
+
+from tamp_ocp.policy import AffineSelection, FlatPolicyNet, MotionPolicyNet, PolicySpec, TaskPolicyNet, motion_loss, negative_loss, task_loss
+
+
+class PolicyTrainer:
+    """``kind``: 'task' (D_task, plus D_neg negatives), 'motion' (D_motion) or 'flat' (D_motion)."""
+
+    def __init__(self, kind: str, spec: PolicySpec, dataset, negatives=None, lr: float = 2e-4, weight_decay: float = 1e-4,
+                 batch_size: int = 128, hidden=None, separate: bool = False, seed: int = 0):
+        torch.manual_seed(seed)
+        self.kind, self.spec, self.dataset, self.negatives, self.batch_size = kind, spec, dataset, negatives, batch_size
+        if kind == "task":
+            self.net = TaskPolicyNet(spec, hidden or (96, 96))
+        elif kind == "motion":
+            self.net = MotionPolicyNet(spec, hidden or (64, 64), separate=separate)
+            self.stage1 = AffineSelection(spec)
+        elif kind == "flat":
+            self.net = FlatPolicyNet(spec, hidden or (96, 96))
+        else:
+            raise ValueError(kind)
+        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=lr, weight_decay=weight_decay)
+        self.version = 0
+        self.steps = 0
+        self.last_loss = float("nan")
+
+    def loss(self, batch) -> torch.Tensor:
+        labels = {h: batch[h] for h in self.spec.heads}
+        if self.kind == "task":
+            loss = task_loss(self.spec, self.net(batch["observation"]), labels)
+            if self.negatives is not None and len(self.negatives):
+                neg = self.negatives.sample(self.batch_size)
+                loss = loss + negative_loss(self.spec, self.net(neg["observation"]), {h: neg[h] for h in self.spec.heads})
+            return loss
+        if self.kind == "motion":
+            params = self.stage1(batch["observation"], labels)
+            return motion_loss(self.net(batch["observation"], labels["action"], params), batch["control"])
+        return motion_loss(self.net(batch["observation"]), batch["control"])
+
+    def step(self, n_steps: int = 1) -> float:
+        if len(self.dataset) == 0:
+            return float("nan")
+        for _ in range(n_steps):
+            batch = self.dataset.sample(self.batch_size)
+            self.optimizer.zero_grad()
+            loss = self.loss(batch)
+            loss.backward()
+            self.optimizer.step()
+            self.steps += 1
+            self.last_loss = float(loss.detach())
+        self.version += 1
+        return self.last_loss
+
+    def weights(self) -> dict:
+        return {k: v.detach().clone() for k, v in self.net.state_dict().items()}
+
+    def motion_policy(self):
+        """Callable (obs (B, d), labels) → controls for the motion planner's rollouts (motion kind only)."""
+        def act(obs, labels):
+            return self.net(obs, labels["action"], self.stage1(obs, labels))
+        return act
