@@ -1,0 +1,47 @@
+"""Kill a training run with SIGKILL after a checkpoint, resume it: it continues from the checkpoint and keeps
+every dataset row written before it."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+from tamp_ocp.data import Dataset
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def train(run_dir, *extra):
+    return [sys.executable, "run.py", "mode=train", "domain.n_objects=1", "train.steps_per_iteration=2", "train.batch_size=8",
+            "train.checkpoint_every_s=0", f"hydra.run.dir={run_dir}", *extra]
+
+
+def test_resume_after_sigkill_loses_no_checkpointed_rows(tmp_path):
+    run_dir = tmp_path / "run"
+    proc = subprocess.Popen(train(run_dir, "budget.minutes=5"), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    ckpt = run_dir / "checkpoint.pt"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if ckpt.exists():
+            state = torch.load(ckpt, weights_only=False)
+            if state["iteration"] >= 2:
+                break
+        time.sleep(0.5)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    state = torch.load(ckpt, weights_only=False)  # the checkpoint is whole: written atomically
+    saved = {name: len(Dataset(name).load(run_dir / "datasets")) for name in ("D_task", "D_motion")}
+    assert state["iteration"] >= 2 and saved["D_motion"] > 0
+    r = subprocess.run(train(run_dir, f"resume={run_dir}", f"budget.iterations={state['iteration'] + 1}", "budget.minutes=null"),
+                       cwd=ROOT, capture_output=True, text=True, timeout=180)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert f"resumed from {run_dir} at iteration" in r.stdout
+    after = torch.load(ckpt, weights_only=False)
+    assert after["iteration"] == state["iteration"] + 1
+    for name, n in saved.items():
+        assert len(Dataset(name).load(run_dir / "datasets")) >= n
+    assert after["trainers"]["motion"]["steps"] > state["trainers"]["motion"]["steps"]

@@ -1,0 +1,67 @@
+"""Workers: queue order and capacity, policy rollouts leave the simulator untouched, one tiny inline training
+iteration writes D_task and D_motion and trains."""
+
+import numpy as np
+import pytest
+import torch
+
+from tamp_ocp.domains import make_domain
+from tamp_ocp.domains.pick2d import Pick2DProblem
+from tamp_ocp.runtime import InlineRuntime
+from tamp_ocp.task import FastDownwardPlanner
+from tamp_ocp.tamp import TampExpert
+from tamp_ocp.workers import PriorityQueue, QueueFull, policy_rollout
+
+HORIZONS = {"moveto_and_grasp": 10, "transfer": 10, "place_and_retreat": 7}
+
+
+def test_queue_respects_priority_and_never_drops():
+    q = PriorityQueue("Q_task", capacity=5)
+    for i, p in enumerate([0.0, 2.0, 1.0, 2.0, 0.5]):
+        q.push(f"item{i}", p)
+    with pytest.raises(QueueFull, match="Q_task"):
+        q.push("one too many", 9.0)
+    assert len(q) == 5
+    assert [q.pop() for _ in range(5)] == ["item1", "item3", "item2", "item4", "item0"]  # ties keep arrival order
+    assert q.pop() is None
+
+
+def test_policy_rollout_restores_the_simulator():
+    domain = make_domain("pick2d", n_objects=1)
+    sim = domain.make_sim()
+    domain.reset(sim, Pick2DProblem(np.array([0.0, -4.0, 0.3]), np.array([[3.0, -6.0]]), np.array([2])))
+    before = sim.state()
+    tau = policy_rollout(domain, sim, lambda obs, labels: torch.tensor([[2.0, 1.0, 0.5, -1.0]]), "moveto_and_grasp(obj0)", 5)
+    after = sim.state()
+    assert tau.shape == (6, 4) and tau[-1, 0] > tau[0, 0] + 0.5  # the rollout moved the robot...
+    assert np.allclose(after.robot, before.robot) and np.allclose(after.objects, before.objects)  # ...then was undone
+
+
+class NearProblems:
+    """Problems where every action fits in ≤ 10 knots (robot just below its object, object below its target)."""
+
+    def __init__(self, domain):
+        self.domain = domain
+
+    def __call__(self, seed):
+        rng = np.random.default_rng(seed)
+        t = int(rng.integers(8))
+        x = self.domain.layout.targets[t][0]
+        return Pick2DProblem(np.array([x, -2.2, np.pi / 2]), np.array([[x, 0.2]]), np.array([t]), seed=int(seed))
+
+
+@pytest.mark.parametrize("feedback", ["none", "motion"])
+def test_one_inline_iteration_writes_datasets_and_trains(feedback, tmp_path):
+    domain = make_domain("pick2d", n_objects=1, horizons=HORIZONS)
+    domain.sample_problem = NearProblems(domain)
+    rt = InlineRuntime(domain, TampExpert(domain, FastDownwardPlanner(timeout_s=20)), tmp_path, feedback=feedback, train_steps=3, batch_size=16)
+    before = {k: [p.detach().clone() for p in t.net.parameters()] for k, t in rt.trainers.items()}
+    metrics = rt.run(max_iterations=2, progress=False)
+    assert metrics["plans_done"] == 2 and metrics["D_motion"] == metrics["D_task"] > 0  # both plans reached the goal
+    assert rt.motion_planner.use_policy == (feedback == "motion")
+    if feedback == "motion":  # the planner got the trainer's weights for its rollouts
+        assert rt.motion_planner.motion_policy is not None
+    for k, t in rt.trainers.items():
+        assert t.steps == 6 and any(not torch.equal(a, b) for a, b in zip(before[k], t.net.parameters()))
+    assert (tmp_path / "checkpoint.pt").exists() and (tmp_path / "datasets" / "D_motion").exists()
+    assert (tmp_path / "metrics.csv").read_text().count("\n") == 3  # header + 2 iterations
