@@ -7,6 +7,9 @@
 and 90th-percentile time to first action and total time, per object count. Problem seeds start at
 ``--seed-offset`` (default 100000, away from the seeds training uses).
 
+``accel``: on the same problems, refinement time per supervised step with the OCP initialised from the motion
+policy of each ``--checkpoints`` file (rollout + deviation cost) vs cold, side by side (report: ~2×).
+
 ``ocp``: the OCPs met while solving the problems, each solved cold (the domain's initial guess) and
 warm-started from its solution perturbed by ``--noise`` (m, rad), side by side in one run: iterations and the
 wall-time ratio cold / warm.
@@ -122,9 +125,59 @@ def bench_ocp(args) -> dict:
     }
 
 
+def bench_accel(args) -> dict:
+    """Refinement time per supervised step on the same problems, cold vs initialised from the motion policy of
+    each checkpoint (rollout + deviation cost; the rollout's own time is counted), side by side in one run."""
+    import torch
+
+    from tamp_ocp.runtime import motion_policy_from_checkpoint
+    from tamp_ocp.workers import initialize_from_policy
+
+    points = []
+    for path in args.checkpoints:
+        state = torch.load(path, weights_only=False)
+        motion_policy = motion_policy_from_checkpoint(state)
+        for n in args.objects:
+            domain = make_domain(args.domain, n_objects=n)
+            sim = domain.make_sim()
+            planner = make_planner("fast_downward", timeout_s=args.planner_timeout)
+            timer = {"init": 0.0}
+
+            def init(action, state_, problem, cold, _d=domain, _s=sim, _p=motion_policy, _t=timer):
+                t0 = time.perf_counter()
+                out = initialize_from_policy(_d, _s, _p, action, problem, cold, args.deviation_weight)
+                _t["init"] += time.perf_counter() - t0
+                return out
+
+            rows = []
+            for i in range(args.problems):
+                seed = args.seed_offset + i
+                row = {"seed": seed}
+                for label, initializer in (("cold", None), ("policy", init)) if i % 2 == 0 else (("policy", init), ("cold", None)):
+                    timer["init"] = 0.0
+                    r = TampExpert(domain, planner, solver=args.solver, initializer=initializer).solve(sim, domain.sample_problem(seed))
+                    steps = sum(len(a.observations) for a in r.actions if a.success and a.observations is not None)
+                    refine = sum(a.solve_time_s for a in r.actions) + timer["init"]
+                    row[label] = {"success": r.success, "refine_time_s": refine, "supervised_steps": steps,
+                                  "iterations": sum(a.iterations for a in r.actions)}
+                rows.append(row)
+            per = {k: sum(r[k]["refine_time_s"] for r in rows) / max(sum(r[k]["supervised_steps"] for r in rows), 1) for k in ("cold", "policy")}
+            points.append({"checkpoint": str(path), "iteration": state.get("iteration"), "elapsed_s": state.get("elapsed_s"), "n_objects": n,
+                           "cold_s_per_step": per["cold"], "policy_s_per_step": per["policy"],
+                           "ratio_cold_over_policy": per["cold"] / per["policy"] if per["policy"] > 0 else None,
+                           "cold_success": float(np.mean([r["cold"]["success"] for r in rows])),
+                           "policy_success": float(np.mean([r["policy"]["success"] for r in rows])),
+                           "median_cold_iterations": statistics.median([r["cold"]["iterations"] for r in rows]),
+                           "median_policy_iterations": statistics.median([r["policy"]["iterations"] for r in rows]), "problems": rows})
+            print(f"{path}: it {state.get('iteration')}: cold {per['cold'] * 1e3:.1f} ms/step, policy {per['policy'] * 1e3:.1f} ms/step")
+    return {"benchmark": "accel", "domain": args.domain, "solver": args.solver, "deviation_weight": args.deviation_weight, "points": points}
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m tamp_ocp.bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("which", choices=["tamp", "ocp"])
+    parser.add_argument("which", choices=["tamp", "ocp", "accel"])
+    parser.add_argument("--checkpoints", nargs="*", default=[], help="accel: policy checkpoints (points of training)")
+    parser.add_argument("--deviation-weight", type=float, default=0.1)
     parser.add_argument("--domain", default="pick2d")
     parser.add_argument("--objects", type=int, nargs="+", default=[1, 2, 5])
     parser.add_argument("--problems", type=int, default=20)
@@ -135,7 +188,7 @@ def main(argv=None):
     parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
-    result = bench_tamp(args) if args.which == "tamp" else bench_ocp(args)
+    result = {"tamp": bench_tamp, "ocp": bench_ocp, "accel": bench_accel}[args.which](args)
     result["wall_time_s"] = time.perf_counter() - t0
     out = args.out or f"bench_{args.which}.json"
     write_json(out, result)
@@ -143,7 +196,7 @@ def main(argv=None):
         for n, r in result["by_objects"].items():
             print(f"{n} objects: success {r['success_rate']:.0%}, first action median {r['time_to_first_action_s']['median']}, "
                   f"total median {r['total_time_s']['median']:.2f}s p90 {r['total_time_s']['p90']:.2f}s")
-    else:
+    elif args.which == "ocp":
         print(f"{result['n_ocps']} OCPs: cold/warm time ratio {result['time_ratio_cold_over_warm']}, iterations "
               f"{result['median_cold_iterations']} vs {result['median_warm_iterations']}")
     print(f"wrote {out}")

@@ -71,4 +71,5 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
     return InlineRuntime(domain, expert, out_dir, policy=cfg["policy"]["name"], feedback=cfg["feedback"]["name"], seed=int(cfg["seed"]),
                          train_steps=int(t["steps_per_iteration"]), batch_size=int(t["batch_size"]), p_new=float(t["p_new"]),
                          checkpoint_every_s=float(t["checkpoint_every_s"]), deviation_weight=float(t["deviation_weight"]),
-                         separate_motion_nets=bool(cfg["policy"].get("separate_motion_nets", False)))
+                         separate_motion_nets=bool(cfg["policy"].get("separate_motion_nets", False)),
+                         snapshot_every_s=t.get("snapshot_every_s"))

@@ -22,6 +22,18 @@ def policy_from_checkpoint(state: dict):
     return flat_policy(flat)
 
 
+def motion_policy_from_checkpoint(state: dict):
+    """Callable (obs (B, d), labels) → controls, for the motion planner's policy rollouts."""
+    from tamp_ocp.policy import AffineSelection
+
+    spec = PolicySpec(**state["spec"])
+    weights = state["trainers"]["motion"]["net"]
+    net = MotionPolicyNet(spec, separate=any(k.startswith("nets.1") for k in weights))
+    net.load_state_dict(weights)
+    stage1 = AffineSelection(spec)
+    return lambda obs, labels: net(obs, labels["action"], stage1(obs, labels))
+
+
 def evaluate(domain, policy, problems, max_steps: int = 300) -> dict:
     env = Pick2DEnv(domain, max_steps=max_steps, problems=problems)
     successes, distances, steps = [], [], []

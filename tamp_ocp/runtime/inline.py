@@ -30,7 +30,8 @@ CHECKPOINT = "checkpoint.pt"
 class InlineRuntime:
     def __init__(self, domain, expert, out_dir: str | Path, policy: str = "hierarchical", feedback: str = "none",
                  seed: int = 0, train_steps: int = 20, batch_size: int = 128, p_new: float = 0.5,
-                 checkpoint_every_s: float = 60.0, deviation_weight: float = 0.1, separate_motion_nets: bool = False):
+                 checkpoint_every_s: float = 60.0, deviation_weight: float = 0.1, separate_motion_nets: bool = False,
+                 snapshot_every_s: float | None = None):
         self.domain, self.out_dir = domain, Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.policy, self.feedback, self.train_steps, self.checkpoint_every_s = policy, feedback, train_steps, checkpoint_every_s
@@ -48,6 +49,7 @@ class InlineRuntime:
         self.motion_planner = MotionPlanner(domain, expert, self.q_motion, self.q_task, self.d_motion, self.d_task,
                                             use_policy=use_policy, deviation_weight=deviation_weight)
         self.iteration, self.elapsed_s = 0, 0.0
+        self.snapshot_every_s = snapshot_every_s
         self._tb = None
 
     # -- weights ---------------------------------------------------------------------------------------
@@ -71,6 +73,14 @@ class InlineRuntime:
         buf = io.BytesIO()
         torch.save(state, buf)
         return atomic_write_bytes(self.out_dir / CHECKPOINT, buf.getvalue())
+
+    def snapshot(self) -> Path:
+        """Policy weights alone at this point of training: ``snapshots/policy_it<iteration>.pt``."""
+        state = {"iteration": self.iteration, "elapsed_s": self.elapsed_s, "policy": self.policy, "spec": asdict(self.spec),
+                 "trainers": {k: {"net": t.net.state_dict()} for k, t in self.trainers.items()}}
+        buf = io.BytesIO()
+        torch.save(state, buf)
+        return atomic_write_bytes(self.out_dir / "snapshots" / f"policy_it{self.iteration:06d}.pt", buf.getvalue())
 
     def resume(self, run_dir: str | Path) -> None:
         run_dir = Path(run_dir)
@@ -117,6 +127,7 @@ class InlineRuntime:
     # -- the loop --------------------------------------------------------------------------------------
     def run(self, budget_s: float | None = None, max_iterations: int | None = None, progress: bool = True) -> dict:
         start, last_ckpt = time.perf_counter() - self.elapsed_s, time.perf_counter()
+        last_snapshot = last_ckpt
         cols = [TextColumn("[bold]train"), BarColumn(), TextColumn("{task.description}"), TimeElapsedColumn()]
         with Progress(*cols, disable=not progress) as bar:
             task = bar.add_task("", total=budget_s or max_iterations)
@@ -135,6 +146,9 @@ class InlineRuntime:
                 bar.update(task, completed=self.elapsed_s if budget_s else self.iteration,
                            description=f"it {self.iteration} D_motion {row['D_motion']} D_task {row['D_task']} "
                                        f"refine {row['refine_s_per_step'] * 1000:.0f} ms/step")
+                if self.snapshot_every_s and time.perf_counter() - last_snapshot >= self.snapshot_every_s:
+                    self.snapshot()
+                    last_snapshot = time.perf_counter()
                 if time.perf_counter() - last_ckpt >= self.checkpoint_every_s:
                     self.checkpoint()
                     last_ckpt = time.perf_counter()

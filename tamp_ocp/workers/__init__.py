@@ -1,9 +1,10 @@
 """The report's parallel nodes as worker loops: PolicyTrainer (Alg. 1), TaskPlanner (Alg. 2), MotionPlanner
 (Alg. 3), ProblemSampler with Q_task; the same classes serve the inline and the Ray runtimes."""
 
-from tamp_ocp.workers.planning import MotionPlanner, MotionStats, ProblemItem, ProblemSampler, TaskPlanner, motion_rows, policy_rollout, state_as_problem
+from tamp_ocp.workers.planning import (MotionPlanner, MotionStats, ProblemItem, ProblemSampler, TaskPlanner, initialize_from_policy,
+                                      motion_rows, policy_rollout, state_as_problem)
 from tamp_ocp.workers.queues import PriorityQueue, QueueFull
 from tamp_ocp.workers.training import PolicyTrainer
 
 __all__ = ["PriorityQueue", "QueueFull", "ProblemItem", "ProblemSampler", "TaskPlanner", "MotionPlanner", "MotionStats",
-           "PolicyTrainer", "motion_rows", "policy_rollout", "state_as_problem"]
+           "PolicyTrainer", "initialize_from_policy", "motion_rows", "policy_rollout", "state_as_problem"]

@@ -106,11 +106,7 @@ class MotionPlanner:
     def _initializer(self, action, state, problem, cold_init):
         if not (self.use_policy and self.motion_policy is not None):
             return cold_init
-        tau = policy_rollout(self.domain, self.sim, self.motion_policy, str(action), problem.horizon)
-        tau = np.clip(tau, problem.robot.lower, problem.robot.upper)
-        tau[:, 3] = cold_init[:, 3]  # the gripper schedule is the action's own; the policy proposes the motion
-        problem.add_cost("follow_policy", costs.PolicyDeviation(tau, weights=np.array([1.0, 1.0, 0.3, 0.0])), self.deviation_weight)
-        return tau
+        return initialize_from_policy(self.domain, self.sim, self.motion_policy, action, problem, cold_init, self.deviation_weight)
 
     def step(self) -> bool:
         item = self.q_motion.pop()
@@ -145,6 +141,16 @@ def motion_rows(domain, rec) -> TensorDict:
     data = {"observation": torch.as_tensor(rec.observations), "control": torch.as_tensor(rec.controls, dtype=torch.float32)}
     data.update({k: torch.full((n,), v, dtype=torch.long) for k, v in labels.items()})
     return TensorDict(data, batch_size=[n])
+
+
+def initialize_from_policy(domain, sim, motion_policy, action, problem, cold_init: np.ndarray, deviation_weight: float) -> np.ndarray:
+    """Roll π_motion(·|action) out from the simulator's state (then undo it), add the policy-deviation cost
+    ‖τ − τ̂‖²_A around that rollout to ``problem`` and return the rollout as the initial guess."""
+    tau = policy_rollout(domain, sim, motion_policy, str(action), problem.horizon)
+    tau = np.clip(tau, problem.robot.lower, problem.robot.upper)
+    tau[:, 3] = cold_init[:, 3]  # the gripper schedule is the action's own; the policy proposes the motion
+    problem.add_cost("follow_policy", costs.PolicyDeviation(tau, weights=np.array([1.0, 1.0, 0.3, 0.0])), deviation_weight)
+    return tau
 
 
 def policy_rollout(domain, sim, motion_policy, action: str, horizon: int) -> np.ndarray:
