@@ -23,6 +23,9 @@ train:
   p_new: 0.5                # probability of a new problem rather than one from Q_task
   deviation_weight: 0.1     # weight of ||tau - tau_hat||_A^2 when feedback uses the motion policy
   checkpoint_every_s: 60
+  temperature: 1.0          # lambda: task-policy sampling temperature in structured rollouts
+  eta: 0.5                  # lambda <- eta * lambda on every rejected proposal
+  rollout_max_steps: 300
   snapshot_every_s: null    # also keep the policy weights every N s (snapshots/), for bench accel
 resume: null        # RUN_DIR of a killed run to continue
 checkpoint: null    # mode=eval: a run directory or its checkpoint.pt

@@ -11,7 +11,7 @@ from tamp_ocp.task import make_planner
 from tamp_ocp.tamp import TampExpert
 
 MODES = ("plan", "train", "eval")
-FEEDBACK = ("none", "motion")  # "task" and "full" need the structured-rollout worker (not built yet)
+FEEDBACK = ("none", "motion", "task", "full")
 POLICIES = ("hierarchical", "flat")
 
 
@@ -64,7 +64,7 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
     if cfg["runtime"]["name"] not in RUNTIMES:
         raise ConfigError("runtime", cfg["runtime"]["name"], RUNTIMES)
     if cfg["feedback"]["name"] not in FEEDBACK:
-        raise ConfigError("feedback", cfg["feedback"]["name"], FEEDBACK, hint="task/full feedback needs structured rollouts, not built yet")
+        raise ConfigError("feedback", cfg["feedback"]["name"], FEEDBACK)
     if cfg["policy"]["name"] not in POLICIES:
         raise ConfigError("policy", cfg["policy"]["name"], POLICIES)
     t = cfg["train"]
@@ -72,4 +72,6 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
                          train_steps=int(t["steps_per_iteration"]), batch_size=int(t["batch_size"]), p_new=float(t["p_new"]),
                          checkpoint_every_s=float(t["checkpoint_every_s"]), deviation_weight=float(t["deviation_weight"]),
                          separate_motion_nets=bool(cfg["policy"].get("separate_motion_nets", False)),
-                         snapshot_every_s=t.get("snapshot_every_s"))
+                         snapshot_every_s=t.get("snapshot_every_s"), temperature=float(t.get("temperature", 1.0)),
+                         eta=float(t.get("eta", 0.5)), rollout_max_steps=int(t.get("rollout_max_steps", 300)),
+                         random_task_feedback=bool(cfg["feedback"].get("random", False)))

@@ -50,17 +50,20 @@ class NearProblems:
         return Pick2DProblem(np.array([x, -2.2, np.pi / 2]), np.array([[x, 0.2]]), np.array([t]), seed=int(seed))
 
 
-@pytest.mark.parametrize("feedback", ["none", "motion"])
+@pytest.mark.parametrize("feedback", ["none", "motion", "full"])
 def test_one_inline_iteration_writes_datasets_and_trains(feedback, tmp_path):
     domain = make_domain("pick2d", n_objects=1, horizons=HORIZONS)
     domain.sample_problem = NearProblems(domain)
-    rt = InlineRuntime(domain, TampExpert(domain, FastDownwardPlanner(timeout_s=20)), tmp_path, feedback=feedback, train_steps=3, batch_size=16)
+    rt = InlineRuntime(domain, TampExpert(domain, FastDownwardPlanner(timeout_s=20)), tmp_path, feedback=feedback, train_steps=3, batch_size=16,
+                       p_new=1.0, rollout_max_steps=20)
     before = {k: [p.detach().clone() for p in t.net.parameters()] for k, t in rt.trainers.items()}
     metrics = rt.run(max_iterations=2, progress=False)
-    assert metrics["plans_done"] == 2 and metrics["D_motion"] == metrics["D_task"] > 0  # both plans reached the goal
-    assert rt.motion_planner.use_policy == (feedback == "motion")
-    if feedback == "motion":  # the planner got the trainer's weights for its rollouts
+    assert metrics["plans_done"] == 2 and metrics["D_motion"] > 0 and metrics["D_task"] >= metrics["D_motion"]
+    assert rt.motion_planner.use_policy == (feedback in ("motion", "full"))
+    if feedback != "none":  # the planner got the trainer's weights for its rollouts
         assert rt.motion_planner.motion_policy is not None
+    if feedback == "full":  # the untrained task policy's mistakes became negatives and new problems
+        assert metrics["rollouts"] == 2 and metrics["D_neg"] > 0 and (metrics["Q_task"] > 0 or rt.task_planner.plans > 2)
     for k, t in rt.trainers.items():
         assert t.steps == 6 and any(not torch.equal(a, b) for a, b in zip(before[k], t.net.parameters()))
     assert (tmp_path / "checkpoint.pt").exists() and (tmp_path / "datasets" / "D_motion").exists()

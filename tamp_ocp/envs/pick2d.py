@@ -3,7 +3,8 @@
 
 Keys: ``observation`` (obs_dim,) float32 — the observation of the report; ``goal`` (n,) int64 — each object's
 target; ``symbolic`` (n_atoms,) bool — the truth of every ground atom of the symbolic state in the order of
-``env.atoms`` (for the structured-rollout checks); ``action`` (4,) — x, y velocity, yaw rate, gripper command.
+``env.atoms`` (for the structured-rollout checks); ``configuration`` (4 + 2n,) — robot x, y, yaw, opening and
+the object positions (to turn a visited state into a new problem); ``step`` () int64; ``action`` (4,) — x, y velocity, yaw rate, gripper command.
 Reward: the decrease of the summed object–target distance; ``terminated`` when every object is on its target,
 ``truncated`` after ``max_steps``.
 """
@@ -40,7 +41,9 @@ class Pick2DEnv(EnvBase):
         self.observation_spec = Composite(
             observation=Unbounded(shape=(d,), dtype=torch.float32),
             goal=Categorical(n=8, shape=(n,), dtype=torch.int64),
-            symbolic=Binary(n=len(self.atoms), shape=(len(self.atoms),), dtype=torch.bool))
+            symbolic=Binary(n=len(self.atoms), shape=(len(self.atoms),), dtype=torch.bool),
+            configuration=Unbounded(shape=(4 + 2 * n,), dtype=torch.float64),
+            step=Unbounded(shape=(), dtype=torch.int64))
         self.action_spec = Bounded(low=-lim, high=lim, shape=(4,), dtype=torch.float32)
         self.reward_spec = Unbounded(shape=(1,), dtype=torch.float32)
         flag = lambda: Categorical(n=2, shape=(1,), dtype=torch.bool)  # noqa: E731
@@ -53,7 +56,9 @@ class Pick2DEnv(EnvBase):
         sym = self.domain.symbolic_state(self.state)
         return {"observation": torch.as_tensor(self.domain.observe_state(self.state)),
                 "goal": torch.as_tensor(self.state.goal, dtype=torch.int64),
-                "symbolic": torch.tensor([a in sym for a in self.atoms], dtype=torch.bool)}
+                "symbolic": torch.tensor([a in sym for a in self.atoms], dtype=torch.bool),
+                "configuration": torch.as_tensor(np.r_[self.state.robot, self.state.objects.ravel()], dtype=torch.float64),
+                "step": torch.tensor(self.steps, dtype=torch.int64)}
 
     def _distance(self) -> float:
         s = self.state

@@ -1,7 +1,8 @@
 """``runtime=inline``: every worker in one process, round-robin, reproducible for a seed.
 
-One iteration = TaskPlanner.step → MotionPlanner.step → each PolicyTrainer takes ``train_steps`` gradient
-steps → the motion planner receives the motion trainer's weights (a copy, as Ray would broadcast them).
+One iteration = TaskPlanner.step → MotionPlanner.step → (feedback task/full: StructuredRollout.step) → each
+PolicyTrainer takes ``train_steps`` gradient steps → planners and rollouts receive copies of the weights (as Ray
+would broadcast them).
 Every ``checkpoint_every_s`` the datasets are saved, then ``checkpoint.pt`` is written atomically; a killed
 run resumes from it with ``resume=RUN_DIR`` and loses no dataset row written before that checkpoint.
 Metrics go to ``metrics.csv`` and TensorBoard (``tb/``).
@@ -31,7 +32,8 @@ class InlineRuntime:
     def __init__(self, domain, expert, out_dir: str | Path, policy: str = "hierarchical", feedback: str = "none",
                  seed: int = 0, train_steps: int = 20, batch_size: int = 128, p_new: float = 0.5,
                  checkpoint_every_s: float = 60.0, deviation_weight: float = 0.1, separate_motion_nets: bool = False,
-                 snapshot_every_s: float | None = None):
+                 snapshot_every_s: float | None = None, temperature: float = 1.0, eta: float = 0.5, rollout_max_steps: int = 300,
+                 random_task_feedback: bool = False):
         self.domain, self.out_dir = domain, Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.policy, self.feedback, self.train_steps, self.checkpoint_every_s = policy, feedback, train_steps, checkpoint_every_s
@@ -48,12 +50,27 @@ class InlineRuntime:
         use_policy = feedback in ("motion", "full") and policy == "hierarchical"
         self.motion_planner = MotionPlanner(domain, expert, self.q_motion, self.q_task, self.d_motion, self.d_task,
                                             use_policy=use_policy, deviation_weight=deviation_weight)
+        self.rollouts = None
+        if feedback in ("task", "full") and policy == "hierarchical":
+            from tamp_ocp.envs import Pick2DEnv
+            from tamp_ocp.workers import StructuredRollout
+
+            self._rollout_task_net = copy.deepcopy(self.trainers["task"].net)
+            self._rollout_motion_net = copy.deepcopy(self.trainers["motion"].net)
+            stage1 = self.trainers["motion"].stage1
+            motion = lambda obs, labels: self._rollout_motion_net(obs, labels["action"], stage1(obs, labels))  # noqa: E731
+            self.rollouts = StructuredRollout(domain, Pick2DEnv(domain, max_steps=rollout_max_steps, seed=seed + 7), self._rollout_task_net, motion,
+                                              self.q_task, self.d_task, self.d_neg, temperature, eta, rollout_max_steps,
+                                              random_feedback=random_task_feedback, seed=seed)
         self.iteration, self.elapsed_s = 0, 0.0
         self.snapshot_every_s = snapshot_every_s
         self._tb = None
 
     # -- weights ---------------------------------------------------------------------------------------
     def _broadcast(self) -> None:
+        if self.rollouts is not None:
+            self._rollout_task_net.load_state_dict(self.trainers["task"].weights())
+            self._rollout_motion_net.load_state_dict(self.trainers["motion"].weights())
         if "motion" in self.trainers and self.motion_planner.use_policy and self.trainers["motion"].steps > 0:
             t = self.trainers["motion"]
             copy_net = copy.deepcopy(t.net)
@@ -104,7 +121,8 @@ class InlineRuntime:
         s = self.motion_planner.stats
         row = {"iteration": self.iteration, "elapsed_s": round(self.elapsed_s, 2), "D_task": len(self.d_task),
                "D_motion": len(self.d_motion), "D_neg": len(self.d_neg), "plans_done": s.plans_done, "plans_failed": s.plans_failed,
-               "refine_s_per_step": s.time_per_supervised_step, "Q_task": len(self.q_task)}
+               "refine_s_per_step": s.time_per_supervised_step, "Q_task": len(self.q_task),
+               "rollouts": self.rollouts.episodes if self.rollouts else 0, "rollout_successes": self.rollouts.successes if self.rollouts else 0}
         row.update({f"loss_{k}": t.last_loss for k, t in self.trainers.items()})
         return row
 
@@ -137,6 +155,8 @@ class InlineRuntime:
                     break
                 self.task_planner.step()
                 self.motion_planner.step()
+                if self.rollouts is not None and len(self.d_motion) and len(self.d_task):
+                    self.rollouts.step()
                 for t in self.trainers.values():
                     t.step(self.train_steps)
                 self._broadcast()
@@ -155,4 +175,6 @@ class InlineRuntime:
         self.checkpoint()
         if self._tb is not None:
             self._tb.close()
+        if self.rollouts is not None:
+            self.rollouts.shutdown()
         return self.metrics()

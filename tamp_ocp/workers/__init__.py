@@ -4,7 +4,8 @@
 from tamp_ocp.workers.planning import (MotionPlanner, MotionStats, ProblemItem, ProblemSampler, TaskPlanner, initialize_from_policy,
                                       motion_rows, policy_rollout, state_as_problem)
 from tamp_ocp.workers.queues import PriorityQueue, QueueFull
+from tamp_ocp.workers.rollouts import Decision, StructuredPolicy, StructuredRollout, structured_step
 from tamp_ocp.workers.training import PolicyTrainer
 
-__all__ = ["PriorityQueue", "QueueFull", "ProblemItem", "ProblemSampler", "TaskPlanner", "MotionPlanner", "MotionStats",
+__all__ = ["Decision", "StructuredPolicy", "StructuredRollout", "structured_step", "PriorityQueue", "QueueFull", "ProblemItem", "ProblemSampler", "TaskPlanner", "MotionPlanner", "MotionStats",
            "PolicyTrainer", "initialize_from_policy", "motion_rows", "policy_rollout", "state_as_problem"]

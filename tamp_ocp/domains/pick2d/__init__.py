@@ -151,6 +151,16 @@ class Pick2DDomain:
             labels["object" if a.startswith("obj") else "target"] = int(a[3:] if a.startswith("obj") else a[4:])
         return labels
 
+    def ground_action(self, labels: dict[str, int]) -> GroundAction:
+        """{'action': 1, 'object': 1, 'target': 4} → transfer(obj1, targ4) (the heads the action uses only)."""
+        name = self.ACTIONS[int(labels["action"])]
+        args = [f"obj{int(labels['object'])}"] + ([f"targ{int(labels['target'])}"] if name != "moveto_and_grasp" else [])
+        return GroundAction(name, tuple(args))
+
+    def problem_from_configuration(self, configuration: np.ndarray, goal: np.ndarray) -> Pick2DProblem:
+        """A visited state (robot x, y, yaw, opening; objects) as a new problem."""
+        return Pick2DProblem(np.asarray(configuration[:4], float), np.asarray(configuration[4:], float).reshape(-1, 2), np.asarray(goal, int))
+
     def success(self, state: Pick2DState) -> bool:
         """Every object within its radius of its target: ‖p_obj − p_targ‖₂ ≤ r_obj."""
         return bool(np.all(np.linalg.norm(state.objects - state.targets[state.goal], axis=1) <= self.layout.object_radius))

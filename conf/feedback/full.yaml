@@ -1,0 +1,4 @@
+name: full
+motion_init: true
+structured_rollouts: true
+random: false

@@ -1,0 +1,162 @@
+"""Algorithm 4, the structured-rollout worker: π_task and π_motion run in the TorchRL env (through a
+``Collector``) while the action schemas' structure is enforced on the task policy's proposals.
+
+At every step the task policy proposes â (sampled at temperature λ). With a the current action:
+
+- â ≠ a and a.post holds → a finished: remember x as x_prev, push x to Q_task; while â.pre does not hold,
+  â is a negative (D_neg), λ ← η·λ and â is resampled (at most ``max_resample`` times); then a ← â;
+- â ≠ a and a.post does not hold → â is rejected: a negative, and x_prev goes to Q_task;
+- â = a and a.post holds → a is redundant: a negative, and x goes to Q_task.
+
+Then u = π_motion(x | a). An episode that reaches the goal labels D_task (source ``rollout``); one that does
+not pushes its last state to Q_task. Pre/post-conditions are read from the env's ``symbolic`` key. This
+structure is enforced in training only, never in evaluation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+from torch import nn
+
+from tamp_ocp.task import GroundAction, ground_literals
+from tamp_ocp.workers.planning import ProblemItem
+from tamp_ocp.workers.queues import PriorityQueue
+
+
+@dataclass
+class Decision:
+    """What one step of Algorithm 4 decided: the action to follow, negatives to store, states to push."""
+
+    action: tuple
+    negatives: list = field(default_factory=list)
+    push: list = field(default_factory=list)  # "x" (current state) or "x_prev"
+
+
+def structured_step(current: tuple, propose, post_holds, pre_holds, max_resample: int = 5) -> Decision:
+    """One step of the rules above. ``propose(k)`` samples â at temperature λ·η^k (k resamples so far);
+    ``post_holds(a)`` / ``pre_holds(a)`` test the schemas on the current state. Actions are tuples."""
+    proposed = propose(0)
+    if proposed != current and post_holds(current):
+        d = Decision(current, push=["x"])
+        k = 0
+        while not pre_holds(proposed) and k < max_resample:
+            d.negatives.append(proposed)
+            k += 1
+            proposed = propose(k)
+        d.action = proposed
+        return d
+    if proposed != current:
+        return Decision(current, negatives=[proposed], push=["x_prev"])
+    if post_holds(current):
+        return Decision(current, negatives=[current], push=["x"])
+    return Decision(current)
+
+
+class StructuredPolicy(nn.Module):
+    """The rollout policy of Algorithm 4 as a callable on TensorDicts (so a TorchRL Collector can run it).
+    Decisions, negatives and pushes of the current batch are kept in ``self.log`` for the worker to drain."""
+
+    def __init__(self, domain, atoms, task_net, motion_policy, temperature: float = 1.0, eta: float = 0.5, max_resample: int = 5, seed: int = 0):
+        super().__init__()
+        self.domain, self.task_net, self.motion_policy = domain, task_net, motion_policy
+        self.temperature, self.eta, self.max_resample = temperature, eta, max_resample
+        self.index = {a: i for i, a in enumerate(atoms)}
+        self.heads = list(domain.policy_spec()["heads"])
+        self.generator = torch.Generator().manual_seed(seed)
+        self.current, self.x_prev = None, None
+        self.log = {"negatives": [], "push": [], "labels": []}
+
+    def _holds(self, action: tuple, which: str, symbolic: torch.Tensor) -> bool:
+        ga = self.domain.ground_action(dict(zip(self.heads, action)))
+        for lit in ground_literals(self.domain.symbolic, ga, which):
+            if self.domain.symbolic.predicates[lit.atom.predicate].discovered:
+                continue
+            if bool(symbolic[self.index[lit.atom]]) != lit.positive:
+                return False
+        return True
+
+    def _propose(self, obs: torch.Tensor, k: int) -> tuple:
+        logits = self.task_net(obs.unsqueeze(0))
+        temp = max(self.temperature * self.eta**k, 1e-3)
+        return tuple(int(torch.multinomial(torch.softmax(lg[0] / temp, -1), 1, generator=self.generator)) for lg in logits)
+
+    def forward(self, td: TensorDict) -> TensorDict:
+        obs, sym, conf = td["observation"], td["symbolic"], td["configuration"]
+        with torch.no_grad():
+            if int(td["step"]) == 0 or self.current is None:
+                self.current, self.x_prev = self._propose(obs, 0), conf.clone()
+            else:
+                d = structured_step(self.current, lambda k: self._propose(obs, k), lambda a: self._holds(a, "post", sym),
+                                    lambda a: self._holds(a, "pre", sym), self.max_resample)
+                for neg in d.negatives:
+                    self.log["negatives"].append((obs.clone(), neg))
+                for which in d.push:
+                    self.log["push"].append(conf.clone() if which == "x" else self.x_prev.clone())
+                if "x" in d.push and d.action != self.current:
+                    self.x_prev = conf.clone()
+                self.current = d.action
+            labels = {h: torch.tensor([v]) for h, v in zip(self.heads, self.current)}
+            td["action"] = self.motion_policy(obs.unsqueeze(0), labels)[0].to(torch.float32)
+        self.log["labels"].append(self.current)
+        return td
+
+
+class StructuredRollout:
+    """Algorithm 4 as a worker: one episode per :meth:`step`, collected by a TorchRL ``Collector``."""
+
+    def __init__(self, domain, env, task_net, motion_policy, q_task: PriorityQueue, d_task, d_neg, temperature: float = 1.0,
+                 eta: float = 0.5, max_steps: int = 300, random_feedback: bool = False, seed: int = 0):
+        from torchrl.collectors import Collector
+
+        self.domain, self.env, self.q_task, self.d_task, self.d_neg = domain, env, q_task, d_task, d_neg
+        self.random_feedback = random_feedback
+        self.rng = np.random.default_rng(seed)
+        self.policy = StructuredPolicy(domain, env.atoms, task_net, motion_policy, temperature, eta, seed=seed)
+        env.max_steps = max_steps
+        self.collector = Collector(env, self.policy, frames_per_batch=max_steps, total_frames=-1, reset_at_each_iter=True)
+        self._iterator = iter(self.collector)
+        self.episodes = self.successes = 0
+
+    def _push(self, configuration: torch.Tensor, goal: torch.Tensor) -> None:
+        problem = self.domain.problem_from_configuration(configuration.numpy(), goal.numpy())
+        self.q_task.push(ProblemItem(problem, origin="rollout", priority=0.5), 0.5)
+
+    def step(self) -> bool:
+        self.policy.log = {"negatives": [], "push": [], "labels": []}
+        batch = next(self._iterator)
+        # the batch may hold the end of one episode and the start of the next: keep the first episode
+        done = batch["next", "done"].squeeze(-1)
+        end = int(torch.nonzero(done)[0]) + 1 if done.any() else batch.shape[0]
+        episode = batch[:end]
+        goal = episode["goal"][0]
+        success = bool(episode["next", "terminated"][-1])
+        self.episodes += 1
+        labels = self.policy.log["labels"][:end]
+        if self.random_feedback:  # the report's baseline: random visited states instead of the structured ones
+            for i in self.rng.choice(end, size=min(len(self.policy.log["push"]), end), replace=False):
+                self._push(episode["configuration"][int(i)], goal)
+        else:
+            for conf in self.policy.log["push"]:
+                self._push(conf, goal)
+        negs = self.policy.log["negatives"]
+        if negs:
+            heads = self.policy.heads
+            self.d_neg.extend(TensorDict({"observation": torch.stack([o for o, _ in negs]),
+                                          **{h: torch.tensor([a[i] for _, a in negs]) for i, h in enumerate(heads)}},
+                                         batch_size=[len(negs)]), "negative")
+        if success:
+            self.successes += 1
+            heads = self.policy.heads
+            self.d_task.extend(TensorDict({"observation": episode["observation"],
+                                           **{h: torch.tensor([a[i] for a in labels]) for i, h in enumerate(heads)}},
+                                          batch_size=[end]), "rollout")
+        else:
+            self._push(episode["next", "configuration"][-1], goal)
+        return success
+
+    def shutdown(self) -> None:
+        self.collector.shutdown()

@@ -1,0 +1,58 @@
+"""Algorithm 4's rules on scripted cases, and one structured-rollout episode through a TorchRL Collector."""
+
+import numpy as np
+import torch
+
+from tamp_ocp.data import Dataset
+from tamp_ocp.domains import make_domain
+from tamp_ocp.envs import Pick2DEnv
+from tamp_ocp.policy import PolicySpec, TaskPolicyNet
+from tamp_ocp.workers import PriorityQueue, StructuredRollout, structured_step
+
+GRASP, TRANSFER = (0, 0, 0), (1, 0, 3)
+
+
+def scripted(*proposals):
+    it = iter(proposals)
+    return lambda k: next(it)
+
+
+def test_post_not_met_rejects_the_proposal_and_pushes_x_prev():
+    d = structured_step(GRASP, scripted(TRANSFER), post_holds=lambda a: False, pre_holds=lambda a: True)
+    assert d.action == GRASP and d.negatives == [TRANSFER] and d.push == ["x_prev"]
+
+
+def test_pre_not_met_resamples_with_negatives_until_it_holds():
+    other = (2, 0, 3)
+    d = structured_step(GRASP, scripted(other, other, TRANSFER), post_holds=lambda a: True, pre_holds=lambda a: a == TRANSFER)
+    assert d.action == TRANSFER and d.negatives == [other, other] and d.push == ["x"]
+
+
+def test_redundant_action_is_a_negative():
+    d = structured_step(GRASP, scripted(GRASP), post_holds=lambda a: True, pre_holds=lambda a: True)
+    assert d.action == GRASP and d.negatives == [GRASP] and d.push == ["x"]
+
+
+def test_valid_continuation_changes_nothing():
+    d = structured_step(GRASP, scripted(GRASP), post_holds=lambda a: False, pre_holds=lambda a: True)
+    assert d.action == GRASP and not d.negatives and not d.push
+
+
+def test_one_episode_writes_negatives_and_pushes_problems():
+    domain = make_domain("pick2d", n_objects=1)
+    spec = PolicySpec(**domain.policy_spec())
+    torch.manual_seed(0)
+    task_net = TaskPolicyNet(spec)
+    q_task, d_task, d_neg = PriorityQueue("Q_task"), Dataset("D_task"), Dataset("D_neg", mix={"negative": 1.0})
+    # a motion policy that stands still: the grasp never completes, so proposals of other actions are rejected
+    still = lambda obs, labels: torch.zeros(obs.shape[0], 4)  # noqa: E731
+    worker = StructuredRollout(domain, Pick2DEnv(domain, seed=3), task_net, still, q_task, d_task, d_neg, temperature=2.0, max_steps=10)
+    try:
+        assert worker.step() is False
+    finally:
+        worker.shutdown()
+    assert len(d_neg) > 0 and len(q_task) > 0 and len(d_task) == 0
+    item = q_task.pop()
+    assert item.problem.objects.shape == (1, 2) and item.origin == "rollout"
+    neg = d_neg.sample(4)
+    assert neg["observation"].shape == (4, domain.observation_size)
