@@ -122,7 +122,8 @@ class InlineRuntime:
         row = {"iteration": self.iteration, "elapsed_s": round(self.elapsed_s, 2), "D_task": len(self.d_task),
                "D_motion": len(self.d_motion), "D_neg": len(self.d_neg), "plans_done": s.plans_done, "plans_failed": s.plans_failed,
                "refine_s_per_step": s.time_per_supervised_step, "Q_task": len(self.q_task),
-               "rollouts": self.rollouts.episodes if self.rollouts else 0, "rollout_successes": self.rollouts.successes if self.rollouts else 0}
+               "rollouts": self.rollouts.episodes if self.rollouts else 0, "rollout_successes": self.rollouts.successes if self.rollouts else 0,
+               "refused_pushes": self.rollouts.refused_pushes if self.rollouts else 0}
         row.update({f"loss_{k}": t.last_loss for k, t in self.trainers.items()})
         return row
 

@@ -10,7 +10,8 @@ At every step the task policy proposes â (sampled at temperature λ). With a th
 
 Then u = π_motion(x | a). An episode that reaches the goal labels D_task (source ``rollout``); one that does
 not pushes its last state to Q_task. Pre/post-conditions are read from the env's ``symbolic`` key. This
-structure is enforced in training only, never in evaluation.
+structure is enforced in training only, never in evaluation. The same mistake on consecutive steps is pushed
+once, and at most ``max_pushes`` states per episode go to Q_task (a full Q_task refuses; refusals are counted).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from torch import nn
 
 from tamp_ocp.task import GroundAction, ground_literals
 from tamp_ocp.workers.planning import ProblemItem
-from tamp_ocp.workers.queues import PriorityQueue
+from tamp_ocp.workers.queues import PriorityQueue, QueueFull
 
 
 @dataclass
@@ -67,7 +68,7 @@ class StructuredPolicy(nn.Module):
         self.index = {a: i for i, a in enumerate(atoms)}
         self.heads = list(domain.policy_spec()["heads"])
         self.generator = torch.Generator().manual_seed(seed)
-        self.current, self.x_prev = None, None
+        self.current, self.x_prev, self._last_push = None, None, None
         self.log = {"negatives": [], "push": [], "labels": []}
 
     def _holds(self, action: tuple, which: str, symbolic: torch.Tensor) -> bool:
@@ -88,14 +89,19 @@ class StructuredPolicy(nn.Module):
         obs, sym, conf = td["observation"], td["symbolic"], td["configuration"]
         with torch.no_grad():
             if int(td["step"]) == 0 or self.current is None:
-                self.current, self.x_prev = self._propose(obs, 0), conf.clone()
+                self.current, self.x_prev, self._last_push = self._propose(obs, 0), conf.clone(), None
             else:
                 d = structured_step(self.current, lambda k: self._propose(obs, k), lambda a: self._holds(a, "post", sym),
                                     lambda a: self._holds(a, "pre", sym), self.max_resample)
                 for neg in d.negatives:
                     self.log["negatives"].append((obs.clone(), neg))
                 for which in d.push:
-                    self.log["push"].append(conf.clone() if which == "x" else self.x_prev.clone())
+                    key = (which, self.current, d.action)
+                    if key != self._last_push:  # the same mistake on consecutive steps is one problem, not many
+                        self.log["push"].append(conf.clone() if which == "x" else self.x_prev.clone())
+                    self._last_push = key
+                if not d.push:
+                    self._last_push = None
                 if "x" in d.push and d.action != self.current:
                     self.x_prev = conf.clone()
                 self.current = d.action
@@ -109,7 +115,7 @@ class StructuredRollout:
     """Algorithm 4 as a worker: one episode per :meth:`step`, collected by a TorchRL ``Collector``."""
 
     def __init__(self, domain, env, task_net, motion_policy, q_task: PriorityQueue, d_task, d_neg, temperature: float = 1.0,
-                 eta: float = 0.5, max_steps: int = 300, random_feedback: bool = False, seed: int = 0):
+                 eta: float = 0.5, max_steps: int = 300, random_feedback: bool = False, max_pushes: int = 4, seed: int = 0):
         from torchrl.collectors import Collector
 
         self.domain, self.env, self.q_task, self.d_task, self.d_neg = domain, env, q_task, d_task, d_neg
@@ -119,11 +125,15 @@ class StructuredRollout:
         env.max_steps = max_steps
         self.collector = Collector(env, self.policy, frames_per_batch=max_steps, total_frames=-1, reset_at_each_iter=True)
         self._iterator = iter(self.collector)
-        self.episodes = self.successes = 0
+        self.max_pushes = max_pushes
+        self.episodes = self.successes = self.refused_pushes = 0
 
     def _push(self, configuration: torch.Tensor, goal: torch.Tensor) -> None:
         problem = self.domain.problem_from_configuration(configuration.numpy(), goal.numpy())
-        self.q_task.push(ProblemItem(problem, origin="rollout", priority=0.5), 0.5)
+        try:
+            self.q_task.push(ProblemItem(problem, origin="rollout", priority=0.5), 0.5)
+        except QueueFull:
+            self.refused_pushes += 1  # counted and reported in the metrics, never silent
 
     def step(self) -> bool:
         self.policy.log = {"negatives": [], "push": [], "labels": []}
@@ -136,11 +146,14 @@ class StructuredRollout:
         success = bool(episode["next", "terminated"][-1])
         self.episodes += 1
         labels = self.policy.log["labels"][:end]
-        if self.random_feedback:  # the report's baseline: random visited states instead of the structured ones
-            for i in self.rng.choice(end, size=min(len(self.policy.log["push"]), end), replace=False):
+        pushes = self.policy.log["push"]
+        if len(pushes) > self.max_pushes:  # keep an even spread over the episode
+            pushes = [pushes[int(i)] for i in np.linspace(0, len(pushes) - 1, self.max_pushes)]
+        if self.random_feedback:  # the report's baseline: as many random visited states instead of the structured ones
+            for i in self.rng.choice(end, size=min(len(pushes), end), replace=False):
                 self._push(episode["configuration"][int(i)], goal)
         else:
-            for conf in self.policy.log["push"]:
+            for conf in pushes:
                 self._push(conf, goal)
         negs = self.policy.log["negatives"]
         if negs:
