@@ -10,6 +10,8 @@ and 90th-percentile time to first action and total time, per object count. Probl
 ``accel``: on the same problems, refinement time per supervised step with the OCP initialised from the motion
 policy of each ``--checkpoints`` file (rollout + deviation cost) vs cold, side by side (report: ~2×).
 
+``policy``: hierarchical policy step latency at batch 1 on the CPU.
+
 ``ocp``: the OCPs met while solving the problems, each solved cold (the domain's initial guess) and
 warm-started from its solution perturbed by ``--noise`` (m, rad), side by side in one run: iterations and the
 wall-time ratio cold / warm.
@@ -173,9 +175,34 @@ def bench_accel(args) -> dict:
     return {"benchmark": "accel", "domain": args.domain, "solver": args.solver, "deviation_weight": args.deviation_weight, "points": points}
 
 
+def bench_policy(args) -> dict:
+    """Hierarchical policy step latency at batch 1 on the CPU (median and p90 over ``--problems`` × 100 calls)."""
+    import torch
+    from tensordict import TensorDict
+
+    from tamp_ocp.policy import MotionPolicyNet, PolicySpec, TaskPolicyNet, hierarchical_policy
+
+    torch.set_num_threads(1)
+    out = {"benchmark": "policy", "by_objects": {}}
+    for n in args.objects:
+        spec = PolicySpec(**make_domain(args.domain, n_objects=n).policy_spec())
+        policy = hierarchical_policy(spec, TaskPolicyNet(spec), MotionPolicyNet(spec))
+        td = TensorDict({"observation": torch.randn(1, spec.obs_dim)}, batch_size=[1])
+        times = []
+        with torch.no_grad():
+            for i in range(100 * args.problems + 50):
+                t0 = time.perf_counter()
+                policy(td.clone())
+                if i >= 50:  # warm-up
+                    times.append(time.perf_counter() - t0)
+        out["by_objects"][str(n)] = {"median_ms": 1e3 * _pct(times, 50), "p90_ms": 1e3 * _pct(times, 90), "calls": len(times)}
+        print(f"{n} objects: hierarchical policy step {1e3 * _pct(times, 50):.3f} ms median at batch 1")
+    return out
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m tamp_ocp.bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("which", choices=["tamp", "ocp", "accel"])
+    parser.add_argument("which", choices=["tamp", "ocp", "accel", "policy"])
     parser.add_argument("--checkpoints", nargs="*", default=[], help="accel: policy checkpoints (points of training)")
     parser.add_argument("--deviation-weight", type=float, default=0.1)
     parser.add_argument("--domain", default="pick2d")
@@ -188,7 +215,7 @@ def main(argv=None):
     parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
-    result = {"tamp": bench_tamp, "ocp": bench_ocp, "accel": bench_accel}[args.which](args)
+    result = {"tamp": bench_tamp, "ocp": bench_ocp, "accel": bench_accel, "policy": bench_policy}[args.which](args)
     result["wall_time_s"] = time.perf_counter() - t0
     out = args.out or f"bench_{args.which}.json"
     write_json(out, result)

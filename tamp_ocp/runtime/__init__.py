@@ -1,8 +1,9 @@
-"""How workers run: ``inline`` (one process, round-robin). The Ray runtime is not built yet."""
+"""How workers run: ``inline`` (one process, round-robin) and ``ray`` (actors; ``tamp_ocp.runtime.ray_runtime``,
+imported only when chosen so the inline path does not start Ray)."""
 
 from tamp_ocp.runtime.evaluation import evaluate, motion_policy_from_checkpoint, policy_from_checkpoint
 from tamp_ocp.runtime.inline import CHECKPOINT, InlineRuntime
 
-RUNTIMES = ("inline",)
+RUNTIMES = ("inline", "ray")
 
 __all__ = ["InlineRuntime", "CHECKPOINT", "evaluate", "policy_from_checkpoint", "motion_policy_from_checkpoint", "RUNTIMES"]

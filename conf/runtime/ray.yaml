@@ -1,0 +1,6 @@
+name: ray           # workers as Ray actors; datasets and queues in actors; weights through the object store
+address: null       # "auto" joins a running cluster; null starts a local one
+num_cpus: null      # local cluster size (null: every core)
+task_workers: 1
+motion_workers: 1
+round_s: 10         # seconds between weight broadcasts / checkpoints
