@@ -42,6 +42,8 @@ class SqpOptions:
     improve_tolerance: float = 1e-6  # stop when the model predicts less decrease than this (relative)
     accept_ratio: float = 0.1
     qp_solver: str = "qpoases"
+    max_time_s: float = 20.0  # wall-clock limit of one solve (status 'time_limit')
+    qp_max_time_s: float = 2.0  # CPU-time limit of one QP (qpOASES)
 
 
 _QP_CACHE: dict[tuple, ca.Function] = {}
@@ -61,16 +63,16 @@ def _quiet_stdout():
         os.close(saved)
 
 
-def _qp(n: int, m: int, n_dense: int, solver: str) -> ca.Function:
+def _qp(n: int, m: int, n_dense: int, solver: str, max_time_s: float = 2.0) -> ca.Function:
     """Dense QP solver for n variables (the first n_dense with a Hessian) and m rows, cached by shape."""
-    key = (n, m, n_dense, solver)
+    key = (n, m, n_dense, solver, max_time_s)
     if key not in _QP_CACHE:
         if len(_QP_CACHE) >= 512:  # row counts vary with active collision pairs: bound the cache
             _QP_CACHE.pop(next(iter(_QP_CACHE)))
         H = ca.Sparsity.dense(n_dense, n_dense)
         if n > n_dense:  # slacks: a tiny diagonal keeps the Hessian positive definite for the active-set solver
             H = ca.diagcat(H, ca.Sparsity.diag(n - n_dense))
-        opts = {"printLevel": "none", "error_on_fail": False} if solver == "qpoases" else {"error_on_fail": False}
+        opts = {"printLevel": "none", "error_on_fail": False, "CPUtime": max_time_s} if solver == "qpoases" else {"error_on_fail": False}
         if solver == "osqp":
             opts["osqp"] = {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 20000, "polish": True}
         if solver == "qrqp":
@@ -81,14 +83,14 @@ def _qp(n: int, m: int, n_dense: int, solver: str) -> ca.Function:
     return _QP_CACHE[key]
 
 
-def _solve_qp(n: int, m: int, n_dense: int, solver: str, **qp_args) -> dict:
+def _solve_qp(n: int, m: int, n_dense: int, solver: str, max_time_s: float = 2.0, **qp_args) -> dict:
     """Solve one QP; if the solver reports failure, forget its (now warm-started from garbage) instance and
     retry with a fresh one, then with qrqp. Returns {'x': nan...} if all fail."""
     for name, fresh in ((solver, False), (solver, True), ("qrqp", True)):
-        key = (n, m, n_dense, name)
+        key = (n, m, n_dense, name, max_time_s)
         if fresh:
             _QP_CACHE.pop(key, None)
-        qp = _qp(n, m, n_dense, name)
+        qp = _qp(n, m, n_dense, name, max_time_s)
         res = qp(**qp_args)
         if qp.stats().get("success", False):
             return res
@@ -158,11 +160,14 @@ def solve_sqp(problem: TrajectoryProblem, z0: np.ndarray, options: SqpOptions) -
     ev, c, n = _Evaluator(problem), problem.compiled, problem.nz
     z = _project_linear(ev, np.clip(z0, c.lbz, c.ubz), options.qp_solver)
     radius, mu, iterations = options.trust_radius, options.penalty, 0
+    deadline = time.perf_counter() + options.max_time_s
     m_lin, m_nl = c.A_lin.shape[0], len(c.nl_lb)
     status = "max_iterations"
     previous_violation = np.inf
     while True:
         for _ in range(options.max_iterations):
+            if time.perf_counter() > deadline:
+                break
             f0, grad = ev.cost(z), np.array(c.grad(z)).ravel()
             H = np.array(c.hess(z))
             g, J = ev.nonlinear(z)
@@ -186,7 +191,7 @@ def solve_sqp(problem: TrajectoryProblem, z0: np.ndarray, options: SqpOptions) -
             gq = np.concatenate([grad, mu * np.ones(nv - n)])
             Hq = H + 1e-9 * np.eye(n)
             Hs = ca.diagcat(ca.DM(Hq), 1e-8 * ca.DM.eye(nv - n)) if nv > n else ca.DM(Hq)
-            res = _solve_qp(nv, A.shape[0], n, options.qp_solver, h=Hs, g=gq, a=A, lba=lba, uba=uba, lbx=lbx, ubx=ubx)
+            res = _solve_qp(nv, A.shape[0], n, options.qp_solver, options.qp_max_time_s, h=Hs, g=gq, a=A, lba=lba, uba=uba, lbx=lbx, ubx=ubx)
             iterations += 1
             x = np.array(res["x"]).ravel()
             dz = x[:n]
@@ -216,6 +221,9 @@ def solve_sqp(problem: TrajectoryProblem, z0: np.ndarray, options: SqpOptions) -
         if violation <= options.tolerance:
             status = "converged"
             break
+        if time.perf_counter() > deadline:
+            status = "time_limit"
+            break
         stalled = violation > 0.9 * previous_violation  # a larger penalty bought nothing: locally infeasible
         if stalled or mu * options.penalty_growth > options.max_penalty or iterations >= 4 * options.max_iterations:
             status = "infeasible"
@@ -233,6 +241,7 @@ class IpoptOptions:
     penalty: float = 1e3
     tolerance: float = 1e-4
     print_level: int = 0
+    max_time_s: float = 20.0
 
 
 def solve_ipopt(problem: TrajectoryProblem, z0: np.ndarray, options: IpoptOptions) -> tuple[np.ndarray, int, str]:
@@ -241,7 +250,10 @@ def solve_ipopt(problem: TrajectoryProblem, z0: np.ndarray, options: IpoptOption
     z = np.clip(z0, c.lbz, c.ubz)
     radius, iterations, solver, m_pad = options.trust_radius, 0, None, 0
     status = "max_iterations"
+    deadline = time.perf_counter() + options.max_time_s
     for _ in range(options.max_outer):
+        if time.perf_counter() > deadline:
+            break
         d, G = ev.collisions(z)
         if solver is None or len(d) > m_pad:
             m_pad = max(16, 2 * len(d))
@@ -250,7 +262,8 @@ def solve_ipopt(problem: TrajectoryProblem, z0: np.ndarray, options: IpoptOption
             g_all = ca.vertcat(problem.compiled.lin_expr, problem.compiled.g_nl_expr, Gp @ zs + s - cp)
             nlp = {"x": ca.vertcat(zs, s), "p": ca.vertcat(ca.vec(Gp), cp),
                    "f": problem.compiled.f_expr + options.penalty * ca.sum1(s), "g": g_all}
-            solver = ca.nlpsol("ipopt_sub", "ipopt", nlp, {"print_time": False, "ipopt": {"print_level": options.print_level, "sb": "yes", "max_iter": 500}})
+            solver = ca.nlpsol("ipopt_sub", "ipopt", nlp, {"print_time": False, "ipopt": {"print_level": options.print_level, "sb": "yes", "max_iter": 500,
+                                                                                        "max_wall_time": options.max_time_s}})
         Gpad = np.zeros((m_pad, n))
         cpad = np.full(m_pad, -1e6)
         Gpad[:len(d)] = G
