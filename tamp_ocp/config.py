@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 from tamp_ocp.domains import make_domain
@@ -74,11 +75,11 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
         r = cfg["runtime"]
         if cfg["feedback"]["name"] in ("task", "full"):
             raise ConfigError("feedback", cfg["feedback"]["name"], ("none", "motion"), hint="structured rollouts run in the inline runtime only, for now")
-        return RayRuntime(cfg, domain, out_dir, policy=cfg["policy"]["name"], feedback=cfg["feedback"]["name"], seed=int(cfg["seed"]),
+        return RayRuntime(functools.partial(build_expert, cfg), domain, out_dir, policy=cfg["policy"]["name"], feedback=cfg["feedback"]["name"], seed=int(cfg["seed"]),
                           motion_workers=int(r["motion_workers"]), task_workers=int(r["task_workers"]), address=r.get("address"),
                           num_cpus=r.get("num_cpus"), round_s=float(r["round_s"]), batch_size=int(t["batch_size"]),
                           train_steps=int(t["steps_per_iteration"]), deviation_weight=float(t["deviation_weight"]),
-                          separate_motion_nets=bool(cfg["policy"].get("separate_motion_nets", False)))
+                          separate_motion_nets=bool(cfg["policy"].get("separate_motion_nets", False)), p_new=float(t["p_new"]))
     return InlineRuntime(domain, expert, out_dir, policy=cfg["policy"]["name"], feedback=cfg["feedback"]["name"], seed=int(cfg["seed"]),
                          train_steps=int(t["steps_per_iteration"]), batch_size=int(t["batch_size"]), p_new=float(t["p_new"]),
                          checkpoint_every_s=float(t["checkpoint_every_s"]), deviation_weight=float(t["deviation_weight"]),

@@ -101,3 +101,16 @@ def test_headless_top_down_image():
     sim.reset(np.array([0.0, -3.0, 0.5]), np.array([[2.0, -5.0], [-3.0, -6.0]]), np.array([1, 5]))
     img = sim.render()
     assert img.shape == (112, 112, 3) and img.dtype == np.uint8 and img.std() > 5
+
+
+def test_failed_grasp_reveals_which_object_obstructs_it():
+    from tamp_ocp.errors import OcpInfeasible
+    from tamp_ocp.ocp import Solution
+    from tamp_ocp.task import Atom, GroundAction
+
+    domain = make_domain("pick2d", n_objects=3)
+    state = domain.reset(domain.make_sim(), sample_problem(3, 0))
+    sol = Solution(np.zeros((2, 4)), np.zeros((1, 4)), 0.0, 1, 0.0, 0.3, "infeasible", worst_collision="gripper|obj2@k4.5")
+    facts = domain.failure_facts(GroundAction("moveto_and_grasp", ("obj0",)), state, OcpInfeasible("infeasible", {"clear": 0.3}, sol))
+    assert facts == {Atom("obstructs", ("obj2", "obj0")), Atom("blocked", ("obj0",))}
+    assert domain.failure_facts(GroundAction("transfer", ("obj0", "targ1")), state) == set()

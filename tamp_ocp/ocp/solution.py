@@ -31,5 +31,10 @@ class Solution:
 
 
     @property
+    def worst_obstacle(self) -> str:
+        """Obstacle name of :attr:`worst_collision` ('' if none)."""
+        return self.worst_collision.split("|")[1].split("@")[0] if "|" in self.worst_collision else ""
+
+    @property
     def success(self) -> bool:
         return self.status == "converged"

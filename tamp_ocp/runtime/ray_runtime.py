@@ -94,24 +94,18 @@ class RemoteDataset:
         return ray.get(self.h.size.remote(self.name))
 
 
-def _domain_and_expert(cfg):
-    from tamp_ocp.config import build_expert
-
-    return build_expert(cfg)
-
-
 class _PlannerActor:
     """A TaskPlanner or a MotionPlanner (``kind``) inside an actor."""
 
-    def __init__(self, kind: str, cfg: dict, queues: dict, datasets, seed: int, use_policy: bool, deviation_weight: float):
+    def __init__(self, kind: str, make_expert, p_new: float, queues: dict, datasets, seed: int, use_policy: bool, deviation_weight: float):
         torch.set_num_threads(1)
         from tamp_ocp.workers import MotionPlanner, ProblemSampler, TaskPlanner
 
-        domain, expert = _domain_and_expert(cfg)
+        domain, expert = make_expert()
         self.domain, self.kind = domain, kind
         q_task, q_motion = RemoteQueue(queues["Q_task"]), RemoteQueue(queues["Q_motion"])
         if kind == "task":
-            self.worker = TaskPlanner(domain, expert.planner, ProblemSampler(domain, q_task, float(cfg["train"]["p_new"]), seed), q_motion)
+            self.worker = TaskPlanner(domain, expert.planner, ProblemSampler(domain, q_task, p_new, seed), q_motion)
         else:
             self.worker = MotionPlanner(domain, expert, q_motion, q_task, RemoteDataset(datasets, "D_motion"), RemoteDataset(datasets, "D_task"),
                                         use_policy=use_policy, deviation_weight=deviation_weight)
@@ -162,10 +156,11 @@ class _TrainerActor:
 
 
 class RayRuntime:
-    def __init__(self, cfg: dict, domain, out_dir, policy: str = "hierarchical", feedback: str = "none", seed: int = 0,
+    def __init__(self, make_expert, domain, out_dir, policy: str = "hierarchical", feedback: str = "none", seed: int = 0,
                  motion_workers: int = 1, task_workers: int = 1, address: str | None = None, num_cpus: int | None = None,
                  round_s: float = 10.0, batch_size: int = 128, train_steps: int = 20, deviation_weight: float = 0.1,
-                 separate_motion_nets: bool = False):
+                 separate_motion_nets: bool = False, p_new: float = 0.5):
+        """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy."""
         if not ray.is_initialized():
             ray.init(address=address, num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
         self.out_dir = Path(out_dir)
@@ -178,8 +173,8 @@ class RayRuntime:
         self.datasets = ray.remote(num_cpus=0)(_DatasetActor).remote(seed)
         use_policy = feedback in ("motion", "full") and policy == "hierarchical"
         P = ray.remote(num_cpus=1)(_PlannerActor)
-        self.task_planners = [P.remote("task", cfg, self.queues, self.datasets, seed + i, False, deviation_weight) for i in range(task_workers)]
-        self.motion_planners = [P.remote("motion", cfg, self.queues, self.datasets, seed + 100 + i, use_policy, deviation_weight)
+        self.task_planners = [P.remote("task", make_expert, p_new, self.queues, self.datasets, seed + i, False, deviation_weight) for i in range(task_workers)]
+        self.motion_planners = [P.remote("motion", make_expert, p_new, self.queues, self.datasets, seed + 100 + i, use_policy, deviation_weight)
                                 for i in range(motion_workers)]
         T = ray.remote(num_cpus=0)(_TrainerActor)  # trainers share the CPUs with the planners
         kinds = ("task", "motion") if policy == "hierarchical" else ("flat",)

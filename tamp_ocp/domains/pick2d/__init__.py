@@ -87,8 +87,7 @@ class Pick2DDomain:
         o = action.args[0]
         culprit = None
         if isinstance(error, OcpInfeasible) and error.solution is not None:
-            worst = error.solution.worst_collision
-            culprit = worst.split("|")[1].split("@")[0] if "|" in worst else None
+            culprit = error.solution.worst_obstacle or None
         if culprit is None or culprit == o or not culprit.startswith("obj"):
             others = [j for j in range(self.n_objects) if f"obj{j}" != o]
             po = state.objects[obj_index(o)]
@@ -104,8 +103,7 @@ class Pick2DDomain:
     def retry_inits(self, action: GroundAction, state: Pick2DState, problem, init: np.ndarray, error: OcpInfeasible) -> list[np.ndarray]:
         """Further initial guesses after a failed solve: detours on both sides of the obstacle of the worst
         collision."""
-        worst = getattr(error.solution, "worst_collision", "") if error.solution is not None else ""
-        name = worst.split("|")[1].split("@")[0] if "|" in worst else ""
+        name = error.solution.worst_obstacle if error.solution is not None else ""
         if not name.startswith("obj"):
             return []
         clearance = self.layout.object_radius + self.layout.robot.body_radius + self.layout.robot.finger_length + 0.3
