@@ -100,13 +100,11 @@ class TampExpert:
             if first_action_s is None:
                 started = [r.start_time for r in records if r.start_time is not None]
                 first_action_s = started[0] - t0 if started else None
-            failed = not ok
-            if failed:
-                facts |= self.domain.failure_facts(failed_action, state, error)
-                message = f"{failed_action}: {error if error else 'post-conditions failed: ' + ', '.join(records[-1].failed)}"
-            if not failed:
+            if ok:
                 success = self.domain.success(state)
                 return self._result(success, "success" if success else "goal_not_reached", plan_log, records, replans, first_action_s, t0, planning_s, trajectory, state, message)
+            facts |= self.domain.failure_facts(failed_action, state, error)
+            message = f"{failed_action}: {error if error else 'post-conditions failed: ' + ', '.join(records[-1].failed)}"
             replans += 1
             if replans > self.max_replans:
                 return self._result(False, "gave_up", plan_log, records, replans - 1, first_action_s, t0, planning_s, trajectory, state,
