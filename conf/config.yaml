@@ -26,6 +26,7 @@ train:
   temperature: 1.0          # lambda: task-policy sampling temperature in structured rollouts
   eta: 0.5                  # lambda <- eta * lambda on every rejected proposal
   rollout_max_steps: 300
+  task_mix: {optimal: 1.0, rollout: 1.0}   # D_task sampling weights per source (planner vs structured rollouts)
   snapshot_every_s: null    # also keep the policy weights every N s (snapshots/), for bench accel
 resume: null        # RUN_DIR of a killed run to continue
 checkpoint: null    # mode=eval: a run directory or its checkpoint.pt

@@ -86,4 +86,4 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
                          separate_motion_nets=bool(cfg["policy"].get("separate_motion_nets", False)),
                          snapshot_every_s=t.get("snapshot_every_s"), temperature=float(t.get("temperature", 1.0)),
                          eta=float(t.get("eta", 0.5)), rollout_max_steps=int(t.get("rollout_max_steps", 300)),
-                         random_task_feedback=bool(cfg["feedback"].get("random", False)))
+                         random_task_feedback=bool(cfg["feedback"].get("random", False)), task_mix=t.get("task_mix"))

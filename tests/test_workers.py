@@ -68,3 +68,18 @@ def test_one_inline_iteration_writes_datasets_and_trains(feedback, tmp_path):
         assert t.steps == 6 and any(not torch.equal(a, b) for a, b in zip(before[k], t.net.parameters()))
     assert (tmp_path / "checkpoint.pt").exists() and (tmp_path / "datasets" / "D_motion").exists()
     assert (tmp_path / "metrics.csv").read_text().count("\n") == 3  # header + 2 iterations
+
+
+def test_steps_after_the_post_conditions_hold_are_labelled_with_the_next_action():
+    from tamp_ocp.tamp import ActionRecord
+    from tamp_ocp.workers import task_rows
+
+    domain = make_domain("pick2d", n_objects=1)
+    d = domain.observation_size
+    grasp = ActionRecord("moveto_and_grasp(obj0)", 0.1, 3, 4, True, "executed", np.zeros((4, d), np.float32), np.zeros((4, 4)),
+                         post_held=np.array([False, False, True, True]))
+    transfer = ActionRecord("transfer(obj0, targ3)", 0.1, 3, 4, True, "executed", np.zeros((4, d), np.float32), np.zeros((4, 4)))
+    rows = task_rows(domain, grasp, transfer)
+    assert rows["action"].tolist() == [0, 0, 1, 1] and rows["target"].tolist() == [0, 0, 3, 3]
+    assert "control" not in rows.keys()
+    assert task_rows(domain, transfer)["action"].tolist() == [1, 1, 1, 1]  # the last action keeps its labels

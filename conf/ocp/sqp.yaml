@@ -5,3 +5,4 @@ options:
   penalty: 100.0
   tolerance: 1.0e-4
   qp_solver: qpoases
+  max_time_s: 5.0   # wall-clock limit of one solve

@@ -33,13 +33,14 @@ class InlineRuntime:
                  seed: int = 0, train_steps: int = 20, batch_size: int = 128, p_new: float = 0.5,
                  checkpoint_every_s: float = 60.0, deviation_weight: float = 0.1, separate_motion_nets: bool = False,
                  snapshot_every_s: float | None = None, temperature: float = 1.0, eta: float = 0.5, rollout_max_steps: int = 300,
-                 random_task_feedback: bool = False):
+                 random_task_feedback: bool = False, task_mix: dict[str, float] | None = None):
         self.domain, self.out_dir = domain, Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.policy, self.feedback, self.train_steps, self.checkpoint_every_s = policy, feedback, train_steps, checkpoint_every_s
         self.spec = PolicySpec(**domain.policy_spec())
         self.q_task, self.q_motion = PriorityQueue("Q_task"), PriorityQueue("Q_motion")
-        self.d_task, self.d_motion, self.d_neg = Dataset("D_task", seed=seed), Dataset("D_motion", seed=seed + 1), Dataset("D_neg", mix={"negative": 1.0}, seed=seed + 2)
+        self.d_task = Dataset("D_task", mix=task_mix or {"optimal": 1.0, "rollout": 1.0}, seed=seed)
+        self.d_motion, self.d_neg = Dataset("D_motion", seed=seed + 1), Dataset("D_neg", mix={"negative": 1.0}, seed=seed + 2)
         self.sampler = ProblemSampler(domain, self.q_task, p_new=p_new, seed=seed)
         self.task_planner = TaskPlanner(domain, expert.planner, self.sampler, self.q_motion)
         if policy == "hierarchical":

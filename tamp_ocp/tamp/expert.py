@@ -37,6 +37,7 @@ class ActionRecord:
     controls: np.ndarray | None = None
     failed: list[str] = field(default_factory=list)
     start_time: float | None = None  # perf_counter when execution began
+    post_held: np.ndarray | None = None  # (T,) the action's post-conditions already held at that observation
 
 
 @dataclass
@@ -147,13 +148,13 @@ class TampExpert:
                                         failed=list(error.violations)))
             return False, state, error
         start = time.perf_counter()
-        obs, us, qs = self.domain.execute(sim, sol.xs, record=self.record)
+        obs, us, qs, post_held = self.domain.execute(sim, sol.xs, record=self.record, action=action)
         trajectory.extend(qs[1:])
         new_state = sim.state()
         failed = self.domain.failed_post(action, new_state)
         rec = ActionRecord(str(action), spent, sol.iterations, prob.horizon, not failed, "executed" if not failed else "post_failed",
                            obs if not failed else None, us if not failed else None, [str(l) for l in failed])
-        rec.start_time = start
+        rec.start_time, rec.post_held = start, post_held
         records.append(rec)
         return not failed, new_state, None
 

@@ -2,10 +2,10 @@
 (Alg. 3), ProblemSampler with Q_task; the same classes serve the inline and the Ray runtimes."""
 
 from tamp_ocp.workers.planning import (MotionPlanner, MotionStats, ProblemItem, ProblemSampler, TaskPlanner, initialize_from_policy,
-                                      motion_rows, policy_rollout, state_as_problem)
+                                      motion_rows, policy_rollout, state_as_problem, task_rows)
 from tamp_ocp.workers.queues import PriorityQueue, QueueFull
 from tamp_ocp.workers.rollouts import Decision, StructuredPolicy, StructuredRollout, structured_step
 from tamp_ocp.workers.training import PolicyTrainer
 
 __all__ = ["Decision", "StructuredPolicy", "StructuredRollout", "structured_step", "PriorityQueue", "QueueFull", "ProblemItem", "ProblemSampler", "TaskPlanner", "MotionPlanner", "MotionStats",
-           "PolicyTrainer", "initialize_from_policy", "motion_rows", "policy_rollout", "state_as_problem"]
+           "PolicyTrainer", "initialize_from_policy", "motion_rows", "task_rows", "policy_rollout", "state_as_problem"]

@@ -129,8 +129,8 @@ class MotionPlanner:
             return False
         self.stats.plans_done += 1
         if self.domain.success(state):
-            for rec in records:
-                self.d_task.extend(motion_rows(self.domain, rec), "optimal")
+            for i, rec in enumerate(records):
+                self.d_task.extend(task_rows(self.domain, rec, records[i + 1] if i + 1 < len(records) else None), "optimal")
         return True
 
 
@@ -151,6 +151,18 @@ def initialize_from_policy(domain, sim, motion_policy, action, problem, cold_ini
     tau[:, 3] = cold_init[:, 3]  # the gripper schedule is the action's own; the policy proposes the motion
     problem.add_cost("follow_policy", costs.PolicyDeviation(tau, weights=np.array([1.0, 1.0, 0.3, 0.0])), deviation_weight)
     return tau
+
+
+def task_rows(domain, rec, next_rec=None) -> TensorDict:
+    """D_task rows of one executed action. Steps at which its post-conditions already held (e.g. the fingers
+    closing on a grasped object) are labelled with the next action: the task policy should move on there, and
+    labelling them with the finished action would teach it a fixed point (the redundant-action case of Alg. 4)."""
+    rows = motion_rows(domain, rec).exclude("control")
+    if next_rec is not None and rec.post_held is not None and rec.post_held.any():
+        done = torch.as_tensor(rec.post_held)
+        for k, v in domain.action_labels(next_rec.action).items():
+            rows[k] = torch.where(done, torch.full_like(rows[k], v), rows[k])
+    return rows
 
 
 def policy_rollout(domain, sim, motion_policy, action: str, horizon: int) -> np.ndarray:

@@ -109,21 +109,23 @@ class Pick2DDomain:
         clearance = self.layout.object_radius + self.layout.robot.body_radius + self.layout.robot.finger_length + 0.3
         return detour_inits(init, moving_knots(action, problem.horizon, self.ocp), state.objects[obj_index(name)], clearance)
 
-    def execute(self, sim: Pick2DSim, xs: np.ndarray, record: bool = True):
+    def execute(self, sim: Pick2DSim, xs: np.ndarray, record: bool = True, action: GroundAction | None = None):
         """Track the knots ``xs`` (T + 1, nq) in the simulator. Returns (observations (T, d), controls (T, 4),
-        executed configurations (T + 1, 4))."""
+        executed configurations (T + 1, 4), post_held (T,) bool: whether ``action``'s post-conditions already
+        held when each observation was taken (all False without ``action``))."""
         p = self.layout.robot
-        obs, us, qs = [], [], [sim.state().robot]
+        obs, us, qs, held = [], [], [sim.state().robot], []
         for k in range(len(xs) - 1):
             state = sim.state(with_lidar=record)
             u = controls(xs, state.robot, k, self.control_dt, self.robot, p.gripper_open, p.gripper_closed)
             if record:
                 obs.append(observation(state))
+                held.append(action is not None and not self.failed_post(action, state))
             us.append(u)
             sim.step(u)
             qs.append(sim.state().robot)
         d = self.observation_size
-        return (np.array(obs, dtype=np.float32).reshape(-1, d), np.array(us).reshape(-1, 4), np.array(qs))
+        return (np.array(obs, dtype=np.float32).reshape(-1, d), np.array(us).reshape(-1, 4), np.array(qs), np.array(held, dtype=bool))
 
     # -- learning ----------------------------------------------------------------------------------
     ACTIONS = ("moveto_and_grasp", "transfer", "place_and_retreat")
