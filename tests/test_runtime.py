@@ -22,10 +22,12 @@ def train(run_dir, *extra):
 
 def test_resume_after_sigkill_loses_no_checkpointed_rows(tmp_path):
     run_dir = tmp_path / "run"
-    proc = subprocess.Popen(train(run_dir, "budget.minutes=5"), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    log = open(tmp_path / "train.log", "w")
+    proc = subprocess.Popen(train(run_dir, "budget.minutes=5"), cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
     ckpt = run_dir / "checkpoint.pt"
     deadline = time.time() + 120
     while time.time() < deadline:
+        assert proc.poll() is None, (tmp_path / "train.log").read_text()[-3000:]  # the run died on its own
         if ckpt.exists():
             state = torch.load(ckpt, weights_only=False)
             if state["iteration"] >= 2:
