@@ -67,14 +67,3 @@ class OcpInfeasible(TampOcpError):
         self.solution = solution
         worst = ", ".join(f"{k}={v:.3g}" for k, v in sorted(self.violations.items(), key=lambda kv: -kv[1])[:5])
         super().__init__(f"OCP infeasible ({status}); violated: {worst or 'none reported'}")
-
-
-class RefinementFailed(TampOcpError):
-    """An action's trajectory was found but its post-conditions do not hold after execution."""
-
-    hint = "the expert replans from the new state; if this persists, tighten tracking or the OCP tolerances"
-
-    def __init__(self, action: str, failed: Iterable[str]):
-        self.action = action
-        self.failed = list(failed)
-        super().__init__(f"post-conditions of {action} do not hold after execution: {', '.join(self.failed)}")
