@@ -1,11 +1,12 @@
 """Goal-conditioned policies (torch + tensordict only): task policy, motion policy (stage 1 + stage 2), the flat
 baseline, their losses, and the hierarchy as one TensorDictSequential."""
 
-from tamp_ocp.policy.hierarchical import Choose, choice_module, flat_policy, hierarchical_policy, motion_policy, task_policy
+from tamp_ocp.policy.hierarchical import (Choose, choice_module, flat_policy, hierarchical_policy, motion_controls, motion_net_from_weights,
+                                         motion_policy, task_policy)
 from tamp_ocp.policy.losses import head_mask, log_likelihood, motion_loss, negative_loss, task_loss
 from tamp_ocp.policy.networks import AffineSelection, FlatPolicyNet, MotionPolicyNet, TaskPolicyNet, mlp
 from tamp_ocp.policy.spec import PolicySpec, SelectionTerm
 
 __all__ = ["PolicySpec", "SelectionTerm", "TaskPolicyNet", "MotionPolicyNet", "FlatPolicyNet", "AffineSelection", "mlp",
            "task_loss", "negative_loss", "motion_loss", "log_likelihood", "head_mask", "Choose", "task_policy",
-           "choice_module", "motion_policy", "hierarchical_policy", "flat_policy"]
+           "choice_module", "motion_policy", "motion_controls", "motion_net_from_weights", "hierarchical_policy", "flat_policy"]

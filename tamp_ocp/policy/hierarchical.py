@@ -54,6 +54,20 @@ def motion_policy(spec: PolicySpec, net: MotionPolicyNet) -> TensorDictSequentia
     return TensorDictSequential(stage1, stage2)
 
 
+def motion_controls(spec: PolicySpec, net: MotionPolicyNet):
+    """Callable (obs (B, d), labels {head: (B,)}) → controls (B, control_dim): stage 1 then stage 2, for
+    the motion planner's policy rollouts and the structured rollouts."""
+    stage1 = AffineSelection(spec)
+    return lambda obs, labels: net(obs, labels["action"], stage1(obs, labels))
+
+
+def motion_net_from_weights(spec: PolicySpec, weights: dict) -> MotionPolicyNet:
+    """A MotionPolicyNet loaded with ``weights`` (one network per action if the weights hold several)."""
+    net = MotionPolicyNet(spec, separate=any(k.startswith("nets.1") for k in weights))
+    net.load_state_dict(weights)
+    return net
+
+
 def hierarchical_policy(spec: PolicySpec, task_net: TaskPolicyNet, motion_net: MotionPolicyNet, temperature: float = 0.0) -> TensorDictSequential:
     return TensorDictSequential(task_policy(spec, task_net), choice_module(spec, temperature), motion_policy(spec, motion_net))
 

@@ -6,17 +6,17 @@ import numpy as np
 import torch
 
 from tamp_ocp.envs import Pick2DEnv
-from tamp_ocp.policy import FlatPolicyNet, MotionPolicyNet, PolicySpec, TaskPolicyNet, flat_policy, hierarchical_policy
+from tamp_ocp.policy import (FlatPolicyNet, PolicySpec, TaskPolicyNet, flat_policy, hierarchical_policy, motion_controls,
+                             motion_net_from_weights)
 
 
 def policy_from_checkpoint(state: dict):
     spec = PolicySpec(**state["spec"])
     tr = state["trainers"]
     if state["policy"] == "hierarchical":
-        task, motion = TaskPolicyNet(spec), MotionPolicyNet(spec, separate=any(k.startswith("nets.1") for k in tr["motion"]["net"]))
+        task = TaskPolicyNet(spec)
         task.load_state_dict(tr["task"]["net"])
-        motion.load_state_dict(tr["motion"]["net"])
-        return hierarchical_policy(spec, task, motion)
+        return hierarchical_policy(spec, task, motion_net_from_weights(spec, tr["motion"]["net"]))
     flat = FlatPolicyNet(spec)
     flat.load_state_dict(tr["flat"]["net"])
     return flat_policy(flat)
@@ -24,14 +24,8 @@ def policy_from_checkpoint(state: dict):
 
 def motion_policy_from_checkpoint(state: dict):
     """Callable (obs (B, d), labels) → controls, for the motion planner's policy rollouts."""
-    from tamp_ocp.policy import AffineSelection
-
     spec = PolicySpec(**state["spec"])
-    weights = state["trainers"]["motion"]["net"]
-    net = MotionPolicyNet(spec, separate=any(k.startswith("nets.1") for k in weights))
-    net.load_state_dict(weights)
-    stage1 = AffineSelection(spec)
-    return lambda obs, labels: net(obs, labels["action"], stage1(obs, labels))
+    return motion_controls(spec, motion_net_from_weights(spec, state["trainers"]["motion"]["net"]))
 
 
 def evaluate(domain, policy, problems, max_steps: int = 300) -> dict:

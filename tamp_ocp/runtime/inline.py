@@ -22,7 +22,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from tamp_ocp.data import Dataset
 from tamp_ocp.io import atomic_write_bytes
-from tamp_ocp.policy import PolicySpec
+from tamp_ocp.policy import PolicySpec, motion_controls, motion_net_from_weights
 from tamp_ocp.workers import MotionPlanner, PolicyTrainer, PriorityQueue, ProblemSampler, TaskPlanner
 
 CHECKPOINT = "checkpoint.pt"
@@ -58,8 +58,7 @@ class InlineRuntime:
 
             self._rollout_task_net = copy.deepcopy(self.trainers["task"].net)
             self._rollout_motion_net = copy.deepcopy(self.trainers["motion"].net)
-            stage1 = self.trainers["motion"].stage1
-            motion = lambda obs, labels: self._rollout_motion_net(obs, labels["action"], stage1(obs, labels))  # noqa: E731
+            motion = motion_controls(self.spec, self._rollout_motion_net)
             self.rollouts = StructuredRollout(domain, Pick2DEnv(domain, max_steps=rollout_max_steps, seed=seed + 7), self._rollout_task_net, motion,
                                               self.q_task, self.d_task, self.d_neg, temperature, eta, rollout_max_steps,
                                               random_feedback=random_task_feedback, seed=seed)
@@ -73,11 +72,7 @@ class InlineRuntime:
             self._rollout_task_net.load_state_dict(self.trainers["task"].weights())
             self._rollout_motion_net.load_state_dict(self.trainers["motion"].weights())
         if "motion" in self.trainers and self.motion_planner.use_policy and self.trainers["motion"].steps > 0:
-            t = self.trainers["motion"]
-            copy_net = copy.deepcopy(t.net)
-            copy_net.load_state_dict(t.weights())
-            stage1 = t.stage1
-            self.motion_planner.motion_policy = lambda obs, labels: copy_net(obs, labels["action"], stage1(obs, labels))
+            self.motion_planner.motion_policy = motion_controls(self.spec, motion_net_from_weights(self.spec, self.trainers["motion"].weights()))
 
     # -- checkpoints -----------------------------------------------------------------------------------
     def checkpoint(self) -> Path:

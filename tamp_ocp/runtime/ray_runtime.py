@@ -111,13 +111,10 @@ class _PlannerActor:
                                         use_policy=use_policy, deviation_weight=deviation_weight)
 
     def set_motion_weights(self, weights):
-        from tamp_ocp.policy import AffineSelection, MotionPolicyNet, PolicySpec
+        from tamp_ocp.policy import PolicySpec, motion_controls, motion_net_from_weights
 
         spec = PolicySpec(**self.domain.policy_spec())
-        net = MotionPolicyNet(spec, separate=any(k.startswith("nets.1") for k in weights))
-        net.load_state_dict(weights)
-        stage1 = AffineSelection(spec)
-        self.worker.motion_policy = lambda obs, labels: net(obs, labels["action"], stage1(obs, labels))
+        self.worker.motion_policy = motion_controls(spec, motion_net_from_weights(spec, weights))
 
     def run_for(self, seconds: float) -> dict:
         end = time.perf_counter() + seconds

@@ -70,12 +70,9 @@ class TaskPlanner:
         return True
 
 
-def state_as_problem(domain, state, seed=None):
+def state_as_problem(domain, state):
     """The current simulator state as a new problem (x0 := x), for pushing back to Q_task."""
-    from dataclasses import replace
-
-    proto = domain.sample_problem(0)
-    return replace(proto, robot_q=state.robot.copy(), objects=state.objects.copy(), goal=state.goal.copy(), seed=seed)
+    return domain.problem_from_configuration(np.r_[state.robot, state.objects.ravel()], state.goal)
 
 
 @dataclass

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import torch
 
-from tamp_ocp.policy import AffineSelection, FlatPolicyNet, MotionPolicyNet, PolicySpec, TaskPolicyNet, motion_loss, negative_loss, task_loss
+from tamp_ocp.policy import (AffineSelection, FlatPolicyNet, MotionPolicyNet, PolicySpec, TaskPolicyNet, motion_controls, motion_loss,
+                             negative_loss, task_loss)
 
 
 class PolicyTrainer:
@@ -61,6 +62,4 @@ class PolicyTrainer:
 
     def motion_policy(self):
         """Callable (obs (B, d), labels) → controls for the motion planner's rollouts (motion kind only)."""
-        def act(obs, labels):
-            return self.net(obs, labels["action"], self.stage1(obs, labels))
-        return act
+        return motion_controls(self.spec, self.net)

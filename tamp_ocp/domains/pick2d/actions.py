@@ -100,7 +100,7 @@ def build_ocp(action: GroundAction, state: Pick2DState, robot: RobotModel, dt: f
         prob.add_constraint("gripper_open", constraints.JointBounds(p.gripper_open, p.gripper_open, dofs=[3], knots=list(range(1, k_grasp + 1))))
         prob.add_constraint("gripper_close", constraints.JointBounds(p.gripper_closed, p.gripper_closed, dofs=[3], knots=list(range(k_grasp + 1, T + 1))))
         prob.add_constraint("clear", constraints.Collision(planning_scene(state, exclude=(i,)), d_safe=prm.d_safe, knots=list(range(1, T + 1))))
-        target_only = planning_scene(state).without(*[n for n in planning_scene(state).names if n != f"obj{i}"])
+        target_only = Scene([o for o in planning_scene(state).obstacles if o.name == f"obj{i}"])
         prob.add_constraint("clear_target", constraints.Collision(target_only, d_safe=0.02, knots=list(range(0, k_pre + 1))))
         q_pre = np.array([*(pre), yaw, p.gripper_open])
         q_grasp = np.array([*(po - p.grip_offset * _heading(yaw)), yaw, p.gripper_open])
