@@ -30,9 +30,14 @@ from rich.progress import Progress
 from tamp_ocp.domains import make_domain
 from tamp_ocp.errors import OcpInfeasible
 from tamp_ocp.io import write_json
-from tamp_ocp.ocp import solve
+from tamp_ocp.ocp import SqpOptions, solve
 from tamp_ocp.task import make_planner
 from tamp_ocp.tamp import TampExpert
+
+
+def solver_options(domain, solver: str):
+    """The domain's SQP defaults (``domain.solver_defaults``); None (the solver's own) for IPOPT."""
+    return SqpOptions(**getattr(domain, "solver_defaults", {})) if solver == "sqp" else None
 
 
 def _pct(values, q):
@@ -45,7 +50,7 @@ def bench_tamp(args) -> dict:
     with Progress() as progress:
         for n in args.objects:
             domain = make_domain(args.domain, n_objects=n)
-            expert = TampExpert(domain, make_planner("fast_downward", timeout_s=args.planner_timeout), solver=args.solver)
+            expert = TampExpert(domain, make_planner("fast_downward", timeout_s=args.planner_timeout), solver=args.solver, solver_options=solver_options(domain, args.solver))
             sim = domain.make_sim()
             rows = []
             task = progress.add_task(f"{args.domain} {n} objects", total=args.problems)
@@ -75,7 +80,7 @@ def bench_ocp(args) -> dict:
     rows = []
     for n in args.objects:
         domain = make_domain(args.domain, n_objects=n)
-        expert = TampExpert(domain, make_planner("fast_downward", timeout_s=args.planner_timeout), solver=args.solver, record=False)
+        expert = TampExpert(domain, make_planner("fast_downward", timeout_s=args.planner_timeout), solver=args.solver, solver_options=solver_options(domain, args.solver), record=False)
         sim = domain.make_sim()
         seen = []
         original = domain.build_ocp
@@ -94,7 +99,7 @@ def bench_ocp(args) -> dict:
         for k, (domain, action, state) in enumerate(pairs):
             prob, cold_init = domain.build_ocp(action, state)
             try:
-                ref = solve(prob, init=cold_init, solver=args.solver)
+                ref = solve(prob, init=cold_init, solver=args.solver, options=solver_options(domain, args.solver))
             except OcpInfeasible:
                 progress.update(task, advance=1)
                 continue
@@ -105,7 +110,7 @@ def bench_ocp(args) -> dict:
             res = {}
             for which in order:
                 try:
-                    s = solve(prob, init=cold_init if which == "cold" else warm_init, solver=args.solver)
+                    s = solve(prob, init=cold_init if which == "cold" else warm_init, solver=args.solver, options=solver_options(domain, args.solver))
                     res[which] = (s.time, s.iterations, True)
                 except OcpInfeasible as e:
                     res[which] = (e.solution.time if e.solution else np.nan, e.solution.iterations if e.solution else 0, False)
@@ -157,7 +162,7 @@ def bench_accel(args) -> dict:
                 row = {"seed": seed}
                 for label, initializer in (("cold", None), ("policy", init)) if i % 2 == 0 else (("policy", init), ("cold", None)):
                     timer["init"] = 0.0
-                    r = TampExpert(domain, planner, solver=args.solver, initializer=initializer).solve(sim, domain.sample_problem(seed))
+                    r = TampExpert(domain, planner, solver=args.solver, solver_options=solver_options(domain, args.solver), initializer=initializer).solve(sim, domain.sample_problem(seed))
                     steps = sum(len(a.observations) for a in r.actions if a.success and a.observations is not None)
                     refine = sum(a.solve_time_s for a in r.actions) + timer["init"]
                     row[label] = {"success": r.success, "refine_time_s": refine, "supervised_steps": steps,

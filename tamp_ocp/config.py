@@ -45,7 +45,8 @@ def build_expert(cfg: Any):
     solver = o.pop("solver")
     if solver not in SOLVERS:
         raise ConfigError("ocp.solver", solver, SOLVERS)
-    options = _options(SqpOptions if solver == "sqp" else IpoptOptions, o.get("options", {}) or {}, "ocp.options")
+    values = {**(getattr(domain, "solver_defaults", {}) if solver == "sqp" else {}), **(o.get("options", {}) or {})}
+    options = _options(SqpOptions if solver == "sqp" else IpoptOptions, values, "ocp.options")
     tamp = cfg.get("tamp", {}) or {}
     expert = TampExpert(domain, planner, solver=solver, solver_options=options, max_replans=int(tamp.get("max_replans", 5)))
     return domain, expert
@@ -69,6 +70,8 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
     if cfg["policy"]["name"] not in POLICIES:
         raise ConfigError("policy", cfg["policy"]["name"], POLICIES)
     t = cfg["train"]
+    separate = cfg["policy"].get("separate_motion_nets")
+    separate = bool(getattr(domain, "separate_motion_nets", False) if separate is None else separate)
     if cfg["runtime"]["name"] == "ray":
         from tamp_ocp.runtime.ray_runtime import RayRuntime
 
@@ -79,11 +82,11 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
                           motion_workers=int(r["motion_workers"]), task_workers=int(r["task_workers"]), address=r.get("address"),
                           num_cpus=r.get("num_cpus"), round_s=float(r["round_s"]), batch_size=int(t["batch_size"]),
                           train_steps=int(t["steps_per_iteration"]), deviation_weight=float(t["deviation_weight"]),
-                          separate_motion_nets=bool(cfg["policy"].get("separate_motion_nets", False)), p_new=float(t["p_new"]))
+                          separate_motion_nets=separate, p_new=float(t["p_new"]))
     return InlineRuntime(domain, expert, out_dir, policy=cfg["policy"]["name"], feedback=cfg["feedback"]["name"], seed=int(cfg["seed"]),
                          train_steps=int(t["steps_per_iteration"]), batch_size=int(t["batch_size"]), p_new=float(t["p_new"]),
                          checkpoint_every_s=float(t["checkpoint_every_s"]), deviation_weight=float(t["deviation_weight"]),
-                         separate_motion_nets=bool(cfg["policy"].get("separate_motion_nets", False)),
+                         separate_motion_nets=separate,
                          snapshot_every_s=t.get("snapshot_every_s"), temperature=float(t.get("temperature", 1.0)),
                          eta=float(t.get("eta", 0.5)), rollout_max_steps=int(t.get("rollout_max_steps", 300)),
                          random_task_feedback=bool(cfg["feedback"].get("random", False)), task_mix=t.get("task_mix"))

@@ -4,12 +4,12 @@ import torch
 from torchrl.envs.utils import check_env_specs
 
 from tamp_ocp.domains import make_domain
-from tamp_ocp.envs import Pick2DEnv
+from tamp_ocp.envs import DomainEnv
 from tamp_ocp.task import Atom
 
 
 def test_pick2d_env_specs_and_rollout():
-    env = Pick2DEnv(make_domain("pick2d", n_objects=1), max_steps=5, seed=0)
+    env = DomainEnv(make_domain("pick2d", n_objects=1), max_steps=5, seed=0)
     check_env_specs(env)
     td = env.rollout(7)
     assert td.shape[0] == 5 and td[-1]["next", "truncated"].item()  # truncated at max_steps

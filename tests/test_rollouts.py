@@ -5,7 +5,7 @@ import torch
 
 from tamp_ocp.data import Dataset
 from tamp_ocp.domains import make_domain
-from tamp_ocp.envs import Pick2DEnv
+from tamp_ocp.envs import DomainEnv
 from tamp_ocp.policy import PolicySpec, TaskPolicyNet
 from tamp_ocp.workers import PriorityQueue, StructuredRollout, structured_step
 
@@ -46,7 +46,7 @@ def test_one_episode_writes_negatives_and_pushes_problems():
     q_task, d_task, d_neg = PriorityQueue("Q_task"), Dataset("D_task"), Dataset("D_neg", mix={"negative": 1.0})
     # a motion policy that stands still: the grasp never completes, so proposals of other actions are rejected
     still = lambda obs, labels: torch.zeros(obs.shape[0], 4)  # noqa: E731
-    worker = StructuredRollout(domain, Pick2DEnv(domain, seed=3), task_net, still, q_task, d_task, d_neg, temperature=2.0, max_steps=10)
+    worker = StructuredRollout(domain, DomainEnv(domain, seed=3), task_net, still, q_task, d_task, d_neg, temperature=2.0, max_steps=10)
     try:
         assert worker.step() is False
     finally:

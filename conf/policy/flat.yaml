@@ -1,2 +1,2 @@
 name: flat
-separate_motion_nets: false
+separate_motion_nets: null

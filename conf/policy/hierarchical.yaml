@@ -1,2 +1,2 @@
 name: hierarchical
-separate_motion_nets: false   # one stage-2 network conditioned on the action (pick2d, Appendix A)
+separate_motion_nets: null    # null: the domain's choice (Appendix A): one network conditioned on the action for pick2d, one per action for robosuite

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from tamp_ocp.errors import ConfigError
 
-DOMAINS = ("pick2d",)
+DOMAINS = ("pick2d", "robosuite")
 
 
 def make_domain(name: str, **config):
@@ -13,4 +13,8 @@ def make_domain(name: str, **config):
         from tamp_ocp.domains.pick2d import Pick2DDomain
 
         return Pick2DDomain(**config)
+    if name == "robosuite":
+        from tamp_ocp.domains.robosuite import RobosuiteDomain
+
+        return RobosuiteDomain(**config)
     raise ConfigError("domain", name, DOMAINS)

@@ -1,5 +1,5 @@
 """TorchRL EnvBase wrappers over the domains' simulators."""
 
-from tamp_ocp.envs.pick2d import Pick2DEnv
+from tamp_ocp.envs.domain_env import DomainEnv
 
-__all__ = ["Pick2DEnv"]
+__all__ = ["DomainEnv"]

@@ -213,6 +213,8 @@ def solve_sqp(problem: TrajectoryProblem, z0: np.ndarray, options: SqpOptions) -
                 z = z_new
                 if ratio > 0.75:
                     radius = min(2.0 * radius, options.max_trust_radius)
+                elif ratio > 0.25:  # TrajOpt's rule: a fair step earns a larger box
+                    radius = min(1.5 * radius, options.max_trust_radius)
             else:
                 radius *= 0.3
                 if radius < options.min_trust_radius:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from tamp_ocp.envs import Pick2DEnv
+from tamp_ocp.envs import DomainEnv
 from tamp_ocp.policy import (FlatPolicyNet, PolicySpec, TaskPolicyNet, flat_policy, hierarchical_policy, motion_controls,
                              motion_net_from_weights)
 
@@ -29,14 +29,13 @@ def motion_policy_from_checkpoint(state: dict):
 
 
 def evaluate(domain, policy, problems, max_steps: int = 300) -> dict:
-    env = Pick2DEnv(domain, max_steps=max_steps, problems=problems)
+    env = DomainEnv(domain, max_steps=max_steps, problems=problems)
     successes, distances, steps = [], [], []
     with torch.no_grad():
         for _ in problems:
             td = env.rollout(max_steps, policy=policy, break_when_any_done=True)
             successes.append(bool(td["next", "terminated"][-1].item()))
-            s = env.state
-            distances.append(float(np.linalg.norm(s.objects - s.targets[s.goal], axis=1).mean()))
+            distances.append(float(np.mean(domain.goal_distances(env.state))))
             steps.append(int(td.shape[0]))
     return {"success_rate": float(np.mean(successes)), "mean_object_target_distance": float(np.mean(distances)),
             "mean_steps": float(np.mean(steps)), "problems": len(problems), "max_steps": max_steps}

@@ -53,13 +53,13 @@ class InlineRuntime:
                                             use_policy=use_policy, deviation_weight=deviation_weight)
         self.rollouts = None
         if feedback in ("task", "full") and policy == "hierarchical":
-            from tamp_ocp.envs import Pick2DEnv
+            from tamp_ocp.envs import DomainEnv
             from tamp_ocp.workers import StructuredRollout
 
             self._rollout_task_net = copy.deepcopy(self.trainers["task"].net)
             self._rollout_motion_net = copy.deepcopy(self.trainers["motion"].net)
             motion = motion_controls(self.spec, self._rollout_motion_net)
-            self.rollouts = StructuredRollout(domain, Pick2DEnv(domain, max_steps=rollout_max_steps, seed=seed + 7), self._rollout_task_net, motion,
+            self.rollouts = StructuredRollout(domain, DomainEnv(domain, max_steps=rollout_max_steps, seed=seed + 7), self._rollout_task_net, motion,
                                               self.q_task, self.d_task, self.d_neg, temperature, eta, rollout_max_steps,
                                               random_feedback=random_task_feedback, seed=seed)
         self.iteration, self.elapsed_s = 0, 0.0

@@ -26,9 +26,7 @@ def result_summary(result: TampResult, domain, problem) -> dict:
         "time_to_first_action_s": result.time_to_first_action_s,
         "total_time_s": result.total_time_s,
         "planning_time_s": result.planning_time_s,
-        "final_object_positions": np.asarray(state.objects).tolist(),
-        "target_positions": np.asarray(state.targets[state.goal]).tolist(),
-        "object_radius": domain.layout.object_radius,
+        **domain.state_summary(state),
     }
 
 

@@ -70,9 +70,9 @@ class TaskPlanner:
         return True
 
 
-def state_as_problem(domain, state):
+def state_as_problem(domain, sim, state):
     """The current simulator state as a new problem (x0 := x), for pushing back to Q_task."""
-    return domain.problem_from_configuration(np.r_[state.robot, state.objects.ravel()], state.goal)
+    return domain.problem_from_configuration(domain.configuration(sim, state), domain.goal(state))
 
 
 @dataclass
@@ -122,7 +122,7 @@ class MotionPlanner:
         if not ok:
             self.stats.plans_failed += 1
             facts = frozenset(item.facts | self.domain.failure_facts(failed_action, state, error))
-            self.q_task.push(ProblemItem(state_as_problem(self.domain, state), facts, "failure", priority=1.0), 1.0)
+            self.q_task.push(ProblemItem(state_as_problem(self.domain, self.sim, state), facts, "failure", priority=1.0), 1.0)
             return False
         self.stats.plans_done += 1
         if self.domain.success(state):
@@ -145,8 +145,9 @@ def initialize_from_policy(domain, sim, motion_policy, action, problem, cold_ini
     ‖τ − τ̂‖²_A around that rollout to ``problem`` and return the rollout as the initial guess."""
     tau = policy_rollout(domain, sim, motion_policy, str(action), problem.horizon)
     tau = np.clip(tau, problem.robot.lower, problem.robot.upper)
-    tau[:, 3] = cold_init[:, 3]  # the gripper schedule is the action's own; the policy proposes the motion
-    problem.add_cost("follow_policy", costs.PolicyDeviation(tau, weights=np.array([1.0, 1.0, 0.3, 0.0])), deviation_weight)
+    g = domain.gripper_dof
+    tau[:, g] = cold_init[:, g]  # the gripper schedule is the action's own; the policy proposes the motion
+    problem.add_cost("follow_policy", costs.PolicyDeviation(tau, weights=np.asarray(domain.deviation_weights)), deviation_weight)
     return tau
 
 
@@ -163,17 +164,17 @@ def task_rows(domain, rec, next_rec=None) -> TensorDict:
 
 
 def policy_rollout(domain, sim, motion_policy, action: str, horizon: int) -> np.ndarray:
-    """Configurations (horizon + 1, nq) of π_motion(·|action) run in the simulator from its current state; the
-    simulator is restored afterwards."""
+    """Configurations at the knots (horizon + 1, nq) of π_motion(·|action) run in the simulator from its
+    current state, ``domain.steps_per_knot`` control steps per knot; the simulator is restored afterwards."""
     snap = sim.snapshot()
     labels = {k: torch.tensor([v]) for k, v in domain.action_labels(action).items()}
     qs = [sim.state().robot.copy()]
+    lim = domain.control_limits()
     with torch.no_grad():
-        for _ in range(horizon):
+        for _ in range(horizon * domain.steps_per_knot):
             obs = torch.as_tensor(domain.observe(sim)).unsqueeze(0)
             u = motion_policy(obs, labels)[0].numpy().astype(float)
-            lim = np.r_[domain.robot.velocity_limit[:3], 1.0]
             sim.step(np.clip(u, -lim, lim))
             qs.append(sim.state().robot.copy())
     sim.restore(snap)
-    return np.array(qs)
+    return np.array(qs[:: domain.steps_per_knot])

@@ -64,11 +64,11 @@ class Pick2DDomain:
         return observation(state)
 
     # -- symbolic -------------------------------------------------------------------------------------
-    def objects(self) -> dict[str, str]:
+    def symbol_objects(self) -> dict[str, str]:
         return {**{f"obj{i}": "obj" for i in range(self.n_objects)}, **{f"targ{j}": "targ" for j in range(N_TARGETS)}}
 
     def symbolic_state(self, state: Pick2DState, facts=()) -> frozenset:
-        return evaluate_state(self.symbolic, self.objects(), state, facts)
+        return evaluate_state(self.symbolic, self.symbol_objects(), state, facts)
 
     def task_problem(self, state: Pick2DState, facts=()):
         return task_problem(self.symbolic, self.symbolic_state(state, facts), state.goal, N_TARGETS)
@@ -160,6 +160,39 @@ class Pick2DDomain:
     def problem_from_configuration(self, configuration: np.ndarray, goal: np.ndarray) -> Pick2DProblem:
         """A visited state (robot x, y, yaw, opening; objects) as a new problem."""
         return Pick2DProblem(np.asarray(configuration[:4], float), np.asarray(configuration[4:], float).reshape(-1, 2), np.asarray(goal, int))
+
+    solver_defaults = {}  # SQP options this domain needs beyond conf/ocp (none)
+    goal_choices = N_TARGETS  # values a goal entry takes (a target per object)
+    separate_motion_nets = False  # Appendix A: one stage-2 network conditioned on the action
+    steps_per_knot = 1  # control steps per OCP knot
+    gripper_dof = 3
+    deviation_weights = (1.0, 1.0, 0.3, 0.0)  # Dragan-norm weights of the policy-deviation cost (gripper excluded)
+
+    def control_limits(self) -> np.ndarray:
+        """|u| bounds (4,): x, y velocity (m/s), yaw rate (rad/s), gripper command."""
+        return np.r_[self.robot.velocity_limit[:3], 1.0]
+
+    def read_state(self, sim: Pick2DSim) -> Pick2DState:
+        return sim.state(with_lidar=True)
+
+    def goal(self, state: Pick2DState) -> np.ndarray:
+        return np.asarray(state.goal)
+
+    def configuration_size(self, sim: Pick2DSim) -> int:
+        return 4 + 2 * self.n_objects
+
+    def configuration(self, sim: Pick2DSim, state: Pick2DState) -> np.ndarray:
+        """Robot x, y, yaw, opening and the object positions: all a pick2d problem needs."""
+        return np.r_[state.robot, state.objects.ravel()]
+
+    def goal_distances(self, state: Pick2DState) -> np.ndarray:
+        return np.linalg.norm(state.objects - state.targets[state.goal], axis=1)
+
+
+    def state_summary(self, state: Pick2DState) -> dict:
+        """What result.json reports of the final state."""
+        return {"final_object_positions": np.asarray(state.objects).tolist(),
+                "target_positions": np.asarray(state.targets[state.goal]).tolist(), "object_radius": self.layout.object_radius}
 
     def success(self, state: Pick2DState) -> bool:
         """Every object within its radius of its target: ‖p_obj − p_targ‖₂ ≤ r_obj."""

@@ -1,11 +1,13 @@
-"""TorchRL environment over the pick2d simulator (``_reset``/``_step`` contracts; specs pass
-``check_env_specs``).
+"""TorchRL environment over a domain's simulator (``_reset``/``_step`` contracts; specs pass
+``check_env_specs``); the same class serves pick2d and robosuite through the domain's interface.
 
 Keys: ``observation`` (obs_dim,) float32 — the observation of the report; ``goal`` (n,) int64 — each object's
-target; ``symbolic`` (n_atoms,) bool — the truth of every ground atom of the symbolic state in the order of
-``env.atoms`` (for the structured-rollout checks); ``configuration`` (4 + 2n,) — robot x, y, yaw, opening and
-the object positions (to turn a visited state into a new problem); ``step`` () int64; ``action`` (4,) — x, y velocity, yaw rate, gripper command.
-Reward: the decrease of the summed object–target distance; ``terminated`` when every object is on its target,
+target (pick2d) or bin (robosuite); ``symbolic`` (n_atoms,) bool — the truth of every ground atom of the
+symbolic state in the order of ``env.atoms`` (for the structured-rollout checks); ``configuration`` — the
+domain's flat description of the state (``domain.configuration``), from which ``domain.problem_from_configuration``
+rebuilds it as a new problem; ``step`` () int64; ``action`` — the domain's controls (pick2d: x, y velocity, yaw
+rate, gripper; robosuite: 7 joint velocities scaled to [−1, 1] and the gripper).
+Reward: the decrease of the summed object–goal distance; ``terminated`` when the domain's success test holds,
 ``truncated`` after ``max_steps``.
 """
 
@@ -22,7 +24,7 @@ from torchrl.envs import EnvBase
 from tamp_ocp.task import Atom
 
 
-class Pick2DEnv(EnvBase):
+class DomainEnv(EnvBase):
     def __init__(self, domain, max_steps: int = 200, seed: int = 0, problems=None, device="cpu"):
         super().__init__(device=device, batch_size=[])
         self.domain, self.max_steps = domain, max_steps
@@ -30,21 +32,21 @@ class Pick2DEnv(EnvBase):
         self.problems = list(problems) if problems is not None else None
         self._rng = np.random.default_rng(seed)
         self._problem_index = 0
-        objects = domain.objects()
+        objects = domain.symbol_objects()
         by_type: dict[str, list[str]] = {}
         for o, t in objects.items():
             by_type.setdefault(t, []).append(o)
         self.atoms = [Atom(p.name, args) for p in domain.symbolic.predicates.values() if not p.discovered
                       for args in product(*[by_type[t] for _, t in p.params])]
         n, d = domain.n_objects, domain.observation_size
-        lim = torch.tensor(np.r_[domain.robot.velocity_limit[:3], 1.0], dtype=torch.float32)
+        lim = torch.tensor(domain.control_limits(), dtype=torch.float32)
         self.observation_spec = Composite(
             observation=Unbounded(shape=(d,), dtype=torch.float32),
-            goal=Categorical(n=8, shape=(n,), dtype=torch.int64),
+            goal=Categorical(n=domain.goal_choices, shape=(n,), dtype=torch.int64),
             symbolic=Binary(n=len(self.atoms), shape=(len(self.atoms),), dtype=torch.bool),
-            configuration=Unbounded(shape=(4 + 2 * n,), dtype=torch.float64),
+            configuration=Unbounded(shape=(domain.configuration_size(self.sim),), dtype=torch.float64),
             step=Unbounded(shape=(), dtype=torch.int64))
-        self.action_spec = Bounded(low=-lim, high=lim, shape=(4,), dtype=torch.float32)
+        self.action_spec = Bounded(low=-lim, high=lim, shape=lim.shape, dtype=torch.float32)
         self.reward_spec = Unbounded(shape=(1,), dtype=torch.float32)
         flag = lambda: Categorical(n=2, shape=(1,), dtype=torch.bool)  # noqa: E731
         self.full_done_spec = Composite(done=flag(), terminated=flag(), truncated=flag())
@@ -52,17 +54,16 @@ class Pick2DEnv(EnvBase):
         self.steps = 0
 
     def _observe(self) -> dict:
-        self.state = self.sim.state(with_lidar=True)
+        self.state = self.domain.read_state(self.sim)
         sym = self.domain.symbolic_state(self.state)
         return {"observation": torch.as_tensor(self.domain.observe_state(self.state)),
-                "goal": torch.as_tensor(self.state.goal, dtype=torch.int64),
+                "goal": torch.as_tensor(self.domain.goal(self.state), dtype=torch.int64),
                 "symbolic": torch.tensor([a in sym for a in self.atoms], dtype=torch.bool),
-                "configuration": torch.as_tensor(np.r_[self.state.robot, self.state.objects.ravel()], dtype=torch.float64),
+                "configuration": torch.as_tensor(self.domain.configuration(self.sim, self.state), dtype=torch.float64),
                 "step": torch.tensor(self.steps, dtype=torch.int64)}
 
     def _distance(self) -> float:
-        s = self.state
-        return float(np.linalg.norm(s.objects - s.targets[s.goal], axis=1).sum())
+        return float(np.sum(self.domain.goal_distances(self.state)))
 
     def next_problem(self):
         if self.problems:

@@ -1,0 +1,38 @@
+"""The report's robosuite observation: joint angles, and for each active object the translation and
+axis-angle rotation from the gripper to it, plus what stage 1 selects for the carrying actions (the
+translation from the gripper to the object's compartment) and the goal (each object's bin, one-hot).
+
+Layout (n active objects): q (7) | gripper command (1) | finger gap (1) | grip_to_obj (3n, world axes, m) |
+obj_rot (3n, rad, object rotation in the grip frame) | grip_to_bin (3n, m) | goal (4n)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from tamp_ocp.domains.robosuite.layout import BIN_OF, BIN_WALL_TOP, OBJECTS, compartment_centre
+from tamp_ocp.domains.robosuite.sim import RobosuiteState
+
+BIN_POINT_HEIGHT = BIN_WALL_TOP + 0.1  # the point above each compartment that grip_to_bin refers to
+
+
+def observation_slices(n: int) -> dict[str, slice]:
+    sizes = {"q": 7, "gripper": 1, "finger_gap": 1, "grip_to_obj": 3 * n, "obj_rot": 3 * n, "grip_to_bin": 3 * n, "goal": len(OBJECTS) * n}
+    out, start = {}, 0
+    for k, s in sizes.items():
+        out[k] = slice(start, start + s)
+        start += s
+    return out
+
+
+def observation(state: RobosuiteState) -> np.ndarray:
+    n = state.n_objects
+    to_obj, rot, to_bin, goal = [], [], [], np.zeros((n, len(OBJECTS)))
+    for i, o in enumerate(state.names):
+        R = state.object_rot(i)
+        to_obj.append(state.objects[i, :3] + R @ state.shapes[i].pos_in_body - state.grip_pos)
+        rot.append(pin.log3(state.grip_rot.T @ R))
+        to_bin.append(np.r_[compartment_centre(o), BIN_POINT_HEIGHT] - state.grip_pos)
+        goal[i, BIN_OF[o]] = 1.0
+    return np.concatenate([state.robot[:7], [state.robot[7], state.finger_gap], np.ravel(to_obj), np.ravel(rot),
+                           np.ravel(to_bin), goal.ravel()]).astype(np.float32)

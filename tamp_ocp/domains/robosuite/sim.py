@@ -1,0 +1,213 @@
+"""robosuite PickPlace with the Sawyer under JOINT_VELOCITY control (7 joint velocities + gripper), wrapped
+for planning: reset to a given problem, read the state planning and the predicates need, step, snapshot.
+
+One correction to the simulator as shipped: in robosuite 1.5.1 with MuJoCo 3.2.7 the Sawyer's ``base_col``
+cylinder touches ``link0_collision`` for every angle of ``right_j0`` and friction holds the joint (a command of
++1 moves it 0.000 rad in 1 s, every other joint moves 0.25 rad). As robosuite did for the Jaco's base
+(robosuite PR #235) the base cylinder's contacts are switched off; nothing in the task reaches the base.
+
+Inactive objects are moved out of the scene as robosuite's ``clear_objects`` does.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from tamp_ocp.domains.robosuite.layout import BIN_FLOOR_TOP, BIN_OF, CONTROL_FREQ, OBJECTS
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+@dataclass(frozen=True)
+class ObjectShape:
+    """An object's collision primitive: ``kind`` 'box' or 'cylinder', ``half`` (3,) half extents in the
+    geom frame (a cylinder: radius, radius, half height), and the geom frame in the body frame."""
+
+    name: str
+    kind: str
+    half: np.ndarray
+    pos_in_body: np.ndarray
+    rot_in_body: np.ndarray
+
+    def half_height(self, body_rot: np.ndarray) -> float:
+        """Half of the object's vertical extent (m) when its body has rotation ``body_rot``."""
+        R = body_rot @ self.rot_in_body
+        return float(np.abs(R[2]) @ self.half)
+
+
+@dataclass
+class RobosuiteState:
+    """What planning and the predicates read. ``robot`` (8,): 7 joint angles (rad) and the current gripper
+    command (−1 open … +1 closed); ``fingers`` (2,) finger slide positions (m); ``objects`` (n, 7): position
+    and quaternion (w, x, y, z) of each active object; ``grip_pos`` (3,), ``grip_rot`` (3, 3) of the grip
+    site; ``in_bin`` (n,): robosuite's ``objects_in_bins`` for the active objects."""
+
+    names: tuple[str, ...]
+    robot: np.ndarray
+    fingers: np.ndarray
+    objects: np.ndarray
+    grip_pos: np.ndarray
+    grip_rot: np.ndarray
+    in_bin: np.ndarray
+    success: bool
+    shapes: tuple[ObjectShape, ...]
+
+    @property
+    def n_objects(self) -> int:
+        return len(self.names)
+
+    def object_rot(self, i: int) -> np.ndarray:
+        w, x, y, z = self.objects[i, 3:]
+        return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                         [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+    @property
+    def finger_gap(self) -> float:
+        """Opening between the finger slides (m): 0.0417 fully open, about −0.023 fully closed."""
+        return float(self.fingers[0] - self.fingers[1])
+
+
+def _controller_config():
+    from robosuite.controllers import load_part_controller_config
+    from robosuite.controllers.composite.composite_controller_factory import refactor_composite_controller_config
+
+    return refactor_composite_controller_config(load_part_controller_config(default_controller="JOINT_VELOCITY"), "Sawyer", ["right"])
+
+
+class RobosuiteSim:
+    """PickPlace (``single_object_mode=2`` for one object, so ``_check_success`` is PickPlace<Object>'s; else
+    mode 0 with the inactive objects cleared away), ``hard_reset=False``, no cameras."""
+
+    def __init__(self, names: tuple[str, ...]):
+        import robosuite as suite
+
+        self.names = tuple(names)
+        mode = dict(single_object_mode=2, object_type=self.names[0]) if len(self.names) == 1 else dict(single_object_mode=0)
+        self.env = suite.make("PickPlace", robots="Sawyer", controller_configs=_controller_config(), has_renderer=False,
+                              has_offscreen_renderer=False, use_camera_obs=False, hard_reset=False, control_freq=CONTROL_FREQ,
+                              ignore_done=True, reward_shaping=False, **mode)
+        self.env.reset()
+        self._setup()
+
+    def _setup(self):
+        env = self.env
+        m = env.sim.model
+        base = m.geom_name2id("robot0_base_col")
+        m.geom_contype[base] = 0
+        m.geom_conaffinity[base] = 0
+        robot = env.robots[0]
+        self.arm_q = np.asarray(robot._ref_joint_pos_indexes)
+        self.arm_v = np.asarray(robot._ref_joint_vel_indexes)
+        self.finger_q = np.asarray(robot._ref_gripper_joint_pos_indexes["right"])
+        self.grip_site = m.site_name2id("gripper0_right_grip_site")
+        self.controller = robot.part_controllers["right"]
+        self.objects = {o.name.lower(): o for o in env.objects}
+        self.body = {n: env.obj_body_id[self.objects[n].name] for n in OBJECTS}
+        self.shapes = tuple(self._shape(n) for n in self.names)
+        self.gripper_command = -1.0
+        self.dt = 1.0 / CONTROL_FREQ
+        self.velocity_scale = float(self.controller.output_max[0]) if np.ndim(self.controller.output_max) else float(self.controller.output_max)
+
+    def _shape(self, name: str) -> ObjectShape:
+        m = self.env.sim.model
+        gid = m.geom_name2id(self.objects[name].contact_geoms[0])
+        w, x, y, z = m.geom_quat[gid]
+        R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        mesh = m.geom_dataid[gid]  # the contact geoms are meshes: bound their vertices (geom_size does not)
+        v = m.mesh_vert[m.mesh_vertadr[mesh]: m.mesh_vertadr[mesh] + m.mesh_vertnum[mesh]]
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        kind = "cylinder" if name == "can" else "box"
+        lo, hi = lo.astype(float), hi.astype(float)
+        return ObjectShape(name, kind, 0.5 * (hi - lo), np.asarray(m.geom_pos[gid], float) + R @ (0.5 * (hi + lo)), R)
+
+    # -- the bins, for the planning scene -----------------------------------------------------------------
+    def bin_boxes(self) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]:
+        """(name, full size (3,), world position (3,), world rotation (3, 3)) of every collision box of the
+        two bins."""
+        sim, m = self.env.sim, self.env.sim.model
+        out = []
+        for gid in range(m.ngeom):
+            body = m.body_id2name(m.geom_bodyid[gid]) or ""
+            if body in ("bin1", "bin2") and m.geom_type[gid] == 6 and (m.geom_contype[gid] or m.geom_conaffinity[gid]):
+                out.append((f"{body}_{gid}", 2 * np.asarray(m.geom_size[gid], float), sim.data.geom_xpos[gid].copy(),
+                            sim.data.geom_xmat[gid].reshape(3, 3).copy()))
+        return out
+
+    # -- episode ------------------------------------------------------------------------------------------
+    def reset(self, robot_q: np.ndarray, positions: np.ndarray, yaws: np.ndarray) -> RobosuiteState:
+        """Robot at ``robot_q`` (7,) with the gripper open; active object i at ``positions[i]`` (x, y; z from
+        its shape so it rests on the bin floor) rotated by ``yaws[i]`` about z."""
+        env, sim = self.env, self.env.sim
+        env.reset()
+        sim.data.qpos[self.arm_q] = robot_q
+        sim.data.qvel[self.arm_v] = 0.0
+        sim.data.qpos[self.finger_q] = (0.020833, -0.020833)
+        for n in OBJECTS:
+            if n not in self.names:
+                sim.data.set_joint_qpos(self.objects[n].joints[0], np.array((10.0, 10.0, 10.0, 1.0, 0.0, 0.0, 0.0)))
+        for i, n in enumerate(self.names):
+            quat = np.array([np.cos(yaws[i] / 2), 0.0, 0.0, np.sin(yaws[i] / 2)])
+            Rz = np.array([[np.cos(yaws[i]), -np.sin(yaws[i]), 0], [np.sin(yaws[i]), np.cos(yaws[i]), 0], [0, 0, 1]])
+            shape = self.shapes[i]
+            z = BIN_FLOOR_TOP + shape.half_height(Rz) - (Rz @ shape.pos_in_body)[2] + 0.002
+            sim.data.set_joint_qpos(self.objects[n].joints[0], np.r_[positions[i][:2], z, quat])
+            sim.data.set_joint_qvel(self.objects[n].joints[0], np.zeros(6))
+        sim.forward()
+        self.controller.reset_goal() if hasattr(self.controller, "reset_goal") else None
+        self.gripper_command = -1.0
+        return self.state()
+
+    def full_state(self) -> np.ndarray:
+        """(qpos, qvel, gripper command) of the whole MuJoCo model, flat."""
+        d = self.env.sim.data
+        return np.r_[d.qpos, d.qvel, self.gripper_command]
+
+    def reset_to(self, full_state: np.ndarray) -> RobosuiteState:
+        """Reset, then put the simulator in ``full_state`` (from :meth:`full_state`)."""
+        self.env.reset()
+        d, nq = self.env.sim.data, self.env.sim.model.nq
+        d.qpos[:] = full_state[:nq]
+        d.qvel[:] = full_state[nq:-1]
+        self.gripper_command = float(full_state[-1])
+        self.env.sim.forward()
+        return self.state()
+
+    def state(self) -> RobosuiteState:
+        env, d = self.env, self.env.sim.data
+        success = bool(env._check_success())  # also refreshes env.objects_in_bins
+        in_bin = np.array([bool(env.objects_in_bins[BIN_OF[n]]) for n in self.names])
+        objects = np.array([np.r_[d.body_xpos[self.body[n]], d.body_xquat[self.body[n]]] for n in self.names])
+        return RobosuiteState(self.names, np.r_[d.qpos[self.arm_q], self.gripper_command], d.qpos[self.finger_q].copy(), objects,
+                              d.site_xpos[self.grip_site].copy(), d.site_xmat[self.grip_site].reshape(3, 3).copy(), in_bin,
+                              success, self.shapes)
+
+    def step(self, action: np.ndarray) -> None:
+        """One control step (1/20 s): ``action`` (8,) = 7 joint velocities scaled to [−1, 1] (×0.5 rad/s) and
+        the gripper command (−1 open … +1 closed)."""
+        action = np.clip(np.asarray(action, float), -1.0, 1.0)
+        self.gripper_command = float(action[7])
+        self.env.step(action)
+
+    def snapshot(self):
+        sim, c = self.env.sim, self.controller
+        return (sim.data.qpos.copy(), sim.data.qvel.copy(), sim.data.time, self.gripper_command,
+                {k: np.copy(getattr(c, k)) for k in ("summed_err", "last_err", "goal_vel") if getattr(c, k, None) is not None})
+
+    def restore(self, snap) -> None:
+        sim = self.env.sim
+        qpos, qvel, t, self.gripper_command, ctrl = snap
+        sim.data.qpos[:] = qpos
+        sim.data.qvel[:] = qvel
+        sim.data.time = t
+        for k, v in ctrl.items():
+            setattr(self.controller, k, np.copy(v))
+        sim.forward()
+
+    def close(self) -> None:
+        self.env.close()

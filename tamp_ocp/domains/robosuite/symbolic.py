@@ -1,0 +1,102 @@
+"""Symbolic domain of robosuite PickPlace: predicates with their ``holds`` tests on :class:`RobosuiteState`
+and the report's four actions moveto / grasp / moveholding / putdown.
+
+- ``ready(o)``: the open gripper is above o, pointing down, close to its pre-grasp pose;
+- ``holding(o)``: the closed fingers hold o (they stopped on it, and o is between them);
+- ``overbin(o)``: o is held above its compartment of bin2;
+- ``inbin(o)``: robosuite's own ``objects_in_bins`` (o in its compartment, the gripper away from it).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tamp_ocp.domains.robosuite.layout import BIN_WALL_TOP, BIN_SIZE, compartment_centre
+from tamp_ocp.domains.robosuite.sim import RobosuiteState
+from tamp_ocp.task import ActionSchema, Atom, ForallWhen, Predicate, Problem, SymbolicDomain, lit, neg
+
+READY_XY = 0.03  # m: grip site within this of the object's vertical axis
+READY_HEIGHT = (0.03, 0.25)  # m: grip site this far above the object's top
+CLOSED_GAP = -0.015  # finger gap (m) below which the fingers closed on nothing
+
+
+def index(state: RobosuiteState, o: str) -> int:
+    return state.names.index(o)
+
+
+def top(state: RobosuiteState, o: str) -> float:
+    i = index(state, o)
+    R = state.object_rot(i)
+    return float(state.objects[i, 2] + (R @ state.shapes[i].pos_in_body)[2] + state.shapes[i].half_height(R))
+
+
+def object_in_grip(state: RobosuiteState, o: str) -> np.ndarray:
+    """Object centre (3,) in the grip-site frame (m)."""
+    i = index(state, o)
+    centre = state.objects[i, :3] + state.object_rot(i) @ state.shapes[i].pos_in_body
+    return state.grip_rot.T @ (centre - state.grip_pos)
+
+
+def gripper_down(state: RobosuiteState, tol: float = 0.25) -> bool:
+    return bool(state.grip_rot[2, 2] <= -np.cos(tol))
+
+
+def ready(state: RobosuiteState, o: str) -> bool:
+    i = index(state, o)
+    dxy = np.linalg.norm(state.grip_pos[:2] - state.objects[i, :2])
+    above = state.grip_pos[2] - top(state, o)
+    return bool(state.robot[7] < 0 and gripper_down(state) and dxy <= READY_XY and READY_HEIGHT[0] <= above <= READY_HEIGHT[1])
+
+
+def holding(state: RobosuiteState, o: str) -> bool:
+    local = object_in_grip(state, o)
+    between = np.linalg.norm(local[:2]) <= 0.05 and -0.03 <= local[2] <= 0.12  # the site's z points out of the hand
+    return bool(state.robot[7] > 0 and state.finger_gap > CLOSED_GAP and between)
+
+
+def handempty(state: RobosuiteState) -> bool:
+    return not any(holding(state, o) for o in state.names)
+
+
+def overbin(state: RobosuiteState, o: str) -> bool:
+    i = index(state, o)
+    d = np.abs(state.objects[i, :2] - compartment_centre(o))
+    inside = d[0] <= BIN_SIZE[0] / 4 - 0.04 and d[1] <= BIN_SIZE[1] / 4 - 0.04
+    return bool(inside and holding(state, o) and state.objects[i, 2] > BIN_WALL_TOP)
+
+
+def inbin(state: RobosuiteState, o: str) -> bool:
+    return bool(state.in_bin[index(state, o)])
+
+
+def make_domain() -> SymbolicDomain:
+    O = "obj"
+    predicates = {
+        "handempty": Predicate("handempty", (), handempty, doc="no object is held"),
+        "ready": Predicate("ready", (("?o", O),), ready, doc="open gripper above o, pointing down"),
+        "holding": Predicate("holding", (("?o", O),), holding, doc="o between the closed fingers"),
+        "overbin": Predicate("overbin", (("?o", O),), overbin, doc="o held above its compartment"),
+        "inbin": Predicate("inbin", (("?o", O),), inbin, doc="o in its compartment (robosuite's objects_in_bins)"),
+    }
+    actions = {
+        "moveto": ActionSchema(
+            "moveto", (("?o", O),), pre=(lit("handempty"), neg("inbin", "?o")), post=(lit("ready", "?o"),),
+            conditional=(ForallWhen("?x", O, Atom("ready", ("?x",)), (neg("ready", "?x"),)),),
+            horizon=24, doc="move the open gripper above o, pointing down, fingers across o's narrow side"),
+        "grasp": ActionSchema(
+            "grasp", (("?o", O),), pre=(lit("handempty"), lit("ready", "?o")),
+            post=(lit("holding", "?o"), neg("handempty"), neg("ready", "?o")),
+            horizon=17, doc="descend, close the fingers, lift"),
+        "moveholding": ActionSchema(
+            "moveholding", (("?o", O),), pre=(lit("holding", "?o"),), mid=(lit("holding", "?o"),),
+            post=(lit("holding", "?o"), lit("overbin", "?o")), horizon=24, doc="carry o above its compartment"),
+        "putdown": ActionSchema(
+            "putdown", (("?o", O),), pre=(lit("holding", "?o"), lit("overbin", "?o")),
+            post=(lit("inbin", "?o"), lit("handempty"), neg("holding", "?o"), neg("overbin", "?o")),
+            horizon=16, doc="lower o into the compartment, open, retreat upwards"),
+    }
+    return SymbolicDomain("robosuite_pickplace", (O,), predicates, actions)
+
+
+def task_problem(domain: SymbolicDomain, names: tuple[str, ...], init: frozenset) -> Problem:
+    return Problem(domain, {n: "obj" for n in names}, init, tuple(lit("inbin", n) for n in names), name="pickplace")

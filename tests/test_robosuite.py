@@ -1,0 +1,106 @@
+"""robosuite PickPlace with the Sawyer: Pinocchio kinematics vs MuJoCo, each action's OCP solved and
+executed with its post-conditions checked on the MuJoCo state, robosuite's own success test, bad input."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from tamp_ocp.domains import make_domain
+from tamp_ocp.domains.robosuite import RobosuiteOcpParams
+from tamp_ocp.errors import ConfigError
+from tamp_ocp.ocp import SqpOptions, solve
+from tamp_ocp.task import FastDownwardPlanner, validate
+
+# horizons ≤ 10 knots: 5 control steps (0.25 s) per knot and short phases
+SMALL = RobosuiteOcpParams(knot_steps=5, descend_knots=3, close_knots=2, lift_knots=3, open_knots=2, retreat_knots=3,
+                           hold_knots=1, min_move_knots=4, max_move_knots=9)
+
+
+@pytest.fixture(scope="module")
+def cereal():
+    domain = make_domain("robosuite", n_objects=1, ocp=SMALL)
+    return domain, domain.make_sim()
+
+
+def test_pinocchio_grip_site_equals_mujoco(cereal):
+    domain, sim = cereal
+    robot, data = domain.robot, domain.robot.model.createData()
+    mj = sim.env.sim
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for _ in range(20):
+        q = rng.uniform(robot.lower[:7], robot.upper[:7])
+        mj.data.qpos[sim.arm_q] = q
+        mj.forward()
+        pin.framesForwardKinematics(robot.model, data, np.r_[q, 0.0])
+        M = data.oMf[robot.frame_id("grip_site")]
+        worst = max(worst, np.abs(M.translation - mj.data.site_xpos[sim.grip_site]).max(),
+                    np.abs(M.rotation - mj.data.site_xmat[sim.grip_site].reshape(3, 3)).max())
+    assert worst < 1e-9
+
+
+def test_every_joint_moves_under_joint_velocity_control(cereal):
+    domain, sim = cereal
+    problem = domain.sample_problem(0)
+    for j in range(7):
+        domain.reset(sim, problem)
+        q0 = sim.state().robot[:7].copy()
+        for _ in range(4):
+            sim.step(np.r_[np.eye(7)[j], -1.0])
+        moved = sim.state().robot[:7] - q0
+        assert moved[j] > 0.05, f"joint {j} moved {moved[j]:.3f} rad"  # 0.2 s at 0.5 rad/s ≈ 0.09
+
+
+def test_each_action_refined_executed_and_its_post_conditions_hold_in_mujoco(cereal):
+    domain, sim = cereal
+    problem = domain.sample_problem(3)
+    state = domain.reset(sim, problem)
+    assert not domain.success(state)
+    plan = FastDownwardPlanner(timeout_s=20).plan(domain.task_problem(state))
+    assert [str(a) for a in plan] == ["moveto(cereal)", "grasp(cereal)", "moveholding(cereal)", "putdown(cereal)"]
+    validate(domain.task_problem(state), plan)
+    options = SqpOptions(**domain.solver_defaults)
+    for action in plan:
+        prob, init = domain.build_ocp(action, state)
+        assert prob.horizon <= 10
+        sol = solve(prob, init=init, options=options)
+        # independent check: every constraint by its Pinocchio/numpy twin, collisions by coal
+        assert max(prob.violations(sol.xs).values()) <= 1e-3
+        obs, us, qs, held = domain.execute(sim, sol.xs, action=action)
+        assert us.shape == (prob.horizon * SMALL.knot_steps, 8) and obs.shape[1] == domain.observation_size
+        assert np.all(np.abs(us) <= 1.0)
+        state = sim.state()
+        assert domain.failed_post(action, state) == [], action
+    # robosuite's own test, on the MuJoCo state
+    assert sim.env._check_success() and domain.success(state)
+    assert state.in_bin.tolist() == [True]
+
+
+def test_grasp_pose_is_reached_in_mujoco(cereal):
+    """After moveto, MuJoCo's grip site is where the OCP put the pregrasp (tracking error, not planning)."""
+    domain, sim = cereal
+    state = domain.reset(sim, domain.sample_problem(5))
+    action = FastDownwardPlanner(timeout_s=20).plan(domain.task_problem(state))[0]
+    prob, init = domain.build_ocp(action, state)
+    sol = solve(prob, init=init, options=SqpOptions(**domain.solver_defaults))
+    domain.execute(sim, sol.xs, record=False)
+    target = prob.constraints["pregrasp"].target
+    assert np.linalg.norm(sim.state().grip_pos - target) < 0.01
+
+
+def test_bad_objects_give_named_errors_with_the_choices():
+    with pytest.raises(ConfigError, match="domain.objects.*cereal"):
+        make_domain("robosuite", objects=["cereal", "banana"])
+    for n in (0, 5):
+        with pytest.raises(ConfigError, match="domain.n_objects"):
+            make_domain("robosuite", n_objects=n)
+    with pytest.raises(ConfigError, match="domain.n_objects"):
+        make_domain("robosuite", n_objects=2, objects=["cereal"])
+
+
+def test_policy_spec_selects_the_gripper_to_object_and_to_bin_translations():
+    domain = make_domain("robosuite", objects=["milk", "can"])
+    spec = domain.policy_spec()
+    assert spec["heads"] == {"action": 4, "object": 2} and spec["control_dim"] == 8
+    assert domain.action_labels("putdown(can)") == {"action": 3, "object": 1}
+    assert str(domain.ground_action({"action": 1, "object": 0})) == "grasp(milk)"
