@@ -1,6 +1,7 @@
 """tamp_ocp entry point (Hydra). Reads top to bottom:
 
-    python run.py                                   # embedded default: one 1-object pick2d problem
+    python run.py                                   # embedded default: 1 min of learning, 1-object pick2d, inline
+    python run.py domain=robosuite feedback=full budget.minutes=40         # learn robosuite PickPlace (cereal)
     python run.py mode=plan domain.n_objects=2 seed=0 hydra.run.dir=out/p2
     python run.py mode=train domain.n_objects=1 feedback=motion budget.minutes=30 hydra.run.dir=out/t1
     python run.py mode=train resume=out/t1 hydra.run.dir=out/t1          # continue a killed run

@@ -1,5 +1,6 @@
-# python run.py                      -> the embedded default: TAMP expert on one 1-object pick2d problem
-# python run.py mode=plan domain.n_objects=2 seed=3 hydra.run.dir=out/p2
+# python run.py                      -> the embedded default: one minute of the learning loop, 1-object pick2d, inline
+# python run.py domain=robosuite feedback=full budget.minutes=40     -> learn robosuite PickPlace (cereal)
+# python run.py mode=plan domain.n_objects=2 seed=3 hydra.run.dir=out/p2   -> the TAMP expert on one problem
 defaults:
   - domain: pick2d
   - planner: fast_downward
@@ -9,7 +10,7 @@ defaults:
   - runtime: inline
   - _self_
 
-mode: plan          # plan: one problem with the TAMP expert | train: the learning loop | eval: a checkpoint alone
+mode: train         # train: the learning loop | plan: one problem with the TAMP expert | eval: a checkpoint alone
 seed: 0             # problem seed
 tamp:
   max_replans: 5    # replans after failed refinements before giving up

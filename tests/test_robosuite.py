@@ -104,3 +104,41 @@ def test_policy_spec_selects_the_gripper_to_object_and_to_bin_translations():
     assert spec["heads"] == {"action": 4, "object": 2} and spec["control_dim"] == 8
     assert domain.action_labels("putdown(can)") == {"action": 3, "object": 1}
     assert str(domain.ground_action({"action": 1, "object": 0})) == "grasp(milk)"
+
+
+def test_env_specs_and_a_visited_state_as_a_problem(cereal):
+    from torchrl.envs.utils import check_env_specs
+
+    from tamp_ocp.envs import DomainEnv
+    from tamp_ocp.task import Atom
+
+    domain, _ = cereal
+    env = DomainEnv(domain, max_steps=4, seed=0)
+    check_env_specs(env)
+    td = env.rollout(6)
+    assert td.shape[0] == 4 and td[-1]["next", "truncated"].item()
+    assert td["action"].shape == (4, 8) and td["goal"][0].tolist() == [2]  # cereal's bin is robosuite's object id 2
+    sym = dict(zip(env.atoms, td[0]["symbolic"].tolist()))
+    assert sym[Atom("handempty", ())] and not sym[Atom("inbin", ("cereal",))]
+    # the last visited state, rebuilt from its configuration, is the same MuJoCo state
+    configuration = td[-1]["next", "configuration"].numpy()
+    problem = domain.problem_from_configuration(configuration, td[-1]["next", "goal"].numpy())
+    sim = domain.make_sim()
+    state = domain.reset(sim, problem)
+    assert np.array_equal(sim.full_state(), configuration) and np.allclose(state.robot, env.state.robot)
+    # MuJoCo's body poses after a step lag qpos by one physics substep; after the reset they are exact
+    assert np.allclose(state.objects, env.state.objects, atol=1e-3)
+
+
+def test_one_inline_training_step_writes_the_datasets(cereal, tmp_path):
+    from tamp_ocp.runtime import InlineRuntime
+    from tamp_ocp.tamp import TampExpert
+
+    domain, _ = cereal
+    expert = TampExpert(domain, FastDownwardPlanner(timeout_s=20), solver_options=SqpOptions(**domain.solver_defaults))
+    rt = InlineRuntime(domain, expert, tmp_path, feedback="full", train_steps=2, batch_size=8, p_new=1.0, rollout_max_steps=10,
+                       separate_motion_nets=True)
+    metrics = rt.run(max_iterations=1, progress=False)
+    assert metrics["plans_done"] == 1 and metrics["D_motion"] > 0 and metrics["D_task"] > 0 and metrics["D_neg"] > 0
+    assert all(t.steps == 2 for t in rt.trainers.values())
+    assert (tmp_path / "checkpoint.pt").exists()
