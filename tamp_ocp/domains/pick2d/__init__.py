@@ -16,6 +16,7 @@ from tamp_ocp.domains.pick2d.observation import observation, observation_slices
 from tamp_ocp.domains.pick2d.sampler import Pick2DProblem, check_n_objects, sample_problem
 from tamp_ocp.domains.pick2d.sim import Pick2DSim, Pick2DState, build_scene
 from tamp_ocp.domains.pick2d.symbolic import make_domain, obj_index, task_problem
+from tamp_ocp.domains.tracking import track
 from tamp_ocp.errors import OcpInfeasible
 from tamp_ocp.robot import build_planar_gripper_robot
 from tamp_ocp.task import Atom, GroundAction, check_literals, evaluate_state, ground_literals
@@ -110,22 +111,13 @@ class Pick2DDomain:
         return detour_inits(init, moving_knots(action, problem.horizon, self.ocp), state.objects[obj_index(name)], clearance)
 
     def execute(self, sim: Pick2DSim, xs: np.ndarray, record: bool = True, action: GroundAction | None = None):
-        """Track the knots ``xs`` (T + 1, nq) in the simulator. Returns (observations (T, d), controls (T, 4),
-        executed configurations (T + 1, 4), post_held (T,) bool: whether ``action``'s post-conditions already
-        held when each observation was taken (all False without ``action``))."""
+        """Track the knots ``xs`` (T + 1, 4), one control step per knot (see :func:`~tamp_ocp.domains.tracking.track`)."""
         p = self.layout.robot
-        obs, us, qs, held = [], [], [sim.state().robot], []
-        for k in range(len(xs) - 1):
-            state = sim.state(with_lidar=record)
-            u = controls(xs, state.robot, k, self.control_dt, self.robot, p.gripper_open, p.gripper_closed)
-            if record:
-                obs.append(observation(state))
-                held.append(action is not None and not self.failed_post(action, state))
-            us.append(u)
-            sim.step(u)
-            qs.append(sim.state().robot)
-        d = self.observation_size
-        return (np.array(obs, dtype=np.float32).reshape(-1, d), np.array(us).reshape(-1, 4), np.array(qs), np.array(held, dtype=bool))
+
+        def control(xs, state, k, s):
+            return controls(xs, state.robot, k, self.control_dt, self.robot, p.gripper_open, p.gripper_closed)
+
+        return track(self, sim, xs, control, lambda record: sim.state(with_lidar=record), 1, record, action)
 
     # -- learning ----------------------------------------------------------------------------------
     ACTIONS = ("moveto_and_grasp", "transfer", "place_and_retreat")

@@ -20,6 +20,7 @@ from tamp_ocp.domains.robosuite.observation import observation, observation_slic
 from tamp_ocp.domains.robosuite.sampler import RobosuiteProblem, sample_problem
 from tamp_ocp.domains.robosuite.sim import RobosuiteSim, RobosuiteState
 from tamp_ocp.domains.robosuite.symbolic import make_domain, task_problem
+from tamp_ocp.domains.tracking import track
 from tamp_ocp.robot.sawyer import build_sawyer_robot
 from tamp_ocp.task import Atom, GroundAction, check_literals, evaluate_state, ground_literals
 
@@ -97,21 +98,13 @@ class RobosuiteDomain:
         return build_ocp(action, state, self.robot, self._scene, self.control_dt, self.ocp)
 
     def execute(self, sim: RobosuiteSim, xs: np.ndarray, record: bool = True, action: GroundAction | None = None):
-        """Track the knots ``xs`` (T + 1, 8) with joint velocities, ``knot_steps`` control steps per knot.
-        Returns (observations (N, d), actions (N, 8), executed configurations (N + 1, 8), post_held (N,))."""
-        obs, us, qs, held = [], [], [sim.state().robot], []
-        for k in range(len(xs) - 1):
-            for s in range(self.ocp.knot_steps):
-                state = sim.state()
-                u = controls(xs, state.robot, k, s, self.ocp, sim.dt, sim.velocity_scale)
-                if record:
-                    obs.append(observation(state))
-                    held.append(action is not None and not self.failed_post(action, state))
-                us.append(u)
-                sim.step(u)
-                qs.append(sim.state().robot)
-        d = self.observation_size
-        return (np.array(obs, dtype=np.float32).reshape(-1, d), np.array(us).reshape(-1, 8), np.array(qs), np.array(held, dtype=bool))
+        """Track the knots ``xs`` (T + 1, 8) with joint velocities, ``ocp.knot_steps`` control steps per knot
+        (see :func:`~tamp_ocp.domains.tracking.track`)."""
+
+        def control(xs, state, k, s):
+            return controls(xs, state.robot, k, s, self.ocp, sim.dt, sim.velocity_scale)
+
+        return track(self, sim, xs, control, lambda record: sim.state(), self.ocp.knot_steps, record, action)
 
     # -- learning -------------------------------------------------------------------------------------
     ACTIONS = ("moveto", "grasp", "moveholding", "putdown")

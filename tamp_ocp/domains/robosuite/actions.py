@@ -180,6 +180,37 @@ def _line(q_a, q_b, n):
     return np.linspace(q_a, q_b, n + 1)
 
 
+def _down_switch_up(robot, data, state, o, q0, scene: PlanningScene, dt, prm: RobosuiteOcpParams, name: str, R: np.ndarray,
+                    down: np.ndarray, rise: float, gripper: tuple[float, float], phases: tuple[int, int, int],
+                    names: tuple[str, str], orientation: constraints.FrameOrientation, from_switch: bool):
+    """grasp and putdown: the grip site goes straight down to ``down``, holds still for ``phases[1]`` knots
+    while the gripper command switches from ``gripper[0]`` to ``gripper[1]``, then rises ``rise`` m straight
+    up. ``phases`` are the minimum knots of the three phases (the descent and the rise get more when the joint
+    motion needs it); ``orientation`` is kept from the bottom (``from_switch``) or from knot 1 on."""
+    up = down + np.array([0.0, 0.0, rise])
+    q_down = _ik(robot, data, pin.SE3(R, down), q0)
+    q_up = _ik(robot, data, pin.SE3(R, up), q_down)
+    k_down = _knots(q0, q_down, robot, dt, prm, phases[0])
+    k_switch = k_down + phases[1]
+    n_up = _knots(q_down, q_up, robot, dt, prm, phases[2])
+    T = k_switch + n_up
+    prob = _base(robot, q0, T, dt, prm, name)
+    prob.add_constraint(names[0], constraints.FramePosition("grip_site", down, knots=[k_down]))
+    prob.add_constraint("descend_straight", constraints.FramePosition("grip_site", down, knots=list(range(1, k_down)), axes=(0, 1), tolerance=prm.line_tolerance))
+    orientation.knots = list(range(k_down if from_switch else 1, T + 1))
+    prob.add_constraint("gripper_down", orientation)
+    prob.add_constraint("hold_still", constraints.VelocityLimits(0.0, dofs=ARM, intervals=list(range(k_down, k_switch))))
+    prob.add_constraint(names[1], constraints.FramePosition("grip_site", up, knots=[T], tolerance=prm.line_tolerance))
+    prob.add_constraint("rise_straight", constraints.FramePosition("grip_site", down, knots=list(range(k_switch + 1, T)), axes=(0, 1), tolerance=prm.line_tolerance))
+    _gripper(prob, f"gripper_{'open' if gripper[0] < 0 else 'closed'}", gripper[0], list(range(1, k_down + 1)))
+    _gripper(prob, f"gripper_{'close' if gripper[1] > 0 else 'open'}", gripper[1], list(range(k_down + 1, T + 1)))
+    prob.add_constraint("clear", constraints.Collision(scene.scene(state, exclude=(o,)), d_safe=0.5 * prm.d_safe, activation=prm.activation, knots=list(range(1, T + 1))))
+    before, after_down, after_up = np.r_[q_down[:7], gripper[0]], np.r_[q_down[:7], gripper[1]], np.r_[q_up[:7], gripper[1]]
+    init = np.vstack([_line(np.r_[q0[:7], gripper[0]], before, k_down), np.tile(after_down, (phases[1], 1)), _line(after_down, after_up, n_up)[1:]])
+    init[0] = q0
+    return prob, init
+
+
 def build_ocp(action: GroundAction, state: RobosuiteState, robot: RobotModel, scene: PlanningScene, control_dt: float,
               prm: RobosuiteOcpParams = RobosuiteOcpParams()) -> tuple[TrajectoryProblem, np.ndarray]:
     """(problem, cold initial guess (horizon + 1, 8)) for ``action`` from ``state``."""
@@ -202,28 +233,10 @@ def build_ocp(action: GroundAction, state: RobosuiteState, robot: RobotModel, sc
         return prob, np.vstack([_line(np.r_[q0[:7], -1.0], q1, n), np.tile(q1, (prm.hold_knots, 1))])
     if action.name == "grasp":
         R = grasp_rotation(state, o, robot)
-        pg = grasp_point(state, o, prm)
-        up = pg + np.array([0.0, 0.0, prm.lift])
-        qg = _ik(robot, data, pin.SE3(R, pg), q0)
-        qu = _ik(robot, data, pin.SE3(R, up), qg)
-        kg = _knots(q0, qg, robot, dt, prm, prm.descend_knots)
-        kc = kg + prm.close_knots
-        n_lift = _knots(qg, qu, robot, dt, prm, prm.lift_knots)
-        T = kc + n_lift
-        prob = _base(robot, q0, T, dt, prm, str(action))
-        prob.add_constraint("grasp", constraints.FramePosition("grip_site", pg, knots=[kg]))
-        prob.add_constraint("descend_straight", constraints.FramePosition("grip_site", pg, knots=list(range(1, kg)), axes=(0, 1), tolerance=prm.line_tolerance))
-        prob.add_constraint("gripper_down", constraints.FrameOrientation("grip_site", R, knots=list(range(kg, T + 1)), tolerance=0.02))
-        prob.add_constraint("hold_still", constraints.VelocityLimits(0.0, dofs=ARM, intervals=list(range(kg, kc))))
-        prob.add_constraint("lift", constraints.FramePosition("grip_site", up, knots=[T], tolerance=prm.line_tolerance))
-        prob.add_constraint("lift_straight", constraints.FramePosition("grip_site", pg, knots=list(range(kc + 1, T)), axes=(0, 1), tolerance=prm.line_tolerance))
-        _gripper(prob, "gripper_open", -1.0, list(range(1, kg + 1)))
-        _gripper(prob, "gripper_close", 1.0, list(range(kg + 1, T + 1)))
-        prob.add_constraint("clear", constraints.Collision(scene.scene(state, exclude=(o,)), d_safe=0.5 * prm.d_safe, activation=prm.activation, knots=list(range(1, T + 1))))
-        qg_open, qg_closed, qu_closed = np.r_[qg[:7], -1.0], np.r_[qg[:7], 1.0], np.r_[qu[:7], 1.0]
-        init = np.vstack([_line(np.r_[q0[:7], -1.0], qg_open, kg), np.tile(qg_closed, (prm.close_knots, 1)), _line(qg_closed, qu_closed, n_lift)[1:]])
-        init[0] = q0
-        return prob, init
+        down = grasp_point(state, o, prm)
+        return _down_switch_up(robot, data, state, o, q0, scene, dt, prm, str(action), R, down, prm.lift, (-1.0, 1.0),
+                               (prm.descend_knots, prm.close_knots, prm.lift_knots), ("grasp", "lift"),
+                               constraints.FrameOrientation("grip_site", R, tolerance=0.02), from_switch=True)
     i = index(state, o)
     local = object_in_grip(state, o)  # object centre in the grip frame, measured
     sh = state.shapes[i]
@@ -252,27 +265,9 @@ def build_ocp(action: GroundAction, state: RobosuiteState, robot: RobotModel, sc
     if action.name == "putdown":
         centre_now = state.grip_pos + state.grip_rot @ local
         release = np.r_[centre_now[:2], BIN_FLOOR_TOP + prm.release_height + half_h]
-        site_release = release - state.grip_rot @ local
-        site_up = site_release + np.array([0.0, 0.0, prm.retreat])
-        q1 = _ik(robot, data, pin.SE3(state.grip_rot, site_release), q0)
-        q2 = _ik(robot, data, pin.SE3(state.grip_rot, site_up), q1)
-        kd = _knots(q0, q1, robot, dt, prm, prm.descend_knots)
-        ko = kd + prm.open_knots
-        n_up = _knots(q1, q2, robot, dt, prm, prm.retreat_knots)
-        T = ko + n_up
-        prob = _base(robot, q0, T, dt, prm, str(action))
-        prob.add_constraint("release", constraints.FramePosition("grip_site", site_release, knots=[kd]))
-        prob.add_constraint("descend_straight", constraints.FramePosition("grip_site", site_release, knots=list(range(1, kd)), axes=(0, 1), tolerance=prm.line_tolerance))
-        prob.add_constraint("gripper_down", constraints.FrameOrientation("grip_site", R_down, knots=list(range(1, T + 1)), axes=(0, 1), tolerance=prm.tilt_tolerance))
-        prob.add_constraint("hold_still", constraints.VelocityLimits(0.0, dofs=ARM, intervals=list(range(kd, ko))))
-        prob.add_constraint("retreat", constraints.FramePosition("grip_site", site_up, knots=[T], tolerance=prm.line_tolerance))
-        _gripper(prob, "gripper_closed", 1.0, list(range(1, kd + 1)))
-        _gripper(prob, "gripper_open", -1.0, list(range(kd + 1, T + 1)))
-        prob.add_constraint("clear", constraints.Collision(scene.scene(state, exclude=(o,)), d_safe=0.5 * prm.d_safe, activation=prm.activation, knots=list(range(1, T + 1))))
-        q1c, q1o, q2o = np.r_[q1[:7], 1.0], np.r_[q1[:7], -1.0], np.r_[q2[:7], -1.0]
-        init = np.vstack([_line(np.r_[q0[:7], 1.0], q1c, kd), np.tile(q1o, (prm.open_knots, 1)), _line(q1o, q2o, n_up)[1:]])
-        init[0] = q0
-        return prob, init
+        return _down_switch_up(robot, data, state, o, q0, scene, dt, prm, str(action), state.grip_rot, release - state.grip_rot @ local,
+                               prm.retreat, (1.0, -1.0), (prm.descend_knots, prm.open_knots, prm.retreat_knots), ("release", "retreat"),
+                               constraints.FrameOrientation("grip_site", R_down, axes=(0, 1), tolerance=prm.tilt_tolerance), from_switch=False)
     raise ValueError(f"unknown robosuite action {action.name}")
 
 
