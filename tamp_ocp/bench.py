@@ -70,6 +70,7 @@ def bench_tamp(args) -> dict:
                 "total_time_s": {"median": _pct(total, 50), "p90": _pct(total, 90)},
                 "problems": rows,
             }
+            write_json(args.out or "bench_tamp.json", {**out, "partial": True})  # a long run keeps what it finished
     return out
 
 
