@@ -165,14 +165,17 @@ def bench_accel(args) -> dict:
                     timer["init"] = 0.0
                     r = TampExpert(domain, planner, solver=args.solver, solver_options=solver_options(domain, args.solver), initializer=initializer).solve(sim, domain.sample_problem(seed))
                     steps = sum(len(a.observations) for a in r.actions if a.success and a.observations is not None)
-                    refine = sum(a.solve_time_s for a in r.actions) + timer["init"]
-                    row[label] = {"success": r.success, "refine_time_s": refine, "supervised_steps": steps,
+                    solve_s = sum(a.solve_time_s for a in r.actions)
+                    row[label] = {"success": r.success, "refine_time_s": solve_s + timer["init"], "solve_time_s": solve_s,
+                                  "policy_rollout_s": timer["init"], "supervised_steps": steps,
                                   "iterations": sum(a.iterations for a in r.actions)}
                 rows.append(row)
             per = {k: sum(r[k]["refine_time_s"] for r in rows) / max(sum(r[k]["supervised_steps"] for r in rows), 1) for k in ("cold", "policy")}
+            solve_only = sum(r["policy"]["solve_time_s"] for r in rows) / max(sum(r["policy"]["supervised_steps"] for r in rows), 1)
             points.append({"checkpoint": str(path), "iteration": state.get("iteration"), "elapsed_s": state.get("elapsed_s"), "n_objects": n,
                            "cold_s_per_step": per["cold"], "policy_s_per_step": per["policy"],
                            "ratio_cold_over_policy": per["cold"] / per["policy"] if per["policy"] > 0 else None,
+                           "policy_solve_only_s_per_step": solve_only,  # without the policy rollout's own time
                            "cold_success": float(np.mean([r["cold"]["success"] for r in rows])),
                            "policy_success": float(np.mean([r["policy"]["success"] for r in rows])),
                            "median_cold_iterations": statistics.median([r["cold"]["iterations"] for r in rows]),
