@@ -189,8 +189,10 @@ class RobosuiteSim:
 
     def step(self, action: np.ndarray) -> None:
         """One control step (1/20 s): ``action`` (8,) = 7 joint velocities scaled to [−1, 1] (×0.5 rad/s) and
-        the gripper command (−1 open … +1 closed)."""
+        the gripper signal, applied as open (≤ 0 → −1) or close (> 0 → +1): the report's binary gripper. A
+        regressed 0.4 would close the fingers with partial force and the object slips out."""
         action = np.clip(np.asarray(action, float), -1.0, 1.0)
+        action[7] = 1.0 if action[7] > 0 else -1.0
         self.gripper_command = float(action[7])
         self.env.step(action)
 
