@@ -142,3 +142,21 @@ def test_one_inline_training_step_writes_the_datasets(cereal, tmp_path):
     assert metrics["plans_done"] == 1 and metrics["D_motion"] > 0 and metrics["D_task"] > 0 and metrics["D_neg"] > 0
     assert all(t.steps == 2 for t in rt.trainers.values())
     assert (tmp_path / "checkpoint.pt").exists()
+
+
+def test_inverse_kinematics_reaches_a_pose_of_another_configuration():
+    from tamp_ocp.domains.robosuite.layout import SAWYER_INIT_QPOS
+    from tamp_ocp.robot import build_sawyer_robot, inverse_kinematics
+
+    robot = build_sawyer_robot()
+    data = robot.create_data()
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        q_goal = np.r_[SAWYER_INIT_QPOS + rng.uniform(-0.6, 0.6, 7), 0.0]
+        pin.framesForwardKinematics(robot.model, data.data, q_goal)
+        target = data.data.oMf[robot.frame_id("grip_site")].copy()
+        q, err = inverse_kinematics(robot, data, "grip_site", target, np.r_[SAWYER_INIT_QPOS, 0.0], dofs=list(range(7)))
+        pin.framesForwardKinematics(robot.model, data.data, q)
+        reached = data.data.oMf[robot.frame_id("grip_site")]
+        assert np.linalg.norm(reached.translation - target.translation) < 1e-3 and err < 1e-3
+        assert np.linalg.norm(pin.log3(reached.rotation.T @ target.rotation)) < 1e-3

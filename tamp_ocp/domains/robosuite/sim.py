@@ -159,7 +159,6 @@ class RobosuiteSim:
             sim.data.set_joint_qpos(self.objects[n].joints[0], np.r_[positions[i][:2], z, quat])
             sim.data.set_joint_qvel(self.objects[n].joints[0], np.zeros(6))
         sim.forward()
-        self.controller.reset_goal() if hasattr(self.controller, "reset_goal") else None
         self.gripper_command = -1.0
         return self.state()
 
