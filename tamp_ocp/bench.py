@@ -30,14 +30,9 @@ from rich.progress import Progress
 from tamp_ocp.domains import make_domain
 from tamp_ocp.errors import OcpInfeasible
 from tamp_ocp.io import write_json
-from tamp_ocp.ocp import SqpOptions, solve
+from tamp_ocp.ocp import solve
 from tamp_ocp.task import make_planner
-from tamp_ocp.tamp import TampExpert
-
-
-def solver_options(domain, solver: str):
-    """The domain's SQP defaults (``domain.solver_defaults``); None (the solver's own) for IPOPT."""
-    return SqpOptions(**getattr(domain, "solver_defaults", {})) if solver == "sqp" else None
+from tamp_ocp.tamp import TampExpert, solver_options
 
 
 def _pct(values, q):

@@ -7,9 +7,9 @@ from typing import Any
 
 from tamp_ocp.domains import make_domain
 from tamp_ocp.errors import ConfigError
-from tamp_ocp.ocp import SOLVERS, IpoptOptions, SqpOptions
+from tamp_ocp.ocp import SOLVERS
 from tamp_ocp.task import make_planner
-from tamp_ocp.tamp import TampExpert
+from tamp_ocp.tamp import TampExpert, solver_options
 
 MODES = ("plan", "train", "eval")
 FEEDBACK = ("none", "motion", "task", "full")
@@ -25,14 +25,6 @@ def _plain(cfg) -> dict:
         return dict(cfg)
 
 
-def _options(cls, values: dict, key: str):
-    known = set(cls.__dataclass_fields__)
-    unknown = set(values) - known
-    if unknown:
-        raise ConfigError(f"{key}.{sorted(unknown)[0]}", values[sorted(unknown)[0]], known)
-    return cls(**values)
-
-
 def build_expert(cfg: Any):
     """(domain, expert) from a config with ``domain``, ``planner``, ``ocp`` and ``tamp`` sections."""
     cfg = _plain(cfg)
@@ -45,8 +37,7 @@ def build_expert(cfg: Any):
     solver = o.pop("solver")
     if solver not in SOLVERS:
         raise ConfigError("ocp.solver", solver, SOLVERS)
-    values = {**(getattr(domain, "solver_defaults", {}) if solver == "sqp" else {}), **(o.get("options", {}) or {})}
-    options = _options(SqpOptions if solver == "sqp" else IpoptOptions, values, "ocp.options")
+    options = solver_options(domain, solver, o.get("options"))
     tamp = cfg.get("tamp", {}) or {}
     expert = TampExpert(domain, planner, solver=solver, solver_options=options, max_replans=int(tamp.get("max_replans", 5)))
     return domain, expert

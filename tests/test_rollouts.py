@@ -1,6 +1,5 @@
 """Algorithm 4's rules on scripted cases, and one structured-rollout episode through a TorchRL Collector."""
 
-import numpy as np
 import torch
 
 from tamp_ocp.data import Dataset

@@ -15,17 +15,18 @@ def track(domain, sim, xs: np.ndarray, control: Callable, read_state: Callable, 
     measured ``state``; ``read_state(record)`` reads the simulator. Returns (observations (N, d), controls
     (N, nu), executed configurations (N + 1, nq), post_held (N,) bool: whether ``action``'s post-conditions
     already held when each observation was taken; all False without ``action``), N = T · steps_per_knot."""
-    obs, us, qs, held = [], [], [sim.state().robot], []
+    state = read_state(record)  # one read per step: robosuite's state() runs its success check
+    obs, us, qs, held = [], [], [state.robot], []
     for k in range(len(xs) - 1):
         for s in range(steps_per_knot):
-            state = read_state(record)
             u = control(xs, state, k, s)
             if record:
                 obs.append(domain.observe_state(state))
                 held.append(action is not None and not domain.failed_post(action, state))
             us.append(u)
             sim.step(u)
-            qs.append(sim.state().robot)
+            state = read_state(record)
+            qs.append(state.robot)
     nu = len(domain.control_limits())
     return (np.array(obs, dtype=np.float32).reshape(-1, domain.observation_size), np.array(us).reshape(-1, nu), np.array(qs),
             np.array(held, dtype=bool))

@@ -62,7 +62,8 @@ def inverse_kinematics(robot: RobotModel, data: RobotData, frame: str, target: p
     fid = robot.frame_id(frame)
     dofs = list(range(m.nv)) if dofs is None else list(dofs)
     W = np.diag(weights)
-    q = np.clip(np.asarray(q0, float).copy(), robot.lower, robot.upper)
+    q_start = np.asarray(q0, float)
+    q = np.clip(q_start.copy(), robot.lower, robot.upper)
     err = np.inf
     for _ in range(iterations):
         pin.framesForwardKinematics(m, d, q)
@@ -72,7 +73,7 @@ def inverse_kinematics(robot: RobotModel, data: RobotData, frame: str, target: p
         J_pinv = J.T @ np.linalg.inv(J @ J.T + damping * np.eye(6))
         if err > max_error_step:  # small steps follow the target continuously instead of jumping branches
             e = e * (max_error_step / err)
-        posture = posture_gain * (np.asarray(q0, float)[dofs] - q[dofs])
+        posture = posture_gain * (q_start[dofs] - q[dofs])
         dq = J_pinv @ e + (np.eye(len(dofs)) - J_pinv @ J) @ posture
         if err < tolerance and np.linalg.norm(dq) < tolerance:
             break

@@ -74,22 +74,18 @@ def build_sawyer_robot(base: pin.SE3 = PICKPLACE_BASE, velocity_limit: float = 0
     _placed_on(model, geometry, base)
 
     j6 = model.getJointId("right_j6")
-    hand = model.frames[model.getFrameId("right_hand")].placement  # in the right_j6 joint frame
+    hand_id = model.getFrameId("right_hand")
+    hand = model.frames[hand_id].placement  # in the right_j6 joint frame
     gripper_joint = model.addJoint(j6, pin.JointModelPX(), hand, "gripper", np.array([0.0]), np.array([gripper_rate]),
                                    np.array([-1.0]), np.array([1.0]))
     model.appendBodyToJoint(gripper_joint, pin.Inertia.Zero(), pin.SE3.Identity())
-    model.addFrame(pin.Frame("grip_site", j6, model.getFrameId("right_hand"), hand * GRIP_SITE_IN_HAND, pin.FrameType.OP_FRAME))
-    hand_id = model.getFrameId("right_hand")
+    model.addFrame(pin.Frame("grip_site", j6, hand_id, hand * GRIP_SITE_IN_HAND, pin.FrameType.OP_FRAME))
     radius, length, placement = GRIPPER_BASE
     geometry.addGeometryObject(pin.GeometryObject("gripper_base_col", j6, hand_id, hand * placement, coal.Cylinder(radius, length)))
     for side, y in (("l", FINGER_Y), ("r", -FINGER_Y)):
         finger = pin.SE3(np.eye(3), np.array([0.0, y, FINGER_Z]))
         geometry.addGeometryObject(pin.GeometryObject(f"{side}_finger_col", j6, hand_id, hand * finger, coal.Box(*FINGER_BOX)))
-    # the head and its screen sit above the shoulder, far from anything the task reaches: keep them
-    lower = np.asarray(model.lowerPositionLimit, float).copy()
-    upper = np.asarray(model.upperPositionLimit, float).copy()
-    limits = np.r_[np.full(7, velocity_limit), gripper_rate]
-    return RobotModel(model, geometry, "sawyer", lower, upper, limits)
+    return RobotModel(model, geometry, "sawyer", velocity_limit=np.r_[np.full(7, velocity_limit), gripper_rate])
 
 
 def sawyer_finger_axis(robot: RobotModel) -> np.ndarray:

@@ -18,9 +18,20 @@ from typing import Any, Callable
 
 import numpy as np
 
-from tamp_ocp.errors import InvalidPlan, OcpInfeasible, PlanningFailed
-from tamp_ocp.ocp import solve
+from tamp_ocp.errors import ConfigError, InvalidPlan, OcpInfeasible, PlanningFailed
+from tamp_ocp.ocp import IpoptOptions, SqpOptions, solve
 from tamp_ocp.task import GroundAction
+
+
+def solver_options(domain, solver: str, values: dict | None = None):
+    """Options of ``solver`` for ``domain``: its SQP defaults (``domain.solver_defaults``) under ``values``
+    (the config's ``ocp.options``); an unknown option raises :class:`ConfigError` listing the known ones."""
+    cls = SqpOptions if solver == "sqp" else IpoptOptions
+    values = {**(getattr(domain, "solver_defaults", {}) if solver == "sqp" else {}), **(values or {})}
+    unknown = sorted(set(values) - set(cls.__dataclass_fields__))
+    if unknown:
+        raise ConfigError(f"ocp.options.{unknown[0]}", values[unknown[0]], cls.__dataclass_fields__)
+    return cls(**values)
 
 
 @dataclass

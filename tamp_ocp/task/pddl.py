@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from tamp_ocp.task.symbolic import ActionSchema, Literal, Problem, SymbolicDomain
+from tamp_ocp.task.symbolic import ActionSchema, Problem, SymbolicDomain
 
 
 def _params(params) -> str:

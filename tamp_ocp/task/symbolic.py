@@ -12,7 +12,7 @@ the post-conditions checked on the simulator), universal conditional effects, an
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from itertools import product
 from typing import Any, Callable, Iterable, Mapping
 

@@ -13,7 +13,7 @@ labels D_task.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
@@ -168,13 +168,15 @@ def policy_rollout(domain, sim, motion_policy, action: str, horizon: int) -> np.
     current state, ``domain.steps_per_knot`` control steps per knot; the simulator is restored afterwards."""
     snap = sim.snapshot()
     labels = {k: torch.tensor([v]) for k, v in domain.action_labels(action).items()}
-    qs = [sim.state().robot.copy()]
+    state = domain.read_state(sim)
+    qs = [state.robot.copy()]
     lim = domain.control_limits()
     with torch.no_grad():
         for _ in range(horizon * domain.steps_per_knot):
-            obs = torch.as_tensor(domain.observe(sim)).unsqueeze(0)
+            obs = torch.as_tensor(domain.observe_state(state)).unsqueeze(0)
             u = motion_policy(obs, labels)[0].numpy().astype(float)
             sim.step(np.clip(u, -lim, lim))
-            qs.append(sim.state().robot.copy())
+            state = domain.read_state(sim)
+            qs.append(state.robot.copy())
     sim.restore(snap)
     return np.array(qs[:: domain.steps_per_knot])

@@ -23,7 +23,7 @@ import torch
 from tensordict import TensorDict
 from torch import nn
 
-from tamp_ocp.task import GroundAction, ground_literals
+from tamp_ocp.task import ground_literals
 from tamp_ocp.workers.planning import ProblemItem
 from tamp_ocp.workers.queues import PriorityQueue, QueueFull
 

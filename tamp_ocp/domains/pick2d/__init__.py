@@ -57,9 +57,6 @@ class Pick2DDomain:
     def reset(self, sim: Pick2DSim, problem: Pick2DProblem) -> Pick2DState:
         return sim.reset(problem.robot_q, problem.objects, problem.goal)
 
-    def observe(self, sim: Pick2DSim) -> np.ndarray:
-        return observation(sim.state(with_lidar=True))
-
     def observe_state(self, state: Pick2DState) -> np.ndarray:
         """Observation (obs_dim,) of a state read with LIDAR."""
         return observation(state)
@@ -180,7 +177,6 @@ class Pick2DDomain:
     def goal_distances(self, state: Pick2DState) -> np.ndarray:
         return np.linalg.norm(state.objects - state.targets[state.goal], axis=1)
 
-
     def state_summary(self, state: Pick2DState) -> dict:
         """What result.json reports of the final state."""
         return {"final_object_positions": np.asarray(state.objects).tolist(),
@@ -188,7 +184,7 @@ class Pick2DDomain:
 
     def success(self, state: Pick2DState) -> bool:
         """Every object within its radius of its target: ‖p_obj − p_targ‖₂ ≤ r_obj."""
-        return bool(np.all(np.linalg.norm(state.objects - state.targets[state.goal], axis=1) <= self.layout.object_radius))
+        return bool(np.all(self.goal_distances(state) <= self.layout.object_radius))
 
 
 __all__ = ["Pick2DDomain", "Pick2DSim", "Pick2DState", "Pick2DProblem", "Pick2DOcpParams", "Pick2DLayout", "TARGETS",

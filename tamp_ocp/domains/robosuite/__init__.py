@@ -63,9 +63,6 @@ class RobosuiteDomain:
             return sim.reset_to(problem.sim_state)
         return sim.reset(problem.robot_q, problem.positions, problem.yaws)
 
-    def observe(self, sim: RobosuiteSim) -> np.ndarray:
-        return observation(sim.state())
-
     def observe_state(self, state: RobosuiteState) -> np.ndarray:
         return observation(state)
 

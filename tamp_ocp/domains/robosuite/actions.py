@@ -1,7 +1,7 @@
 """The OCP of each PickPlace action, built from the simulator state at the action's start.
 
 Decision variables: the Sawyer's 7 joint angles and the gripper command at knots ``knot_steps`` control steps
-apart (0.1 s). Every action: start state, joint limits, joint-velocity limits, velocity-norm smoothness,
+apart (0.15 s). Every action: start state, joint limits, joint-velocity limits, velocity-norm smoothness,
 collision avoidance (coal, SQP-linearised at knots and midpoints) against the bins and the other objects.
 Target poses are reached by Pinocchio IK first; the joint-space straight line to them is the cold initial
 guess, and its length sets the horizon.
@@ -85,9 +85,7 @@ def object_geometry(shape: ObjectShape) -> coal.CollisionGeometry:
 
 def object_placement(state: RobosuiteState, i: int) -> pin.SE3:
     """World placement of object i's collision primitive."""
-    R = state.object_rot(i)
-    sh = state.shapes[i]
-    return pin.SE3(R @ sh.rot_in_body, state.objects[i, :3] + R @ sh.pos_in_body)
+    return pin.SE3(state.object_rot(i) @ state.shapes[i].rot_in_body, state.object_centre(i))
 
 
 def down_rotation(finger_axis_site: np.ndarray, finger_world: np.ndarray) -> np.ndarray:
@@ -142,9 +140,8 @@ def reachable_grasp(state: RobosuiteState, o: str, robot: RobotModel, data, targ
 
 def grasp_point(state: RobosuiteState, o: str, prm: RobosuiteOcpParams) -> np.ndarray:
     i = index(state, o)
-    R = state.object_rot(i)
-    centre = state.objects[i, :3] + R @ state.shapes[i].pos_in_body
-    depth = min(prm.grasp_depth, state.shapes[i].half_height(R))
+    centre = state.object_centre(i)
+    depth = min(prm.grasp_depth, state.shapes[i].half_height(state.object_rot(i)))
     # the fingertips reach FINGERTIP_BELOW_SITE below the grip site: keep them off the bin floor
     return np.array([centre[0], centre[1], max(top(state, o) - depth, BIN_FLOOR_TOP + FINGERTIP_BELOW_SITE + prm.d_safe)])
 
@@ -182,11 +179,12 @@ def _line(q_a, q_b, n):
 
 def _down_switch_up(robot, data, state, o, q0, scene: PlanningScene, dt, prm: RobosuiteOcpParams, name: str, R: np.ndarray,
                     down: np.ndarray, rise: float, gripper: tuple[float, float], phases: tuple[int, int, int],
-                    names: tuple[str, str], orientation: constraints.FrameOrientation, from_switch: bool):
+                    names: tuple[str, str], keep: tuple[np.ndarray, tuple[int, ...], float], from_switch: bool):
     """grasp and putdown: the grip site goes straight down to ``down``, holds still for ``phases[1]`` knots
     while the gripper command switches from ``gripper[0]`` to ``gripper[1]``, then rises ``rise`` m straight
     up. ``phases`` are the minimum knots of the three phases (the descent and the rise get more when the joint
-    motion needs it); ``orientation`` is kept from the bottom (``from_switch``) or from knot 1 on."""
+    motion needs it); the orientation ``keep`` = (rotation, components, tolerance) holds from the bottom
+    (``from_switch``) or from knot 1 on."""
     up = down + np.array([0.0, 0.0, rise])
     q_down = _ik(robot, data, pin.SE3(R, down), q0)
     q_up = _ik(robot, data, pin.SE3(R, up), q_down)
@@ -197,8 +195,9 @@ def _down_switch_up(robot, data, state, o, q0, scene: PlanningScene, dt, prm: Ro
     prob = _base(robot, q0, T, dt, prm, name)
     prob.add_constraint(names[0], constraints.FramePosition("grip_site", down, knots=[k_down]))
     prob.add_constraint("descend_straight", constraints.FramePosition("grip_site", down, knots=list(range(1, k_down)), axes=(0, 1), tolerance=prm.line_tolerance))
-    orientation.knots = list(range(k_down if from_switch else 1, T + 1))
-    prob.add_constraint("gripper_down", orientation)
+    R_keep, axes, tolerance = keep
+    prob.add_constraint("gripper_down", constraints.FrameOrientation("grip_site", R_keep, knots=list(range(k_down if from_switch else 1, T + 1)),
+                                                                     axes=axes, tolerance=tolerance))
     prob.add_constraint("hold_still", constraints.VelocityLimits(0.0, dofs=ARM, intervals=list(range(k_down, k_switch))))
     prob.add_constraint(names[1], constraints.FramePosition("grip_site", up, knots=[T], tolerance=prm.line_tolerance))
     prob.add_constraint("rise_straight", constraints.FramePosition("grip_site", down, knots=list(range(k_switch + 1, T)), axes=(0, 1), tolerance=prm.line_tolerance))
@@ -236,7 +235,7 @@ def build_ocp(action: GroundAction, state: RobosuiteState, robot: RobotModel, sc
         down = grasp_point(state, o, prm)
         return _down_switch_up(robot, data, state, o, q0, scene, dt, prm, str(action), R, down, prm.lift, (-1.0, 1.0),
                                (prm.descend_knots, prm.close_knots, prm.lift_knots), ("grasp", "lift"),
-                               constraints.FrameOrientation("grip_site", R, tolerance=0.02), from_switch=True)
+                               (R, (0, 1, 2), 0.02), from_switch=True)
     i = index(state, o)
     local = object_in_grip(state, o)  # object centre in the grip frame, measured
     sh = state.shapes[i]
@@ -267,7 +266,7 @@ def build_ocp(action: GroundAction, state: RobosuiteState, robot: RobotModel, sc
         release = np.r_[centre_now[:2], BIN_FLOOR_TOP + prm.release_height + half_h]
         return _down_switch_up(robot, data, state, o, q0, scene, dt, prm, str(action), state.grip_rot, release - state.grip_rot @ local,
                                prm.retreat, (1.0, -1.0), (prm.descend_knots, prm.open_knots, prm.retreat_knots), ("release", "retreat"),
-                               constraints.FrameOrientation("grip_site", R_down, axes=(0, 1), tolerance=prm.tilt_tolerance), from_switch=False)
+                               (R_down, (0, 1), prm.tilt_tolerance), from_switch=False)
     raise ValueError(f"unknown robosuite action {action.name}")
 
 

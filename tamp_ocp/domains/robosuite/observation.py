@@ -29,9 +29,8 @@ def observation(state: RobosuiteState) -> np.ndarray:
     n = state.n_objects
     to_obj, rot, to_bin, goal = [], [], [], np.zeros((n, len(OBJECTS)))
     for i, o in enumerate(state.names):
-        R = state.object_rot(i)
-        to_obj.append(state.objects[i, :3] + R @ state.shapes[i].pos_in_body - state.grip_pos)
-        rot.append(pin.log3(state.grip_rot.T @ R))
+        to_obj.append(state.object_centre(i) - state.grip_pos)
+        rot.append(pin.log3(state.grip_rot.T @ state.object_rot(i)))
         to_bin.append(np.r_[compartment_centre(o), BIN_POINT_HEIGHT] - state.grip_pos)
         goal[i, BIN_OF[o]] = 1.0
     return np.concatenate([state.robot[:7], [state.robot[7], state.finger_gap], np.ravel(to_obj), np.ravel(rot),

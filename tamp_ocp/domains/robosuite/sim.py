@@ -3,7 +3,7 @@ for planning: reset to a given problem, read the state planning and the predicat
 
 One correction to the simulator as shipped: in robosuite 1.5.1 with MuJoCo 3.2.7 the Sawyer's ``base_col``
 cylinder touches ``link0_collision`` for every angle of ``right_j0`` and friction holds the joint (a command of
-+1 moves it 0.000 rad in 1 s, every other joint moves 0.25 rad). As robosuite did for the Jaco's base
++1 for 0.5 s moves it 0.000 rad; every other joint moves 0.22–0.24 rad). As robosuite did for the Jaco's base
 (robosuite PR #235) the base cylinder's contacts are switched off; nothing in the task reaches the base.
 
 Inactive objects are moved out of the scene as robosuite's ``clear_objects`` does.
@@ -15,10 +15,17 @@ import os
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from tamp_ocp.domains.robosuite.layout import BIN_FLOOR_TOP, BIN_OF, CONTROL_FREQ, OBJECTS
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+def quaternion_matrix(wxyz) -> np.ndarray:
+    """Rotation matrix (3, 3) of a MuJoCo quaternion (w, x, y, z)."""
+    w, x, y, z = (float(c) for c in wxyz)
+    return pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
 
 
 @dataclass(frozen=True)
@@ -60,10 +67,11 @@ class RobosuiteState:
         return len(self.names)
 
     def object_rot(self, i: int) -> np.ndarray:
-        w, x, y, z = self.objects[i, 3:]
-        return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                         [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        return quaternion_matrix(self.objects[i, 3:])
+
+    def object_centre(self, i: int) -> np.ndarray:
+        """World position (3,) of object i's collision primitive (the body origin is not its centre)."""
+        return self.objects[i, :3] + self.object_rot(i) @ self.shapes[i].pos_in_body
 
     @property
     def finger_gap(self) -> float:
@@ -115,15 +123,11 @@ class RobosuiteSim:
     def _shape(self, name: str) -> ObjectShape:
         m = self.env.sim.model
         gid = m.geom_name2id(self.objects[name].contact_geoms[0])
-        w, x, y, z = m.geom_quat[gid]
-        R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        R = quaternion_matrix(m.geom_quat[gid])
         mesh = m.geom_dataid[gid]  # the contact geoms are meshes: bound their vertices (geom_size does not)
         v = m.mesh_vert[m.mesh_vertadr[mesh]: m.mesh_vertadr[mesh] + m.mesh_vertnum[mesh]]
-        lo, hi = v.min(axis=0), v.max(axis=0)
+        lo, hi = v.min(axis=0).astype(float), v.max(axis=0).astype(float)
         kind = "cylinder" if name == "can" else "box"
-        lo, hi = lo.astype(float), hi.astype(float)
         return ObjectShape(name, kind, 0.5 * (hi - lo), np.asarray(m.geom_pos[gid], float) + R @ (0.5 * (hi + lo)), R)
 
     # -- the bins, for the planning scene -----------------------------------------------------------------
@@ -153,7 +157,7 @@ class RobosuiteSim:
                 sim.data.set_joint_qpos(self.objects[n].joints[0], np.array((10.0, 10.0, 10.0, 1.0, 0.0, 0.0, 0.0)))
         for i, n in enumerate(self.names):
             quat = np.array([np.cos(yaws[i] / 2), 0.0, 0.0, np.sin(yaws[i] / 2)])
-            Rz = np.array([[np.cos(yaws[i]), -np.sin(yaws[i]), 0], [np.sin(yaws[i]), np.cos(yaws[i]), 0], [0, 0, 1]])
+            Rz = quaternion_matrix(quat)
             shape = self.shapes[i]
             z = BIN_FLOOR_TOP + shape.half_height(Rz) - (Rz @ shape.pos_in_body)[2] + 0.002
             sim.data.set_joint_qpos(self.objects[n].joints[0], np.r_[positions[i][:2], z, quat])

@@ -26,15 +26,12 @@ def index(state: RobosuiteState, o: str) -> int:
 
 def top(state: RobosuiteState, o: str) -> float:
     i = index(state, o)
-    R = state.object_rot(i)
-    return float(state.objects[i, 2] + (R @ state.shapes[i].pos_in_body)[2] + state.shapes[i].half_height(R))
+    return float(state.object_centre(i)[2] + state.shapes[i].half_height(state.object_rot(i)))
 
 
 def object_in_grip(state: RobosuiteState, o: str) -> np.ndarray:
     """Object centre (3,) in the grip-site frame (m)."""
-    i = index(state, o)
-    centre = state.objects[i, :3] + state.object_rot(i) @ state.shapes[i].pos_in_body
-    return state.grip_rot.T @ (centre - state.grip_pos)
+    return state.grip_rot.T @ (state.object_centre(index(state, o)) - state.grip_pos)
 
 
 def gripper_down(state: RobosuiteState, tol: float = 0.25) -> bool:
