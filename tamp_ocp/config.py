@@ -5,6 +5,8 @@ from __future__ import annotations
 import functools
 from typing import Any
 
+import torch
+
 from tamp_ocp.domains import make_domain
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.ocp import SOLVERS
@@ -74,6 +76,7 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
                           num_cpus=r.get("num_cpus"), round_s=float(r["round_s"]), batch_size=int(t["batch_size"]),
                           train_steps=int(t["steps_per_iteration"]), deviation_weight=float(t["deviation_weight"]),
                           separate_motion_nets=separate, p_new=float(t["p_new"]))
+    torch.set_num_threads(int(cfg["runtime"].get("torch_threads", 1)))
     return InlineRuntime(domain, expert, out_dir, policy=cfg["policy"]["name"], feedback=cfg["feedback"]["name"], seed=int(cfg["seed"]),
                          train_steps=int(t["steps_per_iteration"]), batch_size=int(t["batch_size"]), p_new=float(t["p_new"]),
                          checkpoint_every_s=float(t["checkpoint_every_s"]), deviation_weight=float(t["deviation_weight"]),

@@ -1,5 +1,6 @@
 """Task, motion and flat policies as torch modules, with the sizes of the report's Appendix A as defaults
-(2 hidden layers, ReLU; task heads are logits of softmax heads)."""
+(2 hidden layers, ReLU; task heads are logits of softmax heads). Every network works in the spec's scaled
+units (observation / obs_scale in, controls / control_scale out); ``forward`` takes and returns domain units."""
 
 from __future__ import annotations
 
@@ -18,16 +19,29 @@ def mlp(inp: int, out: int, hidden: tuple[int, ...] = (96, 96)) -> nn.Sequential
     return nn.Sequential(*layers)
 
 
-class TaskPolicyNet(nn.Module):
+def _scale(values, size: int) -> torch.Tensor:
+    return torch.ones(size) if values is None else torch.as_tensor(values, dtype=torch.float32)
+
+
+class _Scaled(nn.Module):
+    """The spec's scales as buffers (not in the state dict: the spec that a checkpoint stores carries them)."""
+
+    def __init__(self, spec: PolicySpec):
+        super().__init__()
+        self.spec = spec
+        self.register_buffer("obs_scale", _scale(spec.obs_scale, spec.obs_dim), persistent=False)
+        self.register_buffer("control_scale", _scale(spec.control_scale, spec.control_dim), persistent=False)
+
+
+class TaskPolicyNet(_Scaled):
     """observation (B, obs_dim) → one logits tensor per head (B, n_choices)."""
 
     def __init__(self, spec: PolicySpec, hidden: tuple[int, ...] = (96, 96)):
-        super().__init__()
-        self.spec = spec
+        super().__init__(spec)
         self.body = mlp(spec.obs_dim, sum(spec.heads.values()), hidden)
 
     def forward(self, observation: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        return tuple(torch.split(self.body(observation), list(self.spec.heads.values()), dim=-1))
+        return tuple(torch.split(self.body(observation / self.obs_scale), list(self.spec.heads.values()), dim=-1))
 
 
 class AffineSelection(nn.Module):
@@ -52,32 +66,33 @@ class AffineSelection(nn.Module):
         return out
 
 
-class MotionPolicyNet(nn.Module):
+class MotionPolicyNet(_Scaled):
     """Stage 2: (observation, one-hot action, stage-1 parameters) → controls (B, control_dim), either one network
     conditioned on the action or one network per action (``separate=True``)."""
 
     def __init__(self, spec: PolicySpec, hidden: tuple[int, ...] = (64, 64), separate: bool = False):
-        super().__init__()
-        self.spec, self.separate = spec, separate
+        super().__init__(spec)
+        self.separate = separate
         n_act = spec.heads["action"]
         inp = spec.obs_dim + n_act + spec.param_dim
         self.nets = nn.ModuleList([mlp(inp, spec.control_dim, hidden) for _ in range(n_act if separate else 1)])
 
     def forward(self, observation: torch.Tensor, action: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
         onehot = nn.functional.one_hot(action.long(), self.spec.heads["action"]).to(observation.dtype)
-        x = torch.cat([observation, onehot, params], dim=-1)
+        x = torch.cat([observation / self.obs_scale, onehot, params / self.spec.param_scale], dim=-1)
         if not self.separate:
-            return self.nets[0](x)
+            return self.nets[0](x) * self.control_scale
         outs = torch.stack([net(x) for net in self.nets], dim=-2)  # (B, n_act, control_dim)
-        return torch.gather(outs, -2, action.long().view(*action.shape, 1, 1).expand(*action.shape, 1, outs.shape[-1])).squeeze(-2)
+        out = torch.gather(outs, -2, action.long().view(*action.shape, 1, 1).expand(*action.shape, 1, outs.shape[-1])).squeeze(-2)
+        return out * self.control_scale
 
 
-class FlatPolicyNet(nn.Module):
+class FlatPolicyNet(_Scaled):
     """The flat baseline: observation (goal included) → controls."""
 
     def __init__(self, spec: PolicySpec, hidden: tuple[int, ...] = (96, 96)):
-        super().__init__()
+        super().__init__(spec)
         self.net = mlp(spec.obs_dim, spec.control_dim, hidden)
 
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
-        return self.net(observation)
+        return self.net(observation / self.obs_scale) * self.control_scale

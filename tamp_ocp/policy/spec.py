@@ -4,6 +4,10 @@ the task heads, which heads each action uses, and the stage-1 affine selection o
 A selection term ``(coef, offset, index_head, width)`` adds ``coef · obs[offset + width·choice : … + width]``
 where ``choice`` is the index chosen by head ``index_head``; e.g. object i → target j in pick2d is
 ``grip_to_targ[j] − grip_to_obj[i]``.
+
+Scales: the networks see ``observation / obs_scale`` and ``params / param_scale`` and their outputs are
+``controls / control_scale`` (the L2 loss is taken there too), so metres, radians and a ±1 gripper command weigh
+alike. The domain gives them in its units; ``None`` means 1.
 """
 
 from __future__ import annotations
@@ -28,9 +32,15 @@ class PolicySpec:
     uses: dict[str, tuple[str, ...]]  # action -> parameter heads it uses
     selection: dict[str, tuple[SelectionTerm, ...]] = field(default_factory=dict)
     param_dim: int = 2
+    obs_scale: tuple[float, ...] | None = None  # (obs_dim,)
+    param_scale: float = 1.0
+    control_scale: tuple[float, ...] | None = None  # (control_dim,)
 
     def __post_init__(self):
         self.selection = {a: tuple(t if isinstance(t, SelectionTerm) else SelectionTerm(**t) if isinstance(t, dict) else SelectionTerm(*t) for t in terms)
                           for a, terms in self.selection.items()}
         if next(iter(self.heads)) != "action" or self.heads["action"] != len(self.actions):
             raise ValueError("heads must start with 'action', sized like actions")
+        for name, value, size in (("obs_scale", self.obs_scale, self.obs_dim), ("control_scale", self.control_scale, self.control_dim)):
+            if value is not None and len(value) != size:
+                raise ValueError(f"{name} has {len(value)} entries, expected {size}")

@@ -33,6 +33,7 @@ class PlanarGripperParams:
     finger_end: float = 1.15
     finger_width: float = 0.1
     tip_depth: float = 0.1  # inward hook at the finger end that cages a grasped object
+    tip_length: float = 0.1  # its extent along the finger
     grip_offset: float = 0.75  # grip site along +x
     gripper_closed: float = 0.12  # smallest half-opening the fingers can reach
     gripper_open: float = 0.55

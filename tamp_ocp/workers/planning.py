@@ -33,6 +33,7 @@ class ProblemItem:
     origin: str = "new"  # new | failure | rollout
     plan: list | None = None
     priority: float = 0.0
+    failures: int = 0  # failed refinements of this problem's lineage so far
 
 
 class ProblemSampler:
@@ -82,6 +83,7 @@ class MotionStats:
     plans_done: int = 0
     plans_failed: int = 0
     actions_refined: int = 0
+    problems_abandoned: int = 0  # dropped after max_failures failed refinements (counted, never silent)
 
     @property
     def time_per_supervised_step(self) -> float:
@@ -89,15 +91,21 @@ class MotionStats:
 
 
 class MotionPlanner:
-    """Algorithm 3. ``motion_policy(obs (B, d) tensor, labels dict) -> controls (B, 4)``; None = cold start."""
+    """Algorithm 3. ``motion_policy(obs (B, d) tensor, labels dict) -> controls (B, 4)``; None = cold start.
+
+    A failed refinement goes back to Q_task with its new facts unless its problem has failed ``max_failures``
+    times: a state the expert cannot refine (e.g. an object pushed against a wall) would otherwise come back
+    at the top of Q_task forever."""
 
     def __init__(self, domain, expert: TampExpert, q_motion: PriorityQueue, q_task: PriorityQueue, d_motion, d_task,
-                 motion_policy: Callable | None = None, use_policy: bool = False, deviation_weight: float = 0.1):
+                 motion_policy: Callable | None = None, use_policy: bool = False, deviation_weight: float = 0.1,
+                 max_failures: int = 2):
         self.domain, self.expert, self.q_motion, self.q_task = domain, expert, q_motion, q_task
         self.d_motion, self.d_task = d_motion, d_task
         self.motion_policy, self.use_policy, self.deviation_weight = motion_policy, use_policy, deviation_weight
         self.sim = domain.make_sim()
         self.stats = MotionStats()
+        self.max_failures = max_failures
         expert.initializer = self._initializer
 
     def _initializer(self, action, state, problem, cold_init):
@@ -121,8 +129,12 @@ class MotionPlanner:
                 self.stats.supervised_steps += len(rec.observations)
         if not ok:
             self.stats.plans_failed += 1
+            if item.failures + 1 >= self.max_failures:
+                self.stats.problems_abandoned += 1
+                return False
             facts = frozenset(item.facts | self.domain.failure_facts(failed_action, state, error))
-            self.q_task.push(ProblemItem(state_as_problem(self.domain, self.sim, state), facts, "failure", priority=1.0), 1.0)
+            self.q_task.push(ProblemItem(state_as_problem(self.domain, self.sim, state), facts, "failure", priority=1.0,
+                                         failures=item.failures + 1), 1.0)
             return False
         self.stats.plans_done += 1
         if self.domain.success(state):

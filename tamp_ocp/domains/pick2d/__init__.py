@@ -12,7 +12,7 @@ import numpy as np
 
 from tamp_ocp.domains.pick2d.actions import Pick2DOcpParams, build_ocp, controls, detour_inits, moving_knots
 from tamp_ocp.domains.pick2d.layout import MAX_OBJECTS, N_TARGETS, TARGETS, Pick2DLayout
-from tamp_ocp.domains.pick2d.observation import observation, observation_slices
+from tamp_ocp.domains.pick2d.observation import DISPLACEMENT_SCALE, observation, observation_scale, observation_slices
 from tamp_ocp.domains.pick2d.sampler import Pick2DProblem, check_n_objects, sample_problem
 from tamp_ocp.domains.pick2d.sim import Pick2DSim, Pick2DState, build_scene
 from tamp_ocp.domains.pick2d.symbolic import make_domain, obj_index, task_problem
@@ -121,7 +121,8 @@ class Pick2DDomain:
 
     def policy_spec(self) -> dict:
         """Plain-data description for :class:`tamp_ocp.policy.PolicySpec`: heads (action 3, object n, target 8),
-        which heads each action uses, and stage 1 as affine selections of the observation."""
+        which heads each action uses, stage 1 as affine selections of the observation, and the scales of the
+        observation, the parameters (m) and the controls (their limits)."""
         sl = observation_slices(self.n_objects)
         g_obj, g_targ = sl["grip_to_obj"].start, sl["grip_to_targ"].start
         to_object = ((1.0, g_obj, "object", 2),)
@@ -129,7 +130,9 @@ class Pick2DDomain:
         return {"obs_dim": self.observation_size, "control_dim": 4, "actions": self.ACTIONS,
                 "heads": {"action": 3, "object": self.n_objects, "target": N_TARGETS},
                 "uses": {"moveto_and_grasp": ("object",), "transfer": ("object", "target"), "place_and_retreat": ("object", "target")},
-                "selection": {"moveto_and_grasp": to_object, "transfer": object_to_target, "place_and_retreat": object_to_target}}
+                "selection": {"moveto_and_grasp": to_object, "transfer": object_to_target, "place_and_retreat": object_to_target},
+                "obs_scale": observation_scale(self.n_objects).tolist(), "param_scale": DISPLACEMENT_SCALE,
+                "control_scale": self.control_limits().tolist()}
 
     def action_labels(self, action: str) -> dict[str, int]:
         """'transfer(obj1, targ4)' → {'action': 1, 'object': 1, 'target': 4} (unused heads get 0)."""

@@ -75,6 +75,36 @@ def _base(robot: RobotModel, state: Pick2DState, horizon: int, dt: float, prm: P
     return prob
 
 
+def between_fingers(local: np.ndarray, opening: float, layout, margin: float = 0.02) -> bool:
+    """Object centre ``local`` (2,) (robot frame, from the grip site) lies between the fingers at the current
+    half-opening (m), in front of the body, clear of the fingers by ``margin`` — and of the inward finger tips too
+    where it overlaps them along x."""
+    p, r = layout.robot, layout.object_radius
+    tips_from = p.finger_end - p.grip_offset - p.tip_length - r  # beyond this the object overlaps the tips along x
+    lateral = opening - r - margin - (p.tip_depth if local[0] > tips_from else 0.0)
+    return bool(p.body_radius + r - p.grip_offset <= local[0] <= p.finger_end - p.grip_offset and abs(local[1]) <= lateral)
+
+
+def _grasp_in_place(action, state, robot, dt, prm, q0, i, po):
+    """moveto_and_grasp from a start with the object already between the open fingers: slide straight (yaw
+    still) until it sits at the grip site, then close. Backing out to the usual pre-grasp would drag it."""
+    p = state.layout.robot
+    k_grasp = prm.approach_knots
+    T = k_grasp + prm.close_knots
+    prob = _base(robot, state, T, dt, prm, str(action))
+    prob.add_constraint("grasp", constraints.FramePosition("grip_site", po, knots=[k_grasp], axes=(0, 1)))
+    prob.add_constraint("approach_straight", constraints.VelocityLimits(0.0, dofs=[2]))
+    prob.add_constraint("hold_still", constraints.VelocityLimits(0.0, dofs=[0, 1, 2], intervals=list(range(k_grasp, T))))
+    prob.add_constraint("gripper_open", constraints.JointBounds(p.gripper_open, p.gripper_open, dofs=[3], knots=list(range(1, k_grasp + 1))))
+    prob.add_constraint("gripper_close", constraints.JointBounds(p.gripper_closed, p.gripper_closed, dofs=[3], knots=list(range(k_grasp + 1, T + 1))))
+    prob.add_constraint("clear", constraints.Collision(planning_scene(state, exclude=(i,)), d_safe=prm.d_safe, knots=list(range(1, T + 1))))
+    q_grasp = np.array([*(po - p.grip_offset * _heading(q0[2])), q0[2], p.gripper_open])
+    init = np.vstack([np.linspace(np.r_[q0[:3], p.gripper_open], q_grasp, k_grasp + 1), np.tile(q_grasp, (prm.close_knots, 1))])
+    init[0] = q0
+    init[k_grasp + 1:, 3] = p.gripper_closed
+    return prob, init
+
+
 def _unwrap_towards(yaw_from: float, yaw_to: float) -> float:
     return yaw_from + (yaw_to - yaw_from + np.pi) % (2 * np.pi) - np.pi
 
@@ -87,6 +117,9 @@ def build_ocp(action: GroundAction, state: Pick2DState, robot: RobotModel, dt: f
     if action.name == "moveto_and_grasp":
         i = obj_index(action.args[0])
         po = state.objects[i]
+        local = object_in_robot_frame(state, action.args[0])
+        if between_fingers(local, q0[3], state.layout):
+            return _grasp_in_place(action, state, robot, dt, prm, q0, i, po)
         yaw = _unwrap_towards(q0[2], np.arctan2(*(po - q0[:2])[::-1]))
         pre = po - (p.grip_offset + prm.approach) * _heading(yaw)
         n_move = _knots_for(np.linalg.norm(pre - q0[:2]), robot, dt, prm.speed_fraction, default_horizon - prm.approach_knots - prm.close_knots)
@@ -100,11 +133,18 @@ def build_ocp(action: GroundAction, state: Pick2DState, robot: RobotModel, dt: f
         prob.add_constraint("gripper_open", constraints.JointBounds(p.gripper_open, p.gripper_open, dofs=[3], knots=list(range(1, k_grasp + 1))))
         prob.add_constraint("gripper_close", constraints.JointBounds(p.gripper_closed, p.gripper_closed, dofs=[3], knots=list(range(k_grasp + 1, T + 1))))
         prob.add_constraint("clear", constraints.Collision(planning_scene(state, exclude=(i,)), d_safe=prm.d_safe, knots=list(range(1, T + 1))))
+        # from knot 1: a start that touches the object (a policy's rollout can end there) must be allowed
         target_only = Scene([o for o in planning_scene(state).obstacles if o.name == f"obj{i}"])
-        prob.add_constraint("clear_target", constraints.Collision(target_only, d_safe=0.02, knots=list(range(0, k_pre + 1))))
+        prob.add_constraint("clear_target", constraints.Collision(target_only, d_safe=0.02, knots=list(range(1, k_pre + 1))))
         q_pre = np.array([*(pre), yaw, p.gripper_open])
         q_grasp = np.array([*(po - p.grip_offset * _heading(yaw)), yaw, p.gripper_open])
-        init = np.vstack([np.linspace(q0, q_pre, k_pre + 1), np.linspace(q_pre, q_grasp, prm.approach_knots + 1)[1:], np.tile(q_grasp, (prm.close_knots, 1))])
+        move = np.linspace(q0, q_pre, k_pre + 1)
+        if np.linalg.norm(po - q0[:2]) < p.grip_offset + prm.approach + state.layout.object_radius + p.finger_width:
+            # close to the object: back away first and turn after, so the guess does not sweep the fingers through it
+            half = k_pre // 2
+            move[:half + 1, 2] = q0[2]
+            move[half:, 2] = np.linspace(q0[2], yaw, k_pre - half + 1)
+        init = np.vstack([move, np.linspace(q_pre, q_grasp, prm.approach_knots + 1)[1:], np.tile(q_grasp, (prm.close_knots, 1))])
         init[k_grasp + 1:, 3] = p.gripper_closed
         return prob, init
     if action.name == "transfer":

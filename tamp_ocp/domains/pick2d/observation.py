@@ -31,6 +31,21 @@ def observation_slices(n_objects: int, lidar_rays: int = 39) -> dict[str, slice]
     return out
 
 
+# typical magnitude of each slice, so that the policies see inputs of order one (PolicySpec.obs_scale)
+SLICE_SCALES = {"goal": 1.0, "grip_to_obj": 5.0, "obj_to_targ": 5.0, "grip_to_targ": 5.0, "heading": 1.0, "gripper": 0.5,
+                "velocity": 4.0, "lidar": 5.0}
+DISPLACEMENT_SCALE = 5.0  # m: stage-1 parameters are displacements
+
+
+def observation_scale(n_objects: int, lidar_rays: int = 39) -> np.ndarray:
+    """(obs_dim,) scale of each observation entry (m, m/s, rad/s as the entry's units)."""
+    sl = observation_slices(n_objects, lidar_rays)
+    out = np.ones(max(s.stop for s in sl.values()))
+    for name, s in sl.items():
+        out[s] = SLICE_SCALES[name]
+    return out
+
+
 def observation(state: Pick2DState) -> np.ndarray:
     if state.lidar is None:
         raise ValueError("observation() needs the LIDAR: read the state with sim.state(with_lidar=True)")

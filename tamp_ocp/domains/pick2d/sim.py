@@ -75,7 +75,7 @@ def build_scene(n_objects: int, layout: Pick2DLayout = Pick2DLayout(), image_siz
     robot.add("joint", name="robot_yaw", type="hinge", axis=(0, 0, 1))
     robot.add("geom", name="robot_body", type="cylinder", size=(p.body_radius, 0.5 * p.height), mass=10.0, rgba=(0.2, 0.3, 0.8, 1), group=ROBOT_GROUP)
     robot.add("geom", name="robot_heading", type="box", pos=(0.25, 0, 0.21), size=(0.12, 0.04, 0.01), contype=0, conaffinity=0, rgba=(1, 1, 1, 1), group=ROBOT_GROUP)
-    tip_len = 0.1
+    tip_len = p.tip_length
     for side, s in (("left", 1.0), ("right", -1.0)):
         finger = robot.add("body", name=f"finger_{side}")
         finger.add("joint", name=f"finger_{side}", type="slide", axis=(0, s, 0), range=(p.gripper_closed, p.gripper_open), limited=True, damping=2.0)

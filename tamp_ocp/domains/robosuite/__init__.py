@@ -16,7 +16,7 @@ import numpy as np
 
 from tamp_ocp.domains.robosuite.actions import PlanningScene, RobosuiteOcpParams, build_ocp, controls
 from tamp_ocp.domains.robosuite.layout import BIN_FLOOR_TOP, BIN_OF, OBJECTS, check_objects, compartment_centre
-from tamp_ocp.domains.robosuite.observation import observation, observation_slices
+from tamp_ocp.domains.robosuite.observation import TRANSLATION_SCALE, observation, observation_scale, observation_slices
 from tamp_ocp.domains.robosuite.sampler import RobosuiteProblem, sample_problem
 from tamp_ocp.domains.robosuite.sim import RobosuiteSim, RobosuiteState
 from tamp_ocp.domains.robosuite.symbolic import make_domain, task_problem
@@ -114,7 +114,9 @@ class RobosuiteDomain:
         to_bin = ((1.0, sl["grip_to_bin"].start, "object", 3),)
         return {"obs_dim": self.observation_size, "control_dim": 8, "actions": self.ACTIONS,
                 "heads": {"action": 4, "object": self.n_objects}, "uses": {a: ("object",) for a in self.ACTIONS},
-                "selection": {"moveto": to_obj, "grasp": to_obj, "moveholding": to_bin, "putdown": to_bin}, "param_dim": 3}
+                "selection": {"moveto": to_obj, "grasp": to_obj, "moveholding": to_bin, "putdown": to_bin}, "param_dim": 3,
+                "obs_scale": observation_scale(self.n_objects).tolist(), "param_scale": TRANSLATION_SCALE,
+                "control_scale": self.control_limits().tolist()}
 
     def action_labels(self, action: str) -> dict[str, int]:
         """'grasp(cereal)' → {'action': 1, 'object': index of cereal among the active objects}."""

@@ -25,6 +25,20 @@ def observation_slices(n: int) -> dict[str, slice]:
     return out
 
 
+# typical magnitude of each slice (PolicySpec.obs_scale): the translations are tenths of a metre, the finger gap cm
+SLICE_SCALES = {"q": 1.0, "gripper": 1.0, "finger_gap": 0.04, "grip_to_obj": 0.3, "obj_rot": 1.0, "grip_to_bin": 0.3, "goal": 1.0}
+TRANSLATION_SCALE = 0.3  # m: stage-1 parameters are translations
+
+
+def observation_scale(n: int) -> np.ndarray:
+    """(obs_dim,) scale of each observation entry (rad, m as the entry's units)."""
+    sl = observation_slices(n)
+    out = np.ones(max(s.stop for s in sl.values()))
+    for name, s in sl.items():
+        out[s] = SLICE_SCALES[name]
+    return out
+
+
 def observation(state: RobosuiteState) -> np.ndarray:
     n = state.n_objects
     to_obj, rot, to_bin, goal = [], [], [], np.zeros((n, len(OBJECTS)))
