@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from tamp_ocp.domains import make_domain
-from tamp_ocp.domains.pick2d import Pick2DSim, observation, observation_slices, sample_problem
+from tamp_ocp.domains.pick2d import Pick2DProblem, Pick2DSim, observation, observation_slices, sample_problem
 from tamp_ocp.domains.pick2d.symbolic import at, handempty, holding, occupied, over
 from tamp_ocp.errors import ConfigError
 
@@ -114,3 +114,31 @@ def test_failed_grasp_reveals_which_object_obstructs_it():
     facts = domain.failure_facts(GroundAction("moveto_and_grasp", ("obj0",)), state, OcpInfeasible("infeasible", {"clear": 0.3}, sol))
     assert facts == {Atom("obstructs", ("obj2", "obj0")), Atom("blocked", ("obj0",))}
     assert domain.failure_facts(GroundAction("transfer", ("obj0", "targ1")), state) == set()
+
+
+def test_grasp_from_a_start_with_the_object_between_the_fingers():
+    """A rollout can stop with the object already between the open fingers, off-centre: the expert slides it to
+    the grip site and closes (backing out to the usual pre-grasp would drag it); MuJoCo then holds it."""
+    from tamp_ocp.domains.pick2d.actions import between_fingers
+    from tamp_ocp.domains.pick2d.symbolic import object_in_robot_frame
+    from tamp_ocp.ocp import solve
+    from tamp_ocp.task import GroundAction
+
+    domain = make_domain("pick2d", n_objects=1)
+    sim = domain.make_sim()
+    # robot facing +x; object 0.05 m behind the grip site and 0.18 m to the left of the centre line
+    state = domain.reset(sim, Pick2DProblem(np.array([0.0, -5.0, 0.0]), np.array([[0.70, -4.82]]), np.array([3])))
+    local = object_in_robot_frame(state, "obj0")
+    assert local == pytest.approx([-0.05, 0.18], abs=1e-9)
+    assert between_fingers(local, state.robot[3], state.layout)
+    assert not between_fingers(local, 0.4, state.layout)  # half-closed fingers: the object overlaps one
+    assert not between_fingers(np.array([0.3, 0.18]), state.robot[3], state.layout)  # it would hit a finger tip
+    action = GroundAction("moveto_and_grasp", ("obj0",))
+    prob, init = domain.build_ocp(action, state)
+    assert prob.horizon <= 10 and "pregrasp" not in prob.constraints and "clear_target" not in prob.linearised
+    sol = solve(prob, init=init)
+    assert sol.success
+    domain.execute(sim, sol.xs, record=False)
+    after = sim.state()
+    assert holding(after, "obj0") and not domain.failed_post(action, after)
+    assert np.linalg.norm(after.objects[0] - state.objects[0]) < 0.1  # slid in, not pushed away

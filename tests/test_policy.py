@@ -71,3 +71,28 @@ def test_hierarchy_runs_as_one_tensordict_sequential(separate):
 def test_action_labels_from_plan_text():
     assert DOMAIN.action_labels("transfer(obj1, targ4)") == {"action": 1, "object": 1, "target": 4}
     assert DOMAIN.action_labels("moveto_and_grasp(obj0)")["action"] == 0
+
+
+def test_networks_see_the_observation_in_the_domain_scales():
+    """The same weights see observation / obs_scale and params / param_scale (controls stay in domain units)."""
+    raw = PolicySpec(**{k: v for k, v in DOMAIN.policy_spec().items() if k not in ("obs_scale", "param_scale")})
+    obs_scale = torch.tensor(SPEC.obs_scale)
+    sl = observation_slices(2)
+    assert obs_scale[sl["goal"]].eq(1).all() and obs_scale[sl["grip_to_obj"]].eq(5).all() and obs_scale[sl["lidar"]].eq(5).all()
+    assert SPEC.param_scale == 5.0
+    obs = batch(3) * 4
+    choices = {"action": torch.tensor([0, 1, 2]), "object": torch.tensor([1, 0, 1]), "target": torch.tensor([3, 5, 7])}
+    params = AffineSelection(SPEC)(obs, choices)
+    for separate in (False, True):
+        scaled, plain = MotionPolicyNet(SPEC, separate=separate), MotionPolicyNet(raw, separate=separate)
+        plain.load_state_dict(scaled.state_dict())
+        expected = plain(obs / obs_scale, choices["action"], params / SPEC.param_scale)
+        assert torch.allclose(scaled(obs, choices["action"], params), expected, atol=1e-6)
+    task, task_plain = TaskPolicyNet(SPEC), TaskPolicyNet(raw)
+    task_plain.load_state_dict(task.state_dict())
+    assert all(torch.allclose(a, b) for a, b in zip(task(obs), task_plain(obs / obs_scale)))
+    flat, flat_plain = FlatPolicyNet(SPEC), FlatPolicyNet(raw)
+    flat_plain.load_state_dict(flat.state_dict())
+    assert torch.allclose(flat(obs), flat_plain(obs / obs_scale), atol=1e-6)
+    with pytest.raises(ValueError, match="obs_scale has 3 entries"):
+        PolicySpec(**{**DOMAIN.policy_spec(), "obs_scale": [1.0, 1.0, 1.0]})

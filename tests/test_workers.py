@@ -83,3 +83,26 @@ def test_steps_after_the_post_conditions_hold_are_labelled_with_the_next_action(
     assert rows["action"].tolist() == [0, 0, 1, 1] and rows["target"].tolist() == [0, 0, 3, 3]
     assert "control" not in rows.keys()
     assert task_rows(domain, transfer)["action"].tolist() == [1, 1, 1, 1]  # the last action keeps its labels
+
+
+def test_a_problem_the_expert_cannot_refine_is_abandoned_after_two_failures():
+    """An object pressed against the right wall cannot be grasped (a finger tip would enter the wall). The first
+    failure goes back to Q_task (top priority, with its facts); the second abandons it, counted."""
+    from tamp_ocp.ocp import SqpOptions
+    from tamp_ocp.workers import MotionPlanner, ProblemItem, ProblemSampler, TaskPlanner
+
+    domain = make_domain("pick2d", n_objects=1, horizons=HORIZONS)
+    wall_x = domain.layout.robot.workspace[1]
+    problem = Pick2DProblem(np.array([wall_x - 2.1, -5.0, 0.0]), np.array([[wall_x - domain.layout.object_radius, -5.0]]), np.array([7]))
+    expert = TampExpert(domain, FastDownwardPlanner(timeout_s=20), solver_options=SqpOptions(max_iterations=8, max_time_s=2.0))
+    q_task, q_motion = PriorityQueue("Q_task"), PriorityQueue("Q_motion")
+    planner = TaskPlanner(domain, expert.planner, ProblemSampler(domain, q_task, p_new=0.0), q_motion)
+    motion = MotionPlanner(domain, expert, q_motion, q_task, None, None, max_failures=2)
+    q_task.push(ProblemItem(problem), 0.0)
+    assert planner.step() and not motion.step()
+    assert len(q_task) == 1 and motion.stats.plans_failed == 1 and motion.stats.problems_abandoned == 0
+    retry = q_task.pop()
+    assert retry.origin == "failure" and retry.failures == 1 and retry.priority == 1.0
+    q_task.push(retry, retry.priority)
+    assert planner.step() and not motion.step()
+    assert len(q_task) == 0 and motion.stats.plans_failed == 2 and motion.stats.problems_abandoned == 1

@@ -1,5 +1,5 @@
 """Losses of the report (Appendix A): task heads — cross-entropy summed over the heads an action uses; negative
-examples (D_neg) — lower the likelihood of the rejected choice; motion — L2 in the spec's control scale."""
+examples (D_neg) — lower the likelihood of the rejected choice; motion — L2."""
 
 from __future__ import annotations
 
@@ -43,8 +43,5 @@ def negative_loss(spec: PolicySpec, logits: tuple[torch.Tensor, ...], rejected: 
     return -torch.log(torch.clamp(1.0 - p, min=eps)).mean()
 
 
-def motion_loss(predicted: torch.Tensor, target: torch.Tensor, scale: torch.Tensor | None = None) -> torch.Tensor:
-    """Mean squared error of the controls, each divided by its ``scale`` (control_dim,) when given."""
-    if scale is None:
-        return F.mse_loss(predicted, target)
-    return F.mse_loss(predicted / scale, target / scale)
+def motion_loss(predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    return F.mse_loss(predicted, target)

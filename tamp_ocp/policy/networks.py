@@ -1,6 +1,6 @@
 """Task, motion and flat policies as torch modules, with the sizes of the report's Appendix A as defaults
-(2 hidden layers, ReLU; task heads are logits of softmax heads). Every network works in the spec's scaled
-units (observation / obs_scale in, controls / control_scale out); ``forward`` takes and returns domain units."""
+(2 hidden layers, ReLU; task heads are logits of softmax heads). Every network divides its inputs by the spec's
+scales (observation / obs_scale, parameters / param_scale); ``forward`` takes domain units."""
 
 from __future__ import annotations
 
@@ -19,18 +19,14 @@ def mlp(inp: int, out: int, hidden: tuple[int, ...] = (96, 96)) -> nn.Sequential
     return nn.Sequential(*layers)
 
 
-def _scale(values, size: int) -> torch.Tensor:
-    return torch.ones(size) if values is None else torch.as_tensor(values, dtype=torch.float32)
-
-
 class _Scaled(nn.Module):
-    """The spec's scales as buffers (not in the state dict: the spec that a checkpoint stores carries them)."""
+    """The spec's observation scale as a buffer (not in the state dict: the spec a checkpoint stores carries it)."""
 
     def __init__(self, spec: PolicySpec):
         super().__init__()
         self.spec = spec
-        self.register_buffer("obs_scale", _scale(spec.obs_scale, spec.obs_dim), persistent=False)
-        self.register_buffer("control_scale", _scale(spec.control_scale, spec.control_dim), persistent=False)
+        scale = torch.ones(spec.obs_dim) if spec.obs_scale is None else torch.as_tensor(spec.obs_scale, dtype=torch.float32)
+        self.register_buffer("obs_scale", scale, persistent=False)
 
 
 class TaskPolicyNet(_Scaled):
@@ -81,10 +77,9 @@ class MotionPolicyNet(_Scaled):
         onehot = nn.functional.one_hot(action.long(), self.spec.heads["action"]).to(observation.dtype)
         x = torch.cat([observation / self.obs_scale, onehot, params / self.spec.param_scale], dim=-1)
         if not self.separate:
-            return self.nets[0](x) * self.control_scale
+            return self.nets[0](x)
         outs = torch.stack([net(x) for net in self.nets], dim=-2)  # (B, n_act, control_dim)
-        out = torch.gather(outs, -2, action.long().view(*action.shape, 1, 1).expand(*action.shape, 1, outs.shape[-1])).squeeze(-2)
-        return out * self.control_scale
+        return torch.gather(outs, -2, action.long().view(*action.shape, 1, 1).expand(*action.shape, 1, outs.shape[-1])).squeeze(-2)
 
 
 class FlatPolicyNet(_Scaled):
@@ -95,4 +90,4 @@ class FlatPolicyNet(_Scaled):
         self.net = mlp(spec.obs_dim, spec.control_dim, hidden)
 
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
-        return self.net(observation / self.obs_scale) * self.control_scale
+        return self.net(observation / self.obs_scale)

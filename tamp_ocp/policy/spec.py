@@ -5,9 +5,9 @@ A selection term ``(coef, offset, index_head, width)`` adds ``coef · obs[offset
 where ``choice`` is the index chosen by head ``index_head``; e.g. object i → target j in pick2d is
 ``grip_to_targ[j] − grip_to_obj[i]``.
 
-Scales: the networks see ``observation / obs_scale`` and ``params / param_scale`` and their outputs are
-``controls / control_scale`` (the L2 loss is taken there too), so metres, radians and a ±1 gripper command weigh
-alike. The domain gives them in its units; ``None`` means 1.
+Scales: the networks see ``observation / obs_scale`` and ``params / param_scale`` (inputs of order one); the
+domain gives them in its units, ``None`` means 1. Controls stay in the domain's units, and so does the L2 loss:
+dividing the pick2d velocities by their limits (8 m/s) in the loss made the policies less precise.
 """
 
 from __future__ import annotations
@@ -34,13 +34,11 @@ class PolicySpec:
     param_dim: int = 2
     obs_scale: tuple[float, ...] | None = None  # (obs_dim,)
     param_scale: float = 1.0
-    control_scale: tuple[float, ...] | None = None  # (control_dim,)
 
     def __post_init__(self):
         self.selection = {a: tuple(t if isinstance(t, SelectionTerm) else SelectionTerm(**t) if isinstance(t, dict) else SelectionTerm(*t) for t in terms)
                           for a, terms in self.selection.items()}
         if next(iter(self.heads)) != "action" or self.heads["action"] != len(self.actions):
             raise ValueError("heads must start with 'action', sized like actions")
-        for name, value, size in (("obs_scale", self.obs_scale, self.obs_dim), ("control_scale", self.control_scale, self.control_dim)):
-            if value is not None and len(value) != size:
-                raise ValueError(f"{name} has {len(value)} entries, expected {size}")
+        if self.obs_scale is not None and len(self.obs_scale) != self.obs_dim:
+            raise ValueError(f"obs_scale has {len(self.obs_scale)} entries, expected obs_dim = {self.obs_dim}")

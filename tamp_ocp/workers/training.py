@@ -40,8 +40,8 @@ class PolicyTrainer:
             return loss
         if self.kind == "motion":
             params = self.stage1(batch["observation"], labels)
-            return motion_loss(self.net(batch["observation"], labels["action"], params), batch["control"], self.net.control_scale)
-        return motion_loss(self.net(batch["observation"]), batch["control"], self.net.control_scale)
+            return motion_loss(self.net(batch["observation"], labels["action"], params), batch["control"])
+        return motion_loss(self.net(batch["observation"]), batch["control"])
 
     def step(self, n_steps: int = 1) -> float:
         if len(self.dataset) == 0:

@@ -5,7 +5,8 @@ SQP-linearised) against walls and the objects not involved, from knot 1 on (the 
 constraining it could only make the problem infeasible). Per action:
 
 - moveto_and_grasp(o): drive to a pre-grasp pose ``approach`` m behind o along the heading, move straight in
-  (yaw still), stop with o at the grip site, close the fingers while holding still;
+  (yaw still), stop with o at the grip site, close the fingers while holding still; from a start with o already
+  between the open fingers (where a policy's rollout can stop) slide straight until o is at the grip site instead;
 - transfer(o, t): carry o (attached to the grip frame at its measured offset) until its centre is over t;
 - place_and_retreat(o, t): open the fingers while still, back away ``retreat`` m along the heading.
 

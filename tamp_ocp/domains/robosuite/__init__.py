@@ -115,8 +115,7 @@ class RobosuiteDomain:
         return {"obs_dim": self.observation_size, "control_dim": 8, "actions": self.ACTIONS,
                 "heads": {"action": 4, "object": self.n_objects}, "uses": {a: ("object",) for a in self.ACTIONS},
                 "selection": {"moveto": to_obj, "grasp": to_obj, "moveholding": to_bin, "putdown": to_bin}, "param_dim": 3,
-                "obs_scale": observation_scale(self.n_objects).tolist(), "param_scale": TRANSLATION_SCALE,
-                "control_scale": self.control_limits().tolist()}
+                "obs_scale": observation_scale(self.n_objects).tolist(), "param_scale": TRANSLATION_SCALE}
 
     def action_labels(self, action: str) -> dict[str, int]:
         """'grasp(cereal)' → {'action': 1, 'object': index of cereal among the active objects}."""
