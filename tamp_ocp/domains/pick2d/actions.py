@@ -86,6 +86,20 @@ def between_fingers(local: np.ndarray, opening: float, layout, margin: float = 0
     return bool(p.body_radius + r - p.grip_offset <= local[0] <= p.finger_end - p.grip_offset and abs(local[1]) <= lateral)
 
 
+def _add_grasp_terms(prob: TrajectoryProblem, state: Pick2DState, prm: Pick2DOcpParams, i: int, po: np.ndarray, k_grasp: int,
+                     straight: list[int] | None) -> None:
+    """What every grasp of object i (at ``po``) shares: the grip site on it at ``k_grasp``, yaw still over the
+    ``straight`` intervals (None: all), still while the fingers close after ``k_grasp``, open before, and clear
+    of the walls and the other objects from knot 1."""
+    p, T = state.layout.robot, prob.horizon
+    prob.add_constraint("grasp", constraints.FramePosition("grip_site", po, knots=[k_grasp], axes=(0, 1)))
+    prob.add_constraint("approach_straight", constraints.VelocityLimits(0.0, dofs=[2], intervals=straight))
+    prob.add_constraint("hold_still", constraints.VelocityLimits(0.0, dofs=[0, 1, 2], intervals=list(range(k_grasp, T))))
+    prob.add_constraint("gripper_open", constraints.JointBounds(p.gripper_open, p.gripper_open, dofs=[3], knots=list(range(1, k_grasp + 1))))
+    prob.add_constraint("gripper_close", constraints.JointBounds(p.gripper_closed, p.gripper_closed, dofs=[3], knots=list(range(k_grasp + 1, T + 1))))
+    prob.add_constraint("clear", constraints.Collision(planning_scene(state, exclude=(i,)), d_safe=prm.d_safe, knots=list(range(1, T + 1))))
+
+
 def _grasp_in_place(action, state, robot, dt, prm, q0, i, po):
     """moveto_and_grasp from a start with the object already between the open fingers: slide straight (yaw
     still) until it sits at the grip site, then close. Backing out to the usual pre-grasp would drag it."""
@@ -93,12 +107,7 @@ def _grasp_in_place(action, state, robot, dt, prm, q0, i, po):
     k_grasp = prm.approach_knots
     T = k_grasp + prm.close_knots
     prob = _base(robot, state, T, dt, prm, str(action))
-    prob.add_constraint("grasp", constraints.FramePosition("grip_site", po, knots=[k_grasp], axes=(0, 1)))
-    prob.add_constraint("approach_straight", constraints.VelocityLimits(0.0, dofs=[2]))
-    prob.add_constraint("hold_still", constraints.VelocityLimits(0.0, dofs=[0, 1, 2], intervals=list(range(k_grasp, T))))
-    prob.add_constraint("gripper_open", constraints.JointBounds(p.gripper_open, p.gripper_open, dofs=[3], knots=list(range(1, k_grasp + 1))))
-    prob.add_constraint("gripper_close", constraints.JointBounds(p.gripper_closed, p.gripper_closed, dofs=[3], knots=list(range(k_grasp + 1, T + 1))))
-    prob.add_constraint("clear", constraints.Collision(planning_scene(state, exclude=(i,)), d_safe=prm.d_safe, knots=list(range(1, T + 1))))
+    _add_grasp_terms(prob, state, prm, i, po, k_grasp, straight=None)
     q_grasp = np.array([*(po - p.grip_offset * _heading(q0[2])), q0[2], p.gripper_open])
     init = np.vstack([np.linspace(np.r_[q0[:3], p.gripper_open], q_grasp, k_grasp + 1), np.tile(q_grasp, (prm.close_knots, 1))])
     init[0] = q0
@@ -128,12 +137,7 @@ def build_ocp(action: GroundAction, state: Pick2DState, robot: RobotModel, dt: f
         T = k_grasp + prm.close_knots
         prob = _base(robot, state, T, dt, prm, str(action))
         prob.add_constraint("pregrasp", constraints.FramePosition("grip_site", po, knots=[k_pre], axes=(0, 1), offset=np.array([prm.approach, 0, 0])))
-        prob.add_constraint("grasp", constraints.FramePosition("grip_site", po, knots=[k_grasp], axes=(0, 1)))
-        prob.add_constraint("approach_straight", constraints.VelocityLimits(0.0, dofs=[2], intervals=list(range(k_pre, k_grasp))))
-        prob.add_constraint("hold_still", constraints.VelocityLimits(0.0, dofs=[0, 1, 2], intervals=list(range(k_grasp, T))))
-        prob.add_constraint("gripper_open", constraints.JointBounds(p.gripper_open, p.gripper_open, dofs=[3], knots=list(range(1, k_grasp + 1))))
-        prob.add_constraint("gripper_close", constraints.JointBounds(p.gripper_closed, p.gripper_closed, dofs=[3], knots=list(range(k_grasp + 1, T + 1))))
-        prob.add_constraint("clear", constraints.Collision(planning_scene(state, exclude=(i,)), d_safe=prm.d_safe, knots=list(range(1, T + 1))))
+        _add_grasp_terms(prob, state, prm, i, po, k_grasp, straight=list(range(k_pre, k_grasp)))
         # from knot 1: a start that touches the object (a policy's rollout can end there) must be allowed
         target_only = Scene([o for o in planning_scene(state).obstacles if o.name == f"obj{i}"])
         prob.add_constraint("clear_target", constraints.Collision(target_only, d_safe=0.02, knots=list(range(1, k_pre + 1))))

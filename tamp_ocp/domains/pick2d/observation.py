@@ -17,18 +17,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from tamp_ocp.domains.observations import entry_scales, named_slices
 from tamp_ocp.domains.pick2d.layout import N_TARGETS
 from tamp_ocp.domains.pick2d.sim import Pick2DState
 
 
 def observation_slices(n_objects: int, lidar_rays: int = 39) -> dict[str, slice]:
-    sizes = [("goal", n_objects * N_TARGETS), ("grip_to_obj", 2 * n_objects), ("obj_to_targ", 2 * n_objects), ("grip_to_targ", 2 * N_TARGETS),
-             ("heading", 2), ("gripper", 1), ("velocity", 3), ("lidar", lidar_rays)]
-    out, start = {}, 0
-    for name, size in sizes:
-        out[name] = slice(start, start + size)
-        start += size
-    return out
+    return named_slices([("goal", n_objects * N_TARGETS), ("grip_to_obj", 2 * n_objects), ("obj_to_targ", 2 * n_objects),
+                         ("grip_to_targ", 2 * N_TARGETS), ("heading", 2), ("gripper", 1), ("velocity", 3), ("lidar", lidar_rays)])
 
 
 # typical magnitude of each slice, so that the policies see inputs of order one (PolicySpec.obs_scale)
@@ -39,11 +35,7 @@ DISPLACEMENT_SCALE = 5.0  # m: stage-1 parameters are displacements
 
 def observation_scale(n_objects: int, lidar_rays: int = 39) -> np.ndarray:
     """(obs_dim,) scale of each observation entry (m, m/s, rad/s as the entry's units)."""
-    sl = observation_slices(n_objects, lidar_rays)
-    out = np.ones(max(s.stop for s in sl.values()))
-    for name, s in sl.items():
-        out[s] = SLICE_SCALES[name]
-    return out
+    return entry_scales(observation_slices(n_objects, lidar_rays), SLICE_SCALES)
 
 
 def observation(state: Pick2DState) -> np.ndarray:

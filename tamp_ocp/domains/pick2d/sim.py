@@ -75,12 +75,11 @@ def build_scene(n_objects: int, layout: Pick2DLayout = Pick2DLayout(), image_siz
     robot.add("joint", name="robot_yaw", type="hinge", axis=(0, 0, 1))
     robot.add("geom", name="robot_body", type="cylinder", size=(p.body_radius, 0.5 * p.height), mass=10.0, rgba=(0.2, 0.3, 0.8, 1), group=ROBOT_GROUP)
     robot.add("geom", name="robot_heading", type="box", pos=(0.25, 0, 0.21), size=(0.12, 0.04, 0.01), contype=0, conaffinity=0, rgba=(1, 1, 1, 1), group=ROBOT_GROUP)
-    tip_len = p.tip_length
     for side, s in (("left", 1.0), ("right", -1.0)):
         finger = robot.add("body", name=f"finger_{side}")
         finger.add("joint", name=f"finger_{side}", type="slide", axis=(0, s, 0), range=(p.gripper_closed, p.gripper_open), limited=True, damping=2.0)
         finger.add("geom", name=f"finger_{side}_bar", type="box", pos=(p.finger_centre, s * 0.5 * p.finger_width, 0), size=(0.5 * p.finger_length, 0.5 * p.finger_width, 0.5 * p.height), mass=0.2, rgba=(0.3, 0.3, 0.3, 1), group=ROBOT_GROUP)
-        finger.add("geom", name=f"finger_{side}_tip", type="box", pos=(p.finger_end - 0.5 * tip_len, -s * 0.5 * p.tip_depth, 0), size=(0.5 * tip_len, 0.5 * p.tip_depth, 0.5 * p.height), mass=0.02, rgba=(0.3, 0.3, 0.3, 1), group=ROBOT_GROUP)
+        finger.add("geom", name=f"finger_{side}_tip", type="box", pos=(p.finger_end - 0.5 * p.tip_length, -s * 0.5 * p.tip_depth, 0), size=(0.5 * p.tip_length, 0.5 * p.tip_depth, 0.5 * p.height), mass=0.02, rgba=(0.3, 0.3, 0.3, 1), group=ROBOT_GROUP)
         root.actuator.add("position", name=f"finger_{side}", joint=f"finger_{side}", kp=600.0, kv=20.0, forcerange=(-100, 100), forcelimited=True, ctrlrange=(p.gripper_closed, p.gripper_open), ctrllimited=True)
     for name, kv in (("robot_x", 1000.0), ("robot_y", 1000.0), ("robot_yaw", 100.0)):
         root.actuator.add("velocity", name=name, joint=name, kv=kv, forcerange=(-5000, 5000), forcelimited=True)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from tamp_ocp.domains.observations import entry_scales, named_slices
 from tamp_ocp.domains.robosuite.layout import BIN_OF, BIN_WALL_TOP, OBJECTS, compartment_centre
 from tamp_ocp.domains.robosuite.sim import RobosuiteState
 
@@ -17,12 +18,8 @@ BIN_POINT_HEIGHT = BIN_WALL_TOP + 0.1  # the point above each compartment that g
 
 
 def observation_slices(n: int) -> dict[str, slice]:
-    sizes = {"q": 7, "gripper": 1, "finger_gap": 1, "grip_to_obj": 3 * n, "obj_rot": 3 * n, "grip_to_bin": 3 * n, "goal": len(OBJECTS) * n}
-    out, start = {}, 0
-    for k, s in sizes.items():
-        out[k] = slice(start, start + s)
-        start += s
-    return out
+    return named_slices([("q", 7), ("gripper", 1), ("finger_gap", 1), ("grip_to_obj", 3 * n), ("obj_rot", 3 * n), ("grip_to_bin", 3 * n),
+                         ("goal", len(OBJECTS) * n)])
 
 
 # typical magnitude of each slice (PolicySpec.obs_scale): the translations are tenths of a metre, the finger gap cm
@@ -32,11 +29,7 @@ TRANSLATION_SCALE = 0.3  # m: stage-1 parameters are translations
 
 def observation_scale(n: int) -> np.ndarray:
     """(obs_dim,) scale of each observation entry (rad, m as the entry's units)."""
-    sl = observation_slices(n)
-    out = np.ones(max(s.stop for s in sl.values()))
-    for name, s in sl.items():
-        out[s] = SLICE_SCALES[name]
-    return out
+    return entry_scales(observation_slices(n), SLICE_SCALES)
 
 
 def observation(state: RobosuiteState) -> np.ndarray:
