@@ -50,14 +50,12 @@ def main(cfg: DictConfig) -> None:
 
     elif mode == "train":
         budget_s = None if cfg.budget.minutes is None else 60.0 * float(cfg.budget.minutes)
+        if cfg.resume:
+            runtime.resume(cfg.resume)
+            print(f"resumed from {cfg.resume} at iteration {runtime.iteration}")
+        final = runtime.run(budget_s=budget_s, max_iterations=cfg.budget.iterations)
         if cfg.runtime.name == "ray":
-            final = runtime.run(budget_s=budget_s)
             runtime.shutdown()
-        else:
-            if cfg.resume:
-                runtime.resume(cfg.resume)
-                print(f"resumed from {cfg.resume} at iteration {runtime.iteration}")
-            final = runtime.run(budget_s=budget_s, max_iterations=cfg.budget.iterations)
         print("trained:", ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in final.items()))
         print(f"wrote {out_dir / 'checkpoint.pt'}, {out_dir / 'metrics.csv'} and {out_dir / 'datasets'}")
 

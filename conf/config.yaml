@@ -19,7 +19,7 @@ budget:
   minutes: 1.0      # wall-clock training budget (mode=train)
   iterations: null  # or a number of round-robin iterations
 train:
-  steps_per_iteration: 20   # gradient steps per trainer per iteration
+  steps_per_iteration: 40   # gradient steps per trainer per iteration
   batch_size: 128
   p_new: 0.5                # probability of a new problem rather than one from Q_task
   deviation_weight: 0.1     # weight of ||tau - tau_hat||_A^2 when feedback uses the motion policy
@@ -27,6 +27,8 @@ train:
   temperature: 1.0          # lambda: task-policy sampling temperature in structured rollouts
   eta: 0.5                  # lambda <- eta * lambda on every rejected proposal
   rollout_max_steps: 300
+  rollout_every: 2          # inline: one structured rollout every N iterations (an episode costs about one refinement;
+                            # the report ran 10 rollout workers beside 18 motion planners)
   task_mix: {optimal: 1.0, rollout: 1.0}   # D_task sampling weights per source (planner vs structured rollouts)
   snapshot_every_s: null    # also keep the policy weights every N s (snapshots/), for bench accel
 resume: null        # RUN_DIR of a killed run to continue

@@ -69,13 +69,13 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
         from tamp_ocp.runtime.ray_runtime import RayRuntime
 
         r = cfg["runtime"]
-        if cfg["feedback"]["name"] in ("task", "full"):
-            raise ConfigError("feedback", cfg["feedback"]["name"], ("none", "motion"), hint="structured rollouts run in the inline runtime only, for now")
         return RayRuntime(functools.partial(build_expert, cfg), domain, out_dir, policy=cfg["policy"]["name"], feedback=cfg["feedback"]["name"], seed=int(cfg["seed"]),
                           motion_workers=int(r["motion_workers"]), task_workers=int(r["task_workers"]), address=r.get("address"),
                           num_cpus=r.get("num_cpus"), round_s=float(r["round_s"]), batch_size=int(t["batch_size"]),
                           train_steps=int(t["steps_per_iteration"]), deviation_weight=float(t["deviation_weight"]),
-                          separate_motion_nets=separate, p_new=float(t["p_new"]))
+                          separate_motion_nets=separate, p_new=float(t["p_new"]), rollout_workers=int(r.get("rollout_workers", 1)),
+                          temperature=float(t.get("temperature", 1.0)), eta=float(t.get("eta", 0.5)),
+                          rollout_max_steps=int(t.get("rollout_max_steps", 300)), random_task_feedback=bool(cfg["feedback"].get("random", False)))
     torch.set_num_threads(int(cfg["runtime"].get("torch_threads", 1)))
     return InlineRuntime(domain, expert, out_dir, policy=cfg["policy"]["name"], feedback=cfg["feedback"]["name"], seed=int(cfg["seed"]),
                          train_steps=int(t["steps_per_iteration"]), batch_size=int(t["batch_size"]), p_new=float(t["p_new"]),
@@ -83,4 +83,5 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
                          separate_motion_nets=separate,
                          snapshot_every_s=t.get("snapshot_every_s"), temperature=float(t.get("temperature", 1.0)),
                          eta=float(t.get("eta", 0.5)), rollout_max_steps=int(t.get("rollout_max_steps", 300)),
-                         random_task_feedback=bool(cfg["feedback"].get("random", False)), task_mix=t.get("task_mix"))
+                         random_task_feedback=bool(cfg["feedback"].get("random", False)), task_mix=t.get("task_mix"),
+                         rollout_every=int(t.get("rollout_every", 1)))

@@ -7,6 +7,7 @@ from tamp_ocp.domains import make_domain
 from tamp_ocp.domains.pick2d import Pick2DProblem, Pick2DSim, observation, observation_slices, sample_problem
 from tamp_ocp.domains.pick2d.symbolic import at, handempty, holding, occupied, over
 from tamp_ocp.errors import ConfigError
+from tamp_ocp.robot.kinematics import forward_kinematics, frame_placement
 
 
 @pytest.fixture(scope="module")
@@ -94,6 +95,33 @@ def test_observation_layout(sim1):
     assert np.allclose(obs[sl["obj_to_targ"]], sim1.layout.targets[6] - [2.0, -4.0], atol=1e-5)
     assert np.allclose(obs[sl["grip_to_targ"]].reshape(8, 2), sim1.layout.targets - [0.75, -5.0], atol=1e-5)
     assert len(obs[sl["lidar"]]) == 39
+
+
+def test_observation_is_in_the_robot_frame(sim1):
+    """Turned robot: each displacement equals Pinocchio's grip-site frame applied to the world points (actInv),
+    the velocity is MuJoCo's slide velocities turned by the yaw, and the heading is the yaw's cos and sin."""
+    domain = make_domain("pick2d", n_objects=1)
+    sim1.reset(np.array([1.0, -5.0, 2.2]), np.array([[-1.5, -3.0]]), np.array([3]))
+    for _ in range(3):
+        sim1.step(np.array([2.0, -1.0, 0.5, -1.0]))
+    state = sim1.state(with_lidar=True)
+    obs, sl = observation(state), observation_slices(1)
+    data = domain.robot.create_data()
+    forward_kinematics(domain.robot, data, state.robot)
+    grip = frame_placement(domain.robot, data, "grip_site")
+
+    def in_grip_frame(world_xy, origin_xy=None):
+        p = grip.actInv(np.r_[world_xy, 0.0])
+        return (p - (grip.actInv(np.r_[origin_xy, 0.0]) if origin_xy is not None else 0.0))[:2]
+
+    assert np.allclose(obs[sl["grip_to_obj"]], in_grip_frame(state.objects[0]), atol=1e-5)
+    assert np.allclose(obs[sl["grip_to_targ"]].reshape(8, 2), [in_grip_frame(t) for t in state.targets], atol=1e-5)
+    assert np.allclose(obs[sl["obj_to_targ"]], in_grip_frame(state.targets[3], state.objects[0]), atol=1e-5)
+    yaw = state.robot[2]
+    assert np.allclose(obs[sl["heading"]], [np.cos(yaw), np.sin(yaw)], atol=1e-6)
+    v_world = sim1.physics.named.data.qvel[["robot_x", "robot_y"]]
+    assert np.linalg.norm(v_world) > 0.5  # moving: the check below is not of zeros
+    assert np.allclose(obs[sl["velocity"]][:2], grip.rotation[:2, :2].T @ v_world, atol=1e-4)
 
 
 def test_headless_top_down_image():

@@ -96,3 +96,24 @@ def test_networks_see_the_observation_in_the_domain_scales():
     assert torch.allclose(flat(obs), flat_plain(obs / obs_scale), atol=1e-6)
     with pytest.raises(ValueError, match="obs_scale has 3 entries"):
         PolicySpec(**{**DOMAIN.policy_spec(), "obs_scale": [1.0, 1.0, 1.0]})
+
+
+def test_planar_controls_are_predicted_in_the_robot_frame():
+    """pick2d names the heading: the networks' x, y velocity is what the same weights predict without it (the
+    robot frame), turned by the yaw into world axes; yaw rate and gripper pass unchanged."""
+    assert SPEC.heading_index == observation_slices(2)["heading"].start
+    robot_frame = PolicySpec(**{**DOMAIN.policy_spec(), "heading_index": None})
+    obs = batch(3)
+    yaw = np.array([0.3, -2.0, 3.0])
+    obs[:, SPEC.heading_index] = torch.tensor(np.cos(yaw), dtype=torch.float32)
+    obs[:, SPEC.heading_index + 1] = torch.tensor(np.sin(yaw), dtype=torch.float32)
+    choices = {"action": torch.tensor([0, 1, 2]), "object": torch.tensor([1, 0, 1]), "target": torch.tensor([3, 5, 7])}
+    params = AffineSelection(SPEC)(obs, choices)
+    rotations = np.array([[[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]] for a in yaw])
+    for world_net, local_net, call in ((MotionPolicyNet(SPEC), MotionPolicyNet(robot_frame), lambda n: n(obs, choices["action"], params)),
+                                       (FlatPolicyNet(SPEC), FlatPolicyNet(robot_frame), lambda n: n(obs))):
+        local_net.load_state_dict(world_net.state_dict())
+        with torch.no_grad():
+            u, u_local = call(world_net).numpy(), call(local_net).numpy()
+        assert np.allclose(u[:, :2], np.einsum("bij,bj->bi", rotations, u_local[:, :2]), atol=1e-5)
+        assert np.allclose(u[:, 2:], u_local[:, 2:]) and not np.allclose(u[:, :2], u_local[:, :2])

@@ -1,22 +1,50 @@
-"""runtime=ray: real actors for the task planner, a motion planner and both trainers, queue and dataset
-actors; one round fills D_motion, trains, and writes a checkpoint the evaluator can load."""
+"""runtime=ray: real actors for the task planner, a motion planner, a structured-rollout worker and both
+trainers, queue and dataset actors. Two rounds with full feedback fill D_motion, train, run structured rollouts
+(from the second round, once there are weights) and write metrics and a checkpoint the evaluator can load; a
+resumed run continues from that checkpoint with every saved row."""
 
+import csv
 import subprocess
 import sys
 from pathlib import Path
 
 import torch
 
+from tamp_ocp.data import Dataset
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_one_ray_round_supervises_trains_and_checkpoints(tmp_path):
-    r = subprocess.run([sys.executable, "run.py", "mode=train", "runtime=ray", "runtime.num_cpus=2", "runtime.round_s=25",
-                        "budget.minutes=0.42", "feedback=motion", f"hydra.run.dir={tmp_path}"],
-                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+def ray_train(run_dir, *extra):
+    return subprocess.run([sys.executable, "run.py", "mode=train", "runtime=ray", "runtime.num_cpus=3", "runtime.round_s=12",
+                           "budget.minutes=null", "feedback=full", f"hydra.run.dir={run_dir}", *extra],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+
+
+def test_ray_rounds_supervise_roll_out_train_checkpoint_and_resume(tmp_path):
+    r = ray_train(tmp_path, "budget.iterations=2")
     assert r.returncode == 0, r.stderr[-3000:]
     state = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
-    assert state["iteration"] == 1 and set(state["trainers"]) == {"task", "motion"}
-    assert "supervised_steps=" in r.stdout
-    steps = int(r.stdout.split("supervised_steps=")[1].split()[0].rstrip(","))
-    assert steps > 0 and (tmp_path / "datasets" / "D_motion").exists()
+    assert state["iteration"] == 2 and set(state["trainers"]) == {"task", "motion"}
+    rows = list(csv.DictReader(open(tmp_path / "metrics.csv")))
+    assert [int(row["round"]) for row in rows] == [1, 2]
+    assert int(rows[0]["supervised_steps"]) > 0 and int(rows[0]["rollouts"]) == 0  # no weights yet in round 1
+    assert int(rows[1]["rollouts"]) > 0
+    saved = {name: len(Dataset(name).load(tmp_path / "datasets")) for name in ("D_task", "D_motion", "D_neg")}
+    assert saved["D_motion"] > 0 and saved["D_task"] > 0
+    steps = state["trainers"]["motion"]["steps"]
+
+    r = ray_train(tmp_path, f"resume={tmp_path}", "budget.iterations=3")
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert f"resumed from {tmp_path} at iteration 2" in r.stdout
+    after = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
+    assert after["iteration"] == 3 and after["trainers"]["motion"]["steps"] > steps
+    for name, n in saved.items():
+        assert len(Dataset(name).load(tmp_path / "datasets")) >= n
+
+
+def test_more_actors_than_cpus_is_refused_with_the_fix(tmp_path):
+    r = subprocess.run([sys.executable, "run.py", "mode=train", "runtime=ray", "runtime.num_cpus=2", "feedback=full",
+                        "runtime.motion_workers=2", f"hydra.run.dir={tmp_path}"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    assert "runtime.num_cpus=4" in r.stderr and "for 4 actors" in r.stderr

@@ -1,5 +1,6 @@
 """Algorithm 4's rules on scripted cases, and one structured-rollout episode through a TorchRL Collector."""
 
+import numpy as np
 import torch
 
 from tamp_ocp.data import Dataset
@@ -55,3 +56,24 @@ def test_one_episode_writes_negatives_and_pushes_problems():
     assert item.problem.objects.shape == (1, 2) and item.origin == "rollout"
     neg = d_neg.sample(4)
     assert neg["observation"].shape == (4, domain.observation_size)
+
+
+def test_a_failed_episode_pushes_the_state_of_its_last_action_transition():
+    """§1.3: when the rollout misses the goal, the planner is asked from the last step both policies were trusted
+    (here no action ever finished, so the episode's start), not from where the motion policy drove the robot."""
+    domain = make_domain("pick2d", n_objects=1)
+    spec = PolicySpec(**domain.policy_spec())
+    torch.manual_seed(0)
+    problem = domain.sample_problem(5)
+    q_task, d_task, d_neg = PriorityQueue("Q_task"), Dataset("D_task"), Dataset("D_neg", mix={"negative": 1.0})
+    drive = lambda obs, labels: torch.tensor([[0.0, 2.0, 0.0, -1.0]]).expand(obs.shape[0], 4)  # noqa: E731  (2 m/s up, open)
+    env = DomainEnv(domain, problems=[problem])
+    worker = StructuredRollout(domain, env, TaskPolicyNet(spec), drive, q_task, d_task, d_neg, temperature=0.5, max_steps=10)
+    try:
+        assert worker.step() is False
+    finally:
+        worker.shutdown()
+    final = worker.last_episode["next", "configuration"][-1].numpy()
+    assert final[1] - problem.robot_q[1] > 1.0  # the robot did drive away
+    items = [q_task.pop() for _ in range(len(q_task))]
+    assert items and all(np.allclose(it.problem.robot_q[:3], problem.robot_q[:3], atol=1e-3) for it in items)

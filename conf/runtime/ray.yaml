@@ -3,4 +3,5 @@ address: null       # "auto" joins a running cluster; null starts a local one
 num_cpus: null      # local cluster size (null: every core)
 task_workers: 1
 motion_workers: 1
+rollout_workers: 1  # structured rollouts (feedback=task|full)
 round_s: 10         # seconds between weight broadcasts / checkpoints

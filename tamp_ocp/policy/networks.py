@@ -1,6 +1,8 @@
 """Task, motion and flat policies as torch modules, with the sizes of the report's Appendix A as defaults
 (2 hidden layers, ReLU; task heads are logits of softmax heads). Every network divides its inputs by the spec's
-scales (observation / obs_scale, parameters / param_scale); ``forward`` takes domain units."""
+scales (observation / obs_scale, parameters / param_scale); ``forward`` takes domain units. Controls come out in
+the domain's units and axes: planar velocities predicted in the robot frame are rotated into the world when the
+spec names the heading (``PolicySpec.heading_index``)."""
 
 from __future__ import annotations
 
@@ -20,13 +22,26 @@ def mlp(inp: int, out: int, hidden: tuple[int, ...] = (96, 96)) -> nn.Sequential
 
 
 class _Scaled(nn.Module):
-    """The spec's observation scale as a buffer (not in the state dict: the spec a checkpoint stores carries it)."""
+    """The spec's observation scale as a buffer (not in the state dict: the spec a checkpoint stores carries it),
+    and the robot → world rotation of predicted controls."""
 
     def __init__(self, spec: PolicySpec):
         super().__init__()
         self.spec = spec
         scale = torch.ones(spec.obs_dim) if spec.obs_scale is None else torch.as_tensor(spec.obs_scale, dtype=torch.float32)
         self.register_buffer("obs_scale", scale, persistent=False)
+
+    def to_world(self, observation: torch.Tensor, controls: torch.Tensor) -> torch.Tensor:
+        """Controls (B, control_dim) with entries 0, 1 a velocity in the robot frame → the same in world axes,
+        by the heading in the observation (normalised, so that any input gives a rotation)."""
+        k = self.spec.heading_index
+        if k is None:
+            return controls
+        heading = observation[..., k:k + 2]
+        heading = heading / heading.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+        c, s = heading[..., :1], heading[..., 1:]
+        vx, vy = controls[..., :1], controls[..., 1:2]
+        return torch.cat([c * vx - s * vy, s * vx + c * vy, controls[..., 2:]], dim=-1)
 
 
 class TaskPolicyNet(_Scaled):
@@ -77,9 +92,10 @@ class MotionPolicyNet(_Scaled):
         onehot = nn.functional.one_hot(action.long(), self.spec.heads["action"]).to(observation.dtype)
         x = torch.cat([observation / self.obs_scale, onehot, params / self.spec.param_scale], dim=-1)
         if not self.separate:
-            return self.nets[0](x)
+            return self.to_world(observation, self.nets[0](x))
         outs = torch.stack([net(x) for net in self.nets], dim=-2)  # (B, n_act, control_dim)
-        return torch.gather(outs, -2, action.long().view(*action.shape, 1, 1).expand(*action.shape, 1, outs.shape[-1])).squeeze(-2)
+        chosen = torch.gather(outs, -2, action.long().view(*action.shape, 1, 1).expand(*action.shape, 1, outs.shape[-1])).squeeze(-2)
+        return self.to_world(observation, chosen)
 
 
 class FlatPolicyNet(_Scaled):
@@ -90,4 +106,4 @@ class FlatPolicyNet(_Scaled):
         self.net = mlp(spec.obs_dim, spec.control_dim, hidden)
 
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
-        return self.net(observation / self.obs_scale)
+        return self.to_world(observation, self.net(observation / self.obs_scale))

@@ -8,6 +8,11 @@ where ``choice`` is the index chosen by head ``index_head``; e.g. object i → t
 Scales: the networks see ``observation / obs_scale`` and ``params / param_scale`` (inputs of order one); the
 domain gives them in its units, ``None`` means 1. Controls stay in the domain's units, and so does the L2 loss:
 dividing the pick2d velocities by their limits (8 m/s) in the loss made the policies less precise.
+
+Frames: with ``heading_index`` set, the observation carries the robot's heading (cos, sin) there, and the
+networks predict the planar velocity (controls 0 and 1) in the robot frame; they return it rotated into the
+world axes the simulator takes (an exact rotation, no weights), so datasets and losses stay in the domain's
+controls. ``None`` (robosuite's joint velocities): the controls come out as predicted.
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ class PolicySpec:
     param_dim: int = 2
     obs_scale: tuple[float, ...] | None = None  # (obs_dim,)
     param_scale: float = 1.0
+    heading_index: int | None = None  # observation index of cos(yaw), sin(yaw) following
 
     def __post_init__(self):
         self.selection = {a: tuple(t if isinstance(t, SelectionTerm) else SelectionTerm(**t) if isinstance(t, dict) else SelectionTerm(*t) for t in terms)

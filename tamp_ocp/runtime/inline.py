@@ -1,8 +1,8 @@
 """``runtime=inline``: every worker in one process, round-robin, reproducible for a seed.
 
-One iteration = TaskPlanner.step → MotionPlanner.step → (feedback task/full: StructuredRollout.step) → each
-PolicyTrainer takes ``train_steps`` gradient steps → planners and rollouts receive copies of the weights (as Ray
-would broadcast them).
+One iteration = TaskPlanner.step → MotionPlanner.step → (feedback task/full, every ``rollout_every`` iterations:
+StructuredRollout.step) → each PolicyTrainer takes ``train_steps`` gradient steps → planners and rollouts receive
+copies of the weights (as Ray would broadcast them).
 Every ``checkpoint_every_s`` the datasets are saved, then ``checkpoint.pt`` is written atomically; a killed
 run resumes from it with ``resume=RUN_DIR`` and loses no dataset row written before that checkpoint.
 Metrics go to ``metrics.csv`` and TensorBoard (``tb/``).
@@ -11,7 +11,6 @@ Metrics go to ``metrics.csv`` and TensorBoard (``tb/``).
 from __future__ import annotations
 
 import copy
-import csv
 import io
 import time
 from dataclasses import asdict
@@ -23,6 +22,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from tamp_ocp.data import Dataset
 from tamp_ocp.io import atomic_write_bytes
 from tamp_ocp.policy import PolicySpec, motion_controls, motion_net_from_weights
+from tamp_ocp.runtime.metrics import MetricsLog
 from tamp_ocp.workers import MotionPlanner, PolicyTrainer, PriorityQueue, ProblemSampler, TaskPlanner
 
 CHECKPOINT = "checkpoint.pt"
@@ -33,10 +33,13 @@ class InlineRuntime:
                  seed: int = 0, train_steps: int = 20, batch_size: int = 128, p_new: float = 0.5,
                  checkpoint_every_s: float = 60.0, deviation_weight: float = 0.1, separate_motion_nets: bool = False,
                  snapshot_every_s: float | None = None, temperature: float = 1.0, eta: float = 0.5, rollout_max_steps: int = 300,
-                 random_task_feedback: bool = False, task_mix: dict[str, float] | None = None):
+                 random_task_feedback: bool = False, task_mix: dict[str, float] | None = None, rollout_every: int = 1):
         self.domain, self.out_dir = domain, Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.policy, self.feedback, self.train_steps, self.checkpoint_every_s = policy, feedback, train_steps, checkpoint_every_s
+        if rollout_every < 1:
+            raise ValueError(f"rollout_every={rollout_every}: structured rollouts run every N ≥ 1 iterations")
+        self.rollout_every = rollout_every
         self.spec = PolicySpec(**domain.policy_spec())
         self.q_task, self.q_motion = PriorityQueue("Q_task"), PriorityQueue("Q_motion")
         self.d_task = Dataset("D_task", mix=task_mix or {"optimal": 1.0, "rollout": 1.0}, seed=seed)
@@ -64,7 +67,7 @@ class InlineRuntime:
                                               random_feedback=random_task_feedback, seed=seed)
         self.iteration, self.elapsed_s = 0, 0.0
         self.snapshot_every_s = snapshot_every_s
-        self._tb = None
+        self.metrics_log = MetricsLog(self.out_dir)
 
     # -- weights ---------------------------------------------------------------------------------------
     def _broadcast(self) -> None:
@@ -124,22 +127,6 @@ class InlineRuntime:
         row.update({f"loss_{k}": t.last_loss for k, t in self.trainers.items()})
         return row
 
-    def _log(self, row: dict) -> None:
-        path = self.out_dir / "metrics.csv"
-        new = not path.exists()
-        with open(path, "a", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(row))
-            if new:
-                w.writeheader()
-            w.writerow(row)
-        if self._tb is None:
-            from torch.utils.tensorboard import SummaryWriter
-
-            self._tb = SummaryWriter(str(self.out_dir / "tb"))
-        for k, v in row.items():
-            if k != "iteration":
-                self._tb.add_scalar(k, v, self.iteration)
-
     # -- the loop --------------------------------------------------------------------------------------
     def run(self, budget_s: float | None = None, max_iterations: int | None = None, progress: bool = True) -> dict:
         start, last_ckpt = time.perf_counter() - self.elapsed_s, time.perf_counter()
@@ -153,14 +140,14 @@ class InlineRuntime:
                     break
                 self.task_planner.step()
                 self.motion_planner.step()
-                if self.rollouts is not None and len(self.d_motion) and len(self.d_task):
+                if self.rollouts is not None and len(self.d_motion) and len(self.d_task) and self.iteration % self.rollout_every == 0:
                     self.rollouts.step()
                 for t in self.trainers.values():
                     t.step(self.train_steps)
                 self._broadcast()
                 self.iteration += 1
                 row = self.metrics()
-                self._log(row)
+                self.metrics_log.write(row)
                 bar.update(task, completed=self.elapsed_s if budget_s else self.iteration,
                            description=f"it {self.iteration} D_motion {row['D_motion']} D_task {row['D_task']} "
                                        f"refine {row['refine_s_per_step'] * 1000:.0f} ms/step")
@@ -171,8 +158,7 @@ class InlineRuntime:
                     self.checkpoint()
                     last_ckpt = time.perf_counter()
         self.checkpoint()
-        if self._tb is not None:
-            self._tb.close()
+        self.metrics_log.close()
         if self.rollouts is not None:
             self.rollouts.shutdown()
         return self.metrics()

@@ -2,15 +2,18 @@
 own actors, policy weights broadcast through the object store. ``ray.address=auto`` joins a running cluster;
 the default starts a local one with ``num_cpus``.
 
-The actors run the same worker classes as the inline runtime; they see the queue and dataset actors through
-small proxies with the same methods (push/pop/len, extend/sample/len). The driver runs rounds of
-``round_s`` seconds: every actor works for the round, then the trainers' weights are put in the object store
-once and sent to every motion planner, and the datasets and a checkpoint are saved.
+The actors run the same worker classes as the inline runtime (task planners, motion planners, structured
+rollouts when the feedback includes the task loop, one trainer per network); they see the queue and dataset
+actors through small proxies with the same methods (push/pop/len, extend/sample/len). The driver runs rounds
+of ``round_s`` seconds: every actor works for the round, then the trainers' weights are put in the object store
+once and sent to every motion planner and rollout worker, and the datasets and a checkpoint are saved.
+Rollout workers start once both networks have been trained for a round.
 """
 
 from __future__ import annotations
 
 import io
+import os
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -18,8 +21,10 @@ from pathlib import Path
 import ray
 import torch
 
+from tamp_ocp.errors import ConfigError
 from tamp_ocp.io import atomic_write_bytes
 from tamp_ocp.runtime.inline import CHECKPOINT
+from tamp_ocp.runtime.metrics import MetricsLog
 
 
 class _QueueActor:
@@ -36,6 +41,12 @@ class _QueueActor:
 
     def size(self):
         return len(self.q)
+
+    def items(self):
+        return list(self.q._heap)
+
+    def load(self, items):
+        self.q._heap = list(items)
 
 
 class _DatasetActor:
@@ -60,7 +71,7 @@ class _DatasetActor:
 
     def load(self, directory):
         for d in self.sets.values():
-            if (Path(directory) / d.name).exists():
+            if (Path(directory) / d.name).exists() or (Path(directory) / f".{d.name}.old").exists():
                 d.load(directory)
 
 
@@ -124,6 +135,45 @@ class _PlannerActor:
         return asdict(self.worker.stats) if self.kind == "motion" else {"plans": self.worker.plans}
 
 
+class _RolloutActor:
+    """A StructuredRollout worker (Algorithm 4) inside an actor: its own TorchRL env and copies of both networks,
+    pushing to the Q_task actor and writing D_task / D_neg through the dataset actor."""
+
+    def __init__(self, make_expert, spec: dict, queues: dict, datasets, seed: int, temperature: float, eta: float,
+                 max_steps: int, random_feedback: bool):
+        torch.set_num_threads(1)
+        from tamp_ocp.policy import PolicySpec
+
+        self.domain, _ = make_expert()
+        self.spec, self.seed = PolicySpec(**spec), seed
+        self.args = (RemoteQueue(queues["Q_task"]), RemoteDataset(datasets, "D_task"), RemoteDataset(datasets, "D_neg"), temperature, eta, max_steps)
+        self.random_feedback, self.worker = random_feedback, None
+
+    def set_weights(self, task_weights, motion_weights):
+        from tamp_ocp.policy import TaskPolicyNet, motion_controls, motion_net_from_weights
+
+        if self.worker is None:
+            from tamp_ocp.envs import DomainEnv
+            from tamp_ocp.workers import StructuredRollout
+
+            self.task_net, self.motion_net = TaskPolicyNet(self.spec), motion_net_from_weights(self.spec, motion_weights)
+            env = DomainEnv(self.domain, max_steps=self.args[-1], seed=self.seed + 7)
+            self.worker = StructuredRollout(self.domain, env, self.task_net, motion_controls(self.spec, self.motion_net), *self.args,
+                                            random_feedback=self.random_feedback, seed=self.seed)
+        self.task_net.load_state_dict(task_weights)
+        self.motion_net.load_state_dict(motion_weights)
+
+    def run_for(self, seconds: float) -> dict:
+        end = time.perf_counter() + seconds
+        while time.perf_counter() < end:
+            if self.worker is None:
+                time.sleep(0.2)  # no policy to roll out yet
+                continue
+            self.worker.step()
+        w = self.worker
+        return {"rollouts": w.episodes if w else 0, "rollout_successes": w.successes if w else 0, "refused_pushes": w.refused_pushes if w else 0}
+
+
 class _TrainerActor:
     def __init__(self, kind: str, spec: dict, datasets, batch_size: int, seed: int, separate: bool):
         torch.set_num_threads(1)
@@ -151,15 +201,33 @@ class _TrainerActor:
         t = self.trainer
         return {"net": t.net.state_dict(), "optimizer": t.optimizer.state_dict(), "version": t.version, "steps": t.steps}
 
+    def load_state(self, state):
+        t = self.trainer
+        t.net.load_state_dict(state["net"])
+        t.optimizer.load_state_dict(state["optimizer"])
+        t.version, t.steps = state["version"], state["steps"]
+
 
 class RayRuntime:
     def __init__(self, make_expert, domain, out_dir, policy: str = "hierarchical", feedback: str = "none", seed: int = 0,
                  motion_workers: int = 1, task_workers: int = 1, address: str | None = None, num_cpus: int | None = None,
                  round_s: float = 10.0, batch_size: int = 128, train_steps: int = 20, deviation_weight: float = 0.1,
-                 separate_motion_nets: bool = False, p_new: float = 0.5):
+                 separate_motion_nets: bool = False, p_new: float = 0.5, rollout_workers: int = 1, temperature: float = 1.0,
+                 eta: float = 0.5, rollout_max_steps: int = 300, random_task_feedback: bool = False):
         """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy."""
         if not ray.is_initialized():
+            # Ray starts its workers at niceness 15: on a machine that also runs anything else the actors, which
+            # are the whole job here, would starve (a worker import took 180 s instead of 16 s beside 5 busy jobs)
+            os.environ.setdefault("RAY_worker_niceness", "0")
             ray.init(address=address, num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
+        # every planner and rollout actor holds one CPU: more actors than CPUs would wait for one for ever
+        rollout_workers = rollout_workers if feedback in ("task", "full") and policy == "hierarchical" else 0
+        needed, available = task_workers + motion_workers + rollout_workers, ray.cluster_resources().get("CPU", 0)
+        if needed > available:
+            ray.shutdown()
+            raise ConfigError("runtime.num_cpus", num_cpus, f"at least {needed} (task_workers + motion_workers + rollout_workers)",
+                              hint=f"the cluster has {available:g} CPUs for {needed} actors: set runtime.num_cpus={needed} "
+                                   "(Ray then shares the cores) or use fewer workers")
         self.out_dir = Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.domain, self.policy, self.feedback, self.round_s, self.train_steps = domain, policy, feedback, round_s, train_steps
@@ -177,39 +245,69 @@ class RayRuntime:
         kinds = ("task", "motion") if policy == "hierarchical" else ("flat",)
         self.trainers = {k: T.remote(k, spec, self.datasets, batch_size, seed, separate_motion_nets) for k in kinds}
         self.use_policy = use_policy
+        self.rollout_workers = []
+        if rollout_workers:
+            R = ray.remote(num_cpus=1)(_RolloutActor)
+            self.rollout_workers = [R.remote(make_expert, spec, self.queues, self.datasets, seed + 200 + i, temperature, eta,
+                                             rollout_max_steps, random_task_feedback) for i in range(rollout_workers)]
         self.iteration, self.elapsed_s = 0, 0.0
+        self.metrics_log = MetricsLog(self.out_dir, step_key="round")
 
-    def run(self, budget_s: float, progress: bool = True) -> dict:
-        start = time.perf_counter()
+    def run(self, budget_s: float | None = None, max_iterations: int | None = None, progress: bool = True) -> dict:
+        """Rounds until ``budget_s`` of wall time (counted from the run's start, across resumes) or
+        ``max_iterations`` rounds."""
+        if budget_s is None and max_iterations is None:
+            raise ValueError("give a wall budget (budget.minutes) or a number of rounds (budget.iterations)")
+        start = time.perf_counter() - self.elapsed_s
         stats = {}
-        while time.perf_counter() - start < budget_s:
-            r = min(self.round_s, budget_s - (time.perf_counter() - start))
-            calls = [a.run_for.remote(r) for a in self.task_planners + self.motion_planners]
+        while (budget_s is None or time.perf_counter() - start < budget_s) and (max_iterations is None or self.iteration < max_iterations):
+            r = self.round_s if budget_s is None else min(self.round_s, budget_s - (time.perf_counter() - start))
+            planners = self.task_planners + self.motion_planners
+            calls = [a.run_for.remote(r) for a in planners + self.rollout_workers]
             calls += [t.run_for.remote(r, self.train_steps) for t in self.trainers.values()]
             results = ray.get(calls)
-            motion = results[len(self.task_planners):len(self.task_planners) + len(self.motion_planners)]
-            if self.use_policy:
-                ref = ray.put(ray.get(self.trainers["motion"].weights.remote()))  # once into the object store
-                ray.get([m.set_motion_weights.remote(ref) for m in self.motion_planners])
+            motion = results[len(self.task_planners):len(planners)]
+            rollouts = results[len(planners):len(planners) + len(self.rollout_workers)]
+            if self.use_policy or self.rollout_workers:
+                motion_ref = ray.put(ray.get(self.trainers["motion"].weights.remote()))  # once into the object store
+                if self.use_policy:
+                    ray.get([m.set_motion_weights.remote(motion_ref) for m in self.motion_planners])
+                if self.rollout_workers and all(t["steps"] > 0 for t in results[-len(self.trainers):]):
+                    task_ref = ray.put(ray.get(self.trainers["task"].weights.remote()))
+                    ray.get([w.set_weights.remote(task_ref, motion_ref) for w in self.rollout_workers])
             self.iteration += 1
             self.elapsed_s = time.perf_counter() - start
             steps = sum(m["supervised_steps"] for m in motion)
             stats = {"round": self.iteration, "elapsed_s": round(self.elapsed_s, 2), "supervised_steps": steps,
                      "supervision_steps_per_s": steps / self.elapsed_s, "plans_done": sum(m["plans_done"] for m in motion),
                      "D_motion": ray.get(self.datasets.size.remote("D_motion")), "D_task": ray.get(self.datasets.size.remote("D_task")),
+                     **{k: sum(w[k] for w in rollouts) for k in ("rollouts", "rollout_successes", "refused_pushes") if rollouts},
                      **{f"steps_{k}": v["steps"] for k, v in zip(self.trainers, results[-len(self.trainers):])}}
+            self.metrics_log.write(stats)
             if progress:
                 print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in stats.items()), flush=True)
             self.checkpoint()
+        self.metrics_log.close()
         return stats
 
     def checkpoint(self) -> Path:
         ray.get(self.datasets.save.remote(str(self.out_dir / "datasets")))
         state = {"iteration": self.iteration, "elapsed_s": self.elapsed_s, "policy": self.policy, "feedback": self.feedback,
-                 "spec": self.spec, "trainers": {k: ray.get(t.state.remote()) for k, t in self.trainers.items()}}
+                 "spec": self.spec, "trainers": {k: ray.get(t.state.remote()) for k, t in self.trainers.items()},
+                 "q_task": ray.get(self.queues["Q_task"].items.remote())}
         buf = io.BytesIO()
         torch.save(state, buf)
         return atomic_write_bytes(self.out_dir / CHECKPOINT, buf.getvalue())
+
+    def resume(self, run_dir: str | Path) -> None:
+        """Continue a killed run from its checkpoint: datasets, trainers (weights, optimiser, step counts), Q_task,
+        round count and elapsed time. Rows written after the checkpoint's dataset save are lost, none before."""
+        run_dir = Path(run_dir)
+        state = torch.load(run_dir / CHECKPOINT, weights_only=False)
+        ray.get(self.datasets.load.remote(str(run_dir / "datasets")))
+        ray.get([t.load_state.remote(state["trainers"][k]) for k, t in self.trainers.items()])
+        ray.get(self.queues["Q_task"].load.remote(state.get("q_task", [])))
+        self.iteration, self.elapsed_s = state["iteration"], state["elapsed_s"]
 
     def shutdown(self) -> None:
         ray.shutdown()

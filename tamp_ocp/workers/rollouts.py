@@ -9,7 +9,9 @@ At every step the task policy proposes â (sampled at temperature λ). With a th
 - â = a and a.post holds → a is redundant: a negative, and x goes to Q_task.
 
 Then u = π_motion(x | a). An episode that reaches the goal labels D_task (source ``rollout``); one that does
-not pushes its last state to Q_task. Pre/post-conditions are read from the env's ``symbolic`` key. This
+not pushes x_prev, the state of its last action transition (the report's §1.3: π_motion failed to execute, so
+query from the last step where both policies were trusted; its Algorithm 4 listing pushes the final x instead,
+which hands the planner the policy's wreckage, e.g. an object shoved beside a finger). Pre/post-conditions are read from the env's ``symbolic`` key. This
 structure is enforced in training only, never in evaluation. The same mistake on consecutive steps is pushed
 once, and at most ``max_pushes`` states per episode go to Q_task (a full Q_task refuses; refusals are counted).
 """
@@ -69,7 +71,7 @@ class StructuredPolicy(nn.Module):
         self.heads = list(domain.policy_spec()["heads"])
         self.generator = torch.Generator().manual_seed(seed)
         self.current, self.x_prev, self._last_push = None, None, None
-        self.log = {"negatives": [], "push": [], "labels": []}
+        self.log = {"negatives": [], "push": [], "labels": [], "x_prev": []}
 
     def _holds(self, action: tuple, which: str, symbolic: torch.Tensor) -> bool:
         ga = self.domain.ground_action(dict(zip(self.heads, action)))
@@ -108,6 +110,7 @@ class StructuredPolicy(nn.Module):
             labels = {h: torch.tensor([v]) for h, v in zip(self.heads, self.current)}
             td["action"] = self.motion_policy(obs.unsqueeze(0), labels)[0].to(torch.float32)
         self.log["labels"].append(self.current)
+        self.log["x_prev"].append(self.x_prev.clone())
         return td
 
 
@@ -127,6 +130,7 @@ class StructuredRollout:
         self._iterator = iter(self.collector)
         self.max_pushes = max_pushes
         self.episodes = self.successes = self.refused_pushes = 0
+        self.last_episode = None
 
     def _push(self, configuration: torch.Tensor, goal: torch.Tensor) -> None:
         problem = self.domain.problem_from_configuration(configuration.numpy(), goal.numpy())
@@ -136,12 +140,12 @@ class StructuredRollout:
             self.refused_pushes += 1  # counted and reported in the metrics, never silent
 
     def step(self) -> bool:
-        self.policy.log = {"negatives": [], "push": [], "labels": []}
+        self.policy.log = {"negatives": [], "push": [], "labels": [], "x_prev": []}
         batch = next(self._iterator)
         # the batch may hold the end of one episode and the start of the next: keep the first episode
         done = batch["next", "done"].squeeze(-1)
         end = int(torch.nonzero(done)[0]) + 1 if done.any() else batch.shape[0]
-        episode = batch[:end]
+        episode = self.last_episode = batch[:end]  # kept for inspection (tests, the viewer)
         goal = episode["goal"][0]
         success = bool(episode["next", "terminated"][-1])
         self.episodes += 1
@@ -168,7 +172,7 @@ class StructuredRollout:
                                            **{h: torch.tensor([a[i] for a in labels]) for i, h in enumerate(heads)}},
                                           batch_size=[end]), "rollout")
         else:
-            self._push(episode["next", "configuration"][-1], goal)
+            self._push(self.policy.log["x_prev"][end - 1], goal)
         return success
 
     def shutdown(self) -> None:

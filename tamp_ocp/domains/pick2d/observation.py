@@ -1,16 +1,22 @@
 """Observation of the report for pick2d (state variant), a flat float32 vector with named slices:
 
 ``goal``        (n·8)  one-hot target of each object
-``grip_to_obj`` (n·2)  world-frame displacement from the grip site to each object (m)
-``obj_to_targ`` (n·2)  world-frame displacement from each object to its goal target (m)
-``grip_to_targ`` (8·2) world-frame displacement from the grip site to every target (m)
-``heading``     (2)    cos, sin of the robot yaw (the displacements are in the world frame)
+``grip_to_obj`` (n·2)  displacement from the grip site to each object (m, robot frame)
+``obj_to_targ`` (n·2)  displacement from each object to its goal target (m, robot frame)
+``grip_to_targ`` (8·2) displacement from the grip site to every target (m, robot frame)
+``heading``     (2)    cos, sin of the robot yaw in the world
 ``gripper``     (1)    finger half-opening (m)
-``velocity``    (3)    robot x, y velocity (m/s) and yaw rate (rad/s)
-``lidar``       (39)   ray distances (m)
+``velocity``    (3)    robot x, y velocity (m/s, robot frame) and yaw rate (rad/s)
+``lidar``       (39)   ray distances (m; ray 0 along the heading)
+
+Robot frame: x along the heading, y to its left. Whether an object sits between the fingers is then a bound on
+one entry, where in world axes it is a product with the heading that the networks only ever learnt
+approximately (offline, the same 82k-row D_motion and D_task, networks and steps, 100 held-out 1-object
+problems: 0.99 success with this observation and the planar controls predicted in the robot frame too
+(``PolicySpec.heading_index``), 0.64 with both in world axes).
 
 Stage 1 of a motion policy can select e.g. ``grip_to_obj[i]``, or object i → target j as
-``grip_to_targ[j] − grip_to_obj[i]``, exactly (an affine selection).
+``grip_to_targ[j] − grip_to_obj[i]``, exactly (an affine selection: one rotation turns them all).
 """
 
 from __future__ import annotations
@@ -45,7 +51,13 @@ def observation(state: Pick2DState) -> np.ndarray:
     goal = np.zeros((n, N_TARGETS))
     goal[np.arange(n), state.goal] = 1.0
     x, y, yaw = state.robot[:3]
-    grip = np.array([x, y]) + state.layout.robot.grip_offset * np.array([np.cos(yaw), np.sin(yaw)])
-    return np.concatenate([goal.ravel(), (state.objects - grip).ravel(), (state.targets[state.goal] - state.objects).ravel(),
-                           (state.targets - grip).ravel(),
-                           [np.cos(yaw), np.sin(yaw)], state.robot[3:4], state.robot_velocity, state.lidar]).astype(np.float32)
+    c, s = np.cos(yaw), np.sin(yaw)
+    world_to_robot = np.array([[c, s], [-s, c]])  # rows: the robot's x and y axes in the world
+
+    def local(v: np.ndarray) -> np.ndarray:  # (k, 2) world-axes vectors → robot frame
+        return v @ world_to_robot.T
+
+    grip = np.array([x, y]) + state.layout.robot.grip_offset * np.array([c, s])
+    return np.concatenate([goal.ravel(), local(state.objects - grip).ravel(), local(state.targets[state.goal] - state.objects).ravel(),
+                           local(state.targets - grip).ravel(), [c, s], state.robot[3:4],
+                           local(state.robot_velocity[None, :2]).ravel(), state.robot_velocity[2:], state.lidar]).astype(np.float32)
