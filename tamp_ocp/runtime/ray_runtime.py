@@ -145,9 +145,10 @@ class _RolloutActor:
         from tamp_ocp.policy import PolicySpec
 
         self.domain, _ = make_expert()
-        self.spec, self.seed = PolicySpec(**spec), seed
-        self.args = (RemoteQueue(queues["Q_task"]), RemoteDataset(datasets, "D_task"), RemoteDataset(datasets, "D_neg"), temperature, eta, max_steps)
-        self.random_feedback, self.worker = random_feedback, None
+        self.spec, self.seed, self.max_steps = PolicySpec(**spec), seed, max_steps
+        self.sinks = (RemoteQueue(queues["Q_task"]), RemoteDataset(datasets, "D_task"), RemoteDataset(datasets, "D_neg"))
+        self.temperature, self.eta, self.random_feedback = temperature, eta, random_feedback
+        self.worker = None  # built with the first weights
 
     def set_weights(self, task_weights, motion_weights):
         from tamp_ocp.policy import TaskPolicyNet, motion_controls, motion_net_from_weights
@@ -157,9 +158,9 @@ class _RolloutActor:
             from tamp_ocp.workers import StructuredRollout
 
             self.task_net, self.motion_net = TaskPolicyNet(self.spec), motion_net_from_weights(self.spec, motion_weights)
-            env = DomainEnv(self.domain, max_steps=self.args[-1], seed=self.seed + 7)
-            self.worker = StructuredRollout(self.domain, env, self.task_net, motion_controls(self.spec, self.motion_net), *self.args,
-                                            random_feedback=self.random_feedback, seed=self.seed)
+            env = DomainEnv(self.domain, max_steps=self.max_steps, seed=self.seed + 7)
+            self.worker = StructuredRollout(self.domain, env, self.task_net, motion_controls(self.spec, self.motion_net), *self.sinks,
+                                            self.temperature, self.eta, self.max_steps, random_feedback=self.random_feedback, seed=self.seed)
         self.task_net.load_state_dict(task_weights)
         self.motion_net.load_state_dict(motion_weights)
 

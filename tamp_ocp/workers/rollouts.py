@@ -11,8 +11,8 @@ At every step the task policy proposes â (sampled at temperature λ). With a th
 Then u = π_motion(x | a). An episode that reaches the goal labels D_task (source ``rollout``); one that does
 not pushes x_prev, the state of its last action transition (the report's §1.3: π_motion failed to execute, so
 query from the last step where both policies were trusted; its Algorithm 4 listing pushes the final x instead,
-which hands the planner the policy's wreckage, e.g. an object shoved beside a finger). Pre/post-conditions are read from the env's ``symbolic`` key. This
-structure is enforced in training only, never in evaluation. The same mistake on consecutive steps is pushed
+which hands the planner the policy's wreckage, e.g. an object shoved beside a finger). Pre/post-conditions are
+read from the env's ``symbolic`` key. This structure is enforced in training only, never in evaluation. The same mistake on consecutive steps is pushed
 once, and at most ``max_pushes`` states per episode go to Q_task (a full Q_task refuses; refusals are counted).
 """
 
@@ -71,6 +71,10 @@ class StructuredPolicy(nn.Module):
         self.heads = list(domain.policy_spec()["heads"])
         self.generator = torch.Generator().manual_seed(seed)
         self.current, self.x_prev, self._last_push = None, None, None
+        self.clear_log()
+
+    def clear_log(self) -> None:
+        """Empty what the steps since the last call decided (the worker drains it once per batch)."""
         self.log = {"negatives": [], "push": [], "labels": [], "x_prev": []}
 
     def _holds(self, action: tuple, which: str, symbolic: torch.Tensor) -> bool:
@@ -140,7 +144,7 @@ class StructuredRollout:
             self.refused_pushes += 1  # counted and reported in the metrics, never silent
 
     def step(self) -> bool:
-        self.policy.log = {"negatives": [], "push": [], "labels": [], "x_prev": []}
+        self.policy.clear_log()
         batch = next(self._iterator)
         # the batch may hold the end of one episode and the start of the next: keep the first episode
         done = batch["next", "done"].squeeze(-1)
