@@ -30,6 +30,7 @@ train:
   rollout_every: 2          # inline: one structured rollout every N iterations (an episode costs about one refinement;
                             # the report ran 10 rollout workers beside 18 motion planners)
   task_mix: {optimal: 1.0, rollout: 1.0}   # D_task sampling weights per source (planner vs structured rollouts)
+  negative_weight: 0.1      # weight of the D_neg term in the task loss (1.0 pulled 1-object success from 0.97 to 0.81)
   snapshot_every_s: null    # also keep the policy weights every N s (snapshots/), for bench accel
 resume: null        # RUN_DIR of a killed run to continue
 checkpoint: null    # mode=eval: a run directory or its checkpoint.pt

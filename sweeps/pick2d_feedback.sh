@@ -1,25 +1,39 @@
 #!/usr/bin/env bash
-# Issue 3's comparison on pick2d (inline runtime), as measured: five runs side by side on the same machine for
-# the same wall budget — hierarchical with full feedback and without (1 and 2 objects) and the flat baseline
-# (1 object) — then each policy alone on 200 held-out problems.
+# Issue 3's comparison on pick2d (inline runtime): the runs named in RUNS side by side on the same machine for the
+# same wall budget, then each policy alone on 200 held-out problems (two evaluations at a time).
+#   h1_full / h2_full   hierarchical, full feedback, 1 / 2 objects
+#   h1_none / h2_none   hierarchical, no feedback (behaviour cloning of the planner), 1 / 2 objects
+#   flat1 / flat2       the flat baseline, no feedback, 1 / 2 objects
+# The inline runtime is one process on one core: two runs side by side each have a core of this 2-core machine.
+#   RUNS="h1_full h2_full" MINUTES=60 OUT=out/cmp sweeps/pick2d_feedback.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-out/pick2d_feedback}
-MINUTES=${MINUTES:-50}
-train() {  # name, then overrides
-  local name=$1; shift
-  python run.py mode=train budget.minutes="$MINUTES" train.snapshot_every_s=900 hydra.run.dir="$OUT/$name" "$@" > "$OUT/$name.log" 2>&1
-}
+MINUTES=${MINUTES:-60}
+RUNS=${RUNS:-"h1_full h2_full"}
+declare -A OVERRIDES=(
+  [h1_full]="domain.n_objects=1 feedback=full policy=hierarchical"
+  [h2_full]="domain.n_objects=2 feedback=full policy=hierarchical"
+  [h1_none]="domain.n_objects=1 feedback=none policy=hierarchical"
+  [h2_none]="domain.n_objects=2 feedback=none policy=hierarchical"
+  [flat1]="domain.n_objects=1 feedback=none policy=flat"
+  [flat2]="domain.n_objects=2 feedback=none policy=flat"
+)
 mkdir -p "$OUT"
-train h1_full domain.n_objects=1 feedback=full policy=hierarchical &
-train h1_none domain.n_objects=1 feedback=none policy=hierarchical &
-train flat1 domain.n_objects=1 feedback=none policy=flat &
-train h2_full domain.n_objects=2 feedback=full policy=hierarchical &
-train h2_none domain.n_objects=2 feedback=none policy=hierarchical &
+for name in $RUNS; do
+  [[ -n "${OVERRIDES[$name]:-}" ]] || { echo "unknown run $name; known: ${!OVERRIDES[*]}" >&2; exit 2; }
+  # shellcheck disable=SC2086  # the overrides are words
+  python run.py mode=train budget.minutes="$MINUTES" train.snapshot_every_s=900 hydra.run.dir="$OUT/$name" \
+    ${OVERRIDES[$name]} > "$OUT/$name.log" 2>&1 &
+done
 wait
-evaluate() {  # run, objects
-  python run.py mode=eval domain.n_objects="$2" checkpoint="$OUT/$1" eval.problems=200 hydra.run.dir="$OUT/$1/eval" > "$OUT/$1_eval.log" 2>&1
-}
-evaluate h1_full 1 & evaluate h1_none 1 & wait
-evaluate flat1 1 & evaluate h2_full 2 & wait
-evaluate h2_none 2
+set -- $RUNS
+while (( $# )); do
+  for name in "${@:1:2}"; do
+    objects=${OVERRIDES[$name]#domain.n_objects=}; objects=${objects%% *}
+    python run.py mode=eval domain.n_objects="$objects" checkpoint="$OUT/$name" eval.problems=200 \
+      hydra.run.dir="$OUT/$name/eval" > "$OUT/${name}_eval.log" 2>&1 &
+  done
+  wait
+  shift $(( $# < 2 ? $# : 2 ))
+done

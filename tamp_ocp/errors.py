@@ -35,10 +35,10 @@ class PlanningFailed(TampOcpError):
 
     hint = "check that the goal is reachable from the initial state, or raise planner.timeout_s"
 
-    def __init__(self, message: str, *, status: str = "unsolvable", pddl: tuple[str, str] | None = None):
+    def __init__(self, message: str, *, status: str = "unsolvable", pddl: tuple[str, str] | None = None, hint: str | None = None):
         self.status = status
         self.pddl = pddl
-        super().__init__(message)
+        super().__init__(message, hint=hint)
 
 
 class InvalidPlan(TampOcpError):

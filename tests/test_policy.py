@@ -117,3 +117,28 @@ def test_planar_controls_are_predicted_in_the_robot_frame():
             u, u_local = call(world_net).numpy(), call(local_net).numpy()
         assert np.allclose(u[:, :2], np.einsum("bij,bj->bi", rotations, u_local[:, :2]), atol=1e-5)
         assert np.allclose(u[:, 2:], u_local[:, 2:]) and not np.allclose(u[:, :2], u_local[:, :2])
+
+
+def test_trainer_weighs_the_negative_term():
+    from tamp_ocp.data import Dataset
+    from tamp_ocp.workers import PolicyTrainer
+
+    def one_row(obs, labels):  # a dataset of one row: every sample is that row
+        d = Dataset("d", mix={"optimal": 1.0, "negative": 1.0})
+        d.extend(TensorDict({"observation": obs, **{h: v.view(1) for h, v in labels.items()}}, batch_size=[1]),
+                 "negative" if labels["action"] == 1 else "optimal")
+        return d
+
+    positive = {"action": torch.tensor(0), "object": torch.tensor(1), "target": torch.tensor(0)}
+    rejected = {"action": torch.tensor(1), "object": torch.tensor(0), "target": torch.tensor(3)}
+    obs, neg_obs = batch(1, seed=1), batch(1, seed=2)
+    trainers = {w: PolicyTrainer("task", SPEC, one_row(obs, positive), one_row(neg_obs, rejected), batch_size=4, negative_weight=w)
+                for w in (0.0, 0.3)}
+    trainers[0.3].net.load_state_dict(trainers[0.0].net.state_dict())
+    net, labels = trainers[0.0].net, {h: v.expand(4) for h, v in positive.items()}
+    pos_batch = TensorDict({"observation": obs.expand(4, -1), **labels}, batch_size=[4])
+    with torch.no_grad():
+        ce = task_loss(SPEC, net(pos_batch["observation"]), labels)
+        neg = negative_loss(SPEC, net(neg_obs), {h: v.view(1) for h, v in rejected.items()})
+        assert trainers[0.0].loss(pos_batch).item() == pytest.approx(ce.item(), rel=1e-6)
+        assert trainers[0.3].loss(pos_batch).item() == pytest.approx(ce.item() + 0.3 * neg.item(), rel=1e-5)

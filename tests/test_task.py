@@ -79,3 +79,37 @@ def test_bad_arguments_name_the_choices():
         FastDownwardPlanner(search="bfs")
     with pytest.raises(ConfigError, match="transfer"):
         DOMAIN.action("teleport")
+
+
+def test_action_elimination_drops_a_detour_and_keeps_what_the_goal_needs():
+    from tamp_ocp.task import eliminate_redundant_actions
+
+    problem = one_object_problem()
+    grasp, place = GroundAction("moveto_and_grasp", ("obj0",)), GroundAction("place_and_retreat", ("obj0", "targ2"))
+    detour = [grasp, GroundAction("transfer", ("obj0", "targ5")), GroundAction("transfer", ("obj0", "targ2")), place]
+    validate(problem, detour)
+    shortened = eliminate_redundant_actions(problem, detour)
+    assert shortened == [grasp, GroundAction("transfer", ("obj0", "targ2")), place]
+    assert eliminate_redundant_actions(problem, shortened) == shortened  # nothing left to drop
+
+
+def test_shortened_satisficing_plans_are_as_short_as_the_optimal_search():
+    # lama-first detours on this 2-object problem (7 actions); A* with h^max finds the optimum independently
+    from tamp_ocp.domains import make_domain
+
+    domain = make_domain("pick2d", n_objects=2)
+    sim = domain.make_sim()
+    problem = domain.task_problem(domain.reset(sim, domain.sample_problem(1)))
+    raw = FastDownwardPlanner(timeout_s=20, shorten=False).plan(problem)
+    shortened = FastDownwardPlanner(timeout_s=20).plan(problem)
+    optimal = FastDownwardPlanner(search="astar-hmax", timeout_s=20).plan(problem)
+    validate(problem, shortened)
+    assert len(shortened) == len(optimal) <= len(raw)
+    it = iter(raw)
+    assert all(a in it for a in shortened)  # a subsequence of the planner's plan
+
+
+def test_lmcut_on_conditional_effects_names_the_searches_that_work():
+    with pytest.raises(PlanningFailed, match="astar-hmax") as err:
+        FastDownwardPlanner(search="astar-lmcut", timeout_s=20).plan(one_object_problem())
+    assert err.value.status == "unsupported_problem"

@@ -33,7 +33,8 @@ class InlineRuntime:
                  seed: int = 0, train_steps: int = 20, batch_size: int = 128, p_new: float = 0.5,
                  checkpoint_every_s: float = 60.0, deviation_weight: float = 0.1, separate_motion_nets: bool = False,
                  snapshot_every_s: float | None = None, temperature: float = 1.0, eta: float = 0.5, rollout_max_steps: int = 300,
-                 random_task_feedback: bool = False, task_mix: dict[str, float] | None = None, rollout_every: int = 1):
+                 random_task_feedback: bool = False, task_mix: dict[str, float] | None = None, rollout_every: int = 1,
+                 negative_weight: float = 1.0):
         self.domain, self.out_dir = domain, Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.policy, self.feedback, self.train_steps, self.checkpoint_every_s = policy, feedback, train_steps, checkpoint_every_s
@@ -47,7 +48,8 @@ class InlineRuntime:
         self.sampler = ProblemSampler(domain, self.q_task, p_new=p_new, seed=seed)
         self.task_planner = TaskPlanner(domain, expert.planner, self.sampler, self.q_motion)
         if policy == "hierarchical":
-            self.trainers = {"task": PolicyTrainer("task", self.spec, self.d_task, self.d_neg, batch_size=batch_size, seed=seed),
+            self.trainers = {"task": PolicyTrainer("task", self.spec, self.d_task, self.d_neg, batch_size=batch_size, seed=seed,
+                                                   negative_weight=negative_weight),
                              "motion": PolicyTrainer("motion", self.spec, self.d_motion, batch_size=batch_size, separate=separate_motion_nets, seed=seed)}
         else:
             self.trainers = {"flat": PolicyTrainer("flat", self.spec, self.d_motion, batch_size=batch_size, seed=seed)}

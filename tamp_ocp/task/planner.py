@@ -1,7 +1,9 @@
 """Task-planner backends. :class:`FastDownwardPlanner` runs Fast Downward (the static build shipped by
 ``up-fast-downward``) through unified-planning on the PDDL export of a problem, with a time-out.
 
-Every plan is validated (:func:`~tamp_ocp.task.symbolic.validate`) before it is returned.
+Every plan is validated (:func:`~tamp_ocp.task.symbolic.validate`) before it is returned, and by default shortened
+by action elimination: lama-first's 2-object pick2d plans often detour (``transfer(obj0, targ2)`` then
+``transfer(obj0, targ1)``: 29 % of the transfer rows of a 50-minute D_task), which the task policy then imitates.
 """
 
 from __future__ import annotations
@@ -14,11 +16,12 @@ from dataclasses import dataclass
 
 from tamp_ocp.errors import ConfigError, PlanningFailed
 from tamp_ocp.task.pddl import to_pddl
-from tamp_ocp.task.symbolic import GroundAction, Plan, Problem, validate
+from tamp_ocp.task.symbolic import GroundAction, Plan, Problem, eliminate_redundant_actions, validate
 
 SEARCHES = {
     "lama-first": None,  # up-fast-downward's default satisficing configuration
-    "astar-lmcut": "astar(lmcut())",
+    "astar-hmax": "astar(hmax())",  # optimal; supports conditional effects (pick2d's grasp has them); slow past 3 objects
+    "astar-lmcut": "astar(lmcut())",  # optimal; no conditional effects
 }
 
 
@@ -34,10 +37,12 @@ def _working_directory(path: str):
 
 @dataclass
 class FastDownwardPlanner:
-    """``search``: one of SEARCHES; ``timeout_s``: wall-clock limit of one call."""
+    """``search``: one of SEARCHES; ``timeout_s``: wall-clock limit of one call; ``shorten``: drop redundant
+    actions from the plan (:func:`~tamp_ocp.task.symbolic.eliminate_redundant_actions`)."""
 
     search: str = "lama-first"
     timeout_s: float = 30.0
+    shorten: bool = True
 
     def __post_init__(self):
         if self.search not in SEARCHES:
@@ -56,19 +61,21 @@ class FastDownwardPlanner:
         domain_text, problem_text = to_pddl(problem)
         up_problem = PDDLReader().parse_problem_string(domain_text, problem_text)
         params = {} if SEARCHES[self.search] is None else {"fast_downward_search_config": SEARCHES[self.search]}
-        engine = "fast-downward" if self.search == "lama-first" else "fast-downward-opt"
         # Fast Downward's translator writes output.sas into the working directory: give every call its own,
         # or concurrent planners (tests, workers) read each other's tasks.
         with tempfile.TemporaryDirectory(prefix="tamp_ocp_fd_") as scratch, _working_directory(scratch):
-            with OneshotPlanner(name=engine, params=params) as planner:
+            with OneshotPlanner(name="fast-downward", params=params) as planner:
                 result = planner.solve(up_problem, timeout=self.timeout_s)
         self.last_time_s = time.perf_counter() - t0
         if result.status not in (S.SOLVED_SATISFICING, S.SOLVED_OPTIMALLY):
             status = {S.UNSOLVABLE_PROVEN: "unsolvable", S.UNSOLVABLE_INCOMPLETELY: "unsolvable", S.TIMEOUT: "timeout"}.get(result.status, result.status.name.lower())
-            raise PlanningFailed(f"Fast Downward found no plan for {problem.name}: {status}", status=status, pddl=(domain_text, problem_text))
+            hint = (f"planner.search={self.search} does not support this domain (e.g. its conditional effects): use lama-first or "
+                    "astar-hmax" if status == "unsupported_problem" else None)
+            raise PlanningFailed(f"Fast Downward found no plan for {problem.name}: {status}", status=status, pddl=(domain_text, problem_text),
+                                 hint=hint)
         plan = [GroundAction(a.action.name, tuple(str(p) for p in a.actual_parameters)) for a in result.plan.actions]
         validate(problem, plan)
-        return plan
+        return eliminate_redundant_actions(problem, plan) if self.shorten else plan
 
 
 PLANNERS = {"fast_downward": FastDownwardPlanner}

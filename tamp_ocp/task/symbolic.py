@@ -187,6 +187,25 @@ def validate(problem: Problem, plan: Plan) -> list[frozenset[Atom]]:
     return states
 
 
+def eliminate_redundant_actions(problem: Problem, plan: Plan) -> Plan:
+    """Greedy action elimination (Fink & Yang 1992): drop any action without which the plan stays valid, until
+    none can be dropped. A satisficing search can detour (``transfer(o, t')`` then ``transfer(o, t)``); the
+    policies imitate the plans, so a detour the planner takes in one state and not in a similar one is label noise."""
+    plan = list(plan)
+    dropped = True
+    while dropped:
+        dropped = False
+        for i in range(len(plan)):
+            shorter = plan[:i] + plan[i + 1:]
+            try:
+                validate(problem, shorter)
+            except InvalidPlan:
+                continue
+            plan, dropped = shorter, True
+            break
+    return plan
+
+
 def evaluate_state(domain: SymbolicDomain, objects: dict[str, str], state: Any, facts: Iterable[Atom] = ()) -> frozenset[Atom]:
     """The symbolic state of a continuous state: every ground atom of every testable predicate that holds,
     plus the discovered ``facts`` Θ."""

@@ -10,12 +10,15 @@ from tamp_ocp.policy import (AffineSelection, FlatPolicyNet, MotionPolicyNet, Po
 
 
 class PolicyTrainer:
-    """``kind``: 'task' (D_task, plus D_neg negatives), 'motion' (D_motion) or 'flat' (D_motion)."""
+    """``kind``: 'task' (D_task, plus D_neg negatives), 'motion' (D_motion) or 'flat' (D_motion).
+
+    ``negative_weight`` scales the D_neg term of the task loss against the cross-entropy on D_task."""
 
     def __init__(self, kind: str, spec: PolicySpec, dataset, negatives=None, lr: float = 2e-4, weight_decay: float = 1e-4,
-                 batch_size: int = 128, hidden=None, separate: bool = False, seed: int = 0):
+                 batch_size: int = 128, hidden=None, separate: bool = False, seed: int = 0, negative_weight: float = 1.0):
         torch.manual_seed(seed)
         self.kind, self.spec, self.dataset, self.negatives, self.batch_size = kind, spec, dataset, negatives, batch_size
+        self.negative_weight = negative_weight
         if kind == "task":
             self.net = TaskPolicyNet(spec, hidden or (96, 96))
         elif kind == "motion":
@@ -34,9 +37,10 @@ class PolicyTrainer:
         labels = {h: batch[h] for h in self.spec.heads}
         if self.kind == "task":
             loss = task_loss(self.spec, self.net(batch["observation"]), labels)
-            if self.negatives is not None and len(self.negatives):
+            if self.negatives is not None and self.negative_weight > 0 and len(self.negatives):
                 neg = self.negatives.sample(self.batch_size)
-                loss = loss + negative_loss(self.spec, self.net(neg["observation"]), {h: neg[h] for h in self.spec.heads})
+                rejected = {h: neg[h] for h in self.spec.heads}
+                loss = loss + self.negative_weight * negative_loss(self.spec, self.net(neg["observation"]), rejected)
             return loss
         if self.kind == "motion":
             params = self.stage1(batch["observation"], labels)
