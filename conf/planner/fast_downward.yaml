@@ -1,4 +1,4 @@
 name: fast_downward
-search: lama-first  # lama-first | astar-hmax (optimal, slow past 3 objects) | astar-lmcut (no conditional effects)
+search: lama-first  # lama-first | astar-hmax (optimal; timed out on 5 objects) | astar-lmcut (no conditional effects)
 shorten: true      # drop actions the plan stays valid without (lama-first detours on 2-object pick2d)
 timeout_s: 30

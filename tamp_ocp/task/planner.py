@@ -20,7 +20,7 @@ from tamp_ocp.task.symbolic import GroundAction, Plan, Problem, eliminate_redund
 
 SEARCHES = {
     "lama-first": None,  # up-fast-downward's default satisficing configuration
-    "astar-hmax": "astar(hmax())",  # optimal; supports conditional effects (pick2d's grasp has them); slow past 3 objects
+    "astar-hmax": "astar(hmax())",  # optimal, with conditional effects (pick2d's grasp); timed out (30 s) on 5 objects
     "astar-lmcut": "astar(lmcut())",  # optimal; no conditional effects
 }
 
