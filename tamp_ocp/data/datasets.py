@@ -73,10 +73,17 @@ class Dataset:
             shutil.rmtree(old)
         return target
 
-    def load(self, directory: str | Path) -> "Dataset":
+    def _saved_path(self, directory: str | Path) -> Path:
         target = Path(directory) / self.name
         if not target.exists() and target.with_name(f".{self.name}.old").exists():
             target = target.with_name(f".{self.name}.old")  # killed between the two renames of save()
+        return target
+
+    def is_saved_in(self, directory: str | Path) -> bool:
+        return self._saved_path(directory).exists()
+
+    def load(self, directory: str | Path) -> "Dataset":
+        target = self._saved_path(directory)
         if not target.exists():
             raise FileNotFoundError(f"no saved dataset {self.name} under {directory}")
         for src in sorted(p for p in target.iterdir() if p.is_dir()):

@@ -85,9 +85,8 @@ class InlineRuntime:
             d.save(self.out_dir / "datasets")
         state = {"iteration": self.iteration, "elapsed_s": self.elapsed_s, "policy": self.policy, "feedback": self.feedback,
                  "spec": asdict(self.spec), "stats": asdict(self.motion_planner.stats),
-                 "trainers": {k: {"net": t.net.state_dict(), "optimizer": t.optimizer.state_dict(), "version": t.version, "steps": t.steps}
-                              for k, t in self.trainers.items()},
-                 "q_task": list(self.q_task._heap), "sampler_rng": self.sampler.rng.bit_generator.state}
+                 "trainers": {k: t.state() for k, t in self.trainers.items()},
+                 "q_task": self.q_task.entries(), "sampler_rng": self.sampler.rng.bit_generator.state}
         buf = io.BytesIO()
         torch.save(state, buf)
         return atomic_write_bytes(self.out_dir / CHECKPOINT, buf.getvalue())
@@ -104,15 +103,13 @@ class InlineRuntime:
         run_dir = Path(run_dir)
         state = torch.load(run_dir / CHECKPOINT, weights_only=False)
         for d in (self.d_task, self.d_motion, self.d_neg):
-            if (run_dir / "datasets" / d.name).exists() or (run_dir / "datasets" / f".{d.name}.old").exists():
+            if d.is_saved_in(run_dir / "datasets"):
                 d.load(run_dir / "datasets")
         for k, t in self.trainers.items():
-            t.net.load_state_dict(state["trainers"][k]["net"])
-            t.optimizer.load_state_dict(state["trainers"][k]["optimizer"])
-            t.version, t.steps = state["trainers"][k]["version"], state["trainers"][k]["steps"]
+            t.load_state(state["trainers"][k])
         for key, value in state["stats"].items():
             setattr(self.motion_planner.stats, key, value)
-        self.q_task._heap = list(state["q_task"])
+        self.q_task.restore(state["q_task"])
         self.sampler.rng.bit_generator.state = state["sampler_rng"]
         self.iteration, self.elapsed_s = state["iteration"], state["elapsed_s"]
         self._broadcast()

@@ -42,11 +42,11 @@ class _QueueActor:
     def size(self):
         return len(self.q)
 
-    def items(self):
-        return list(self.q._heap)
+    def entries(self):
+        return self.q.entries()
 
-    def load(self, items):
-        self.q._heap = list(items)
+    def restore(self, entries):
+        self.q.restore(entries)
 
 
 class _DatasetActor:
@@ -71,7 +71,7 @@ class _DatasetActor:
 
     def load(self, directory):
         for d in self.sets.values():
-            if (Path(directory) / d.name).exists() or (Path(directory) / f".{d.name}.old").exists():
+            if d.is_saved_in(directory):
                 d.load(directory)
 
 
@@ -199,14 +199,10 @@ class _TrainerActor:
         return self.trainer.weights()
 
     def state(self):
-        t = self.trainer
-        return {"net": t.net.state_dict(), "optimizer": t.optimizer.state_dict(), "version": t.version, "steps": t.steps}
+        return self.trainer.state()
 
     def load_state(self, state):
-        t = self.trainer
-        t.net.load_state_dict(state["net"])
-        t.optimizer.load_state_dict(state["optimizer"])
-        t.version, t.steps = state["version"], state["steps"]
+        self.trainer.load_state(state)
 
 
 class RayRuntime:
@@ -295,7 +291,7 @@ class RayRuntime:
         ray.get(self.datasets.save.remote(str(self.out_dir / "datasets")))
         state = {"iteration": self.iteration, "elapsed_s": self.elapsed_s, "policy": self.policy, "feedback": self.feedback,
                  "spec": self.spec, "trainers": {k: ray.get(t.state.remote()) for k, t in self.trainers.items()},
-                 "q_task": ray.get(self.queues["Q_task"].items.remote())}
+                 "q_task": ray.get(self.queues["Q_task"].entries.remote())}
         buf = io.BytesIO()
         torch.save(state, buf)
         return atomic_write_bytes(self.out_dir / CHECKPOINT, buf.getvalue())
@@ -307,7 +303,7 @@ class RayRuntime:
         state = torch.load(run_dir / CHECKPOINT, weights_only=False)
         ray.get(self.datasets.load.remote(str(run_dir / "datasets")))
         ray.get([t.load_state.remote(state["trainers"][k]) for k, t in self.trainers.items()])
-        ray.get(self.queues["Q_task"].load.remote(state.get("q_task", [])))
+        ray.get(self.queues["Q_task"].restore.remote(state.get("q_task", [])))
         self.iteration, self.elapsed_s = state["iteration"], state["elapsed_s"]
 
     def shutdown(self) -> None:

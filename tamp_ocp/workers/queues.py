@@ -30,3 +30,12 @@ class PriorityQueue:
 
     def __len__(self) -> int:
         return len(self._heap)
+
+    def entries(self) -> list:
+        """Every queued (−priority, arrival, item), for a checkpoint."""
+        return list(self._heap)
+
+    def restore(self, entries) -> None:
+        """Replace the contents with ``entries()`` of a checkpoint."""
+        self._heap = list(entries)
+        heapq.heapify(self._heap)

@@ -61,6 +61,15 @@ class PolicyTrainer:
         self.version += 1
         return self.last_loss
 
+    def state(self) -> dict:
+        """Weights, optimiser state and counters, for a checkpoint."""
+        return {"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict(), "version": self.version, "steps": self.steps}
+
+    def load_state(self, state: dict) -> None:
+        self.net.load_state_dict(state["net"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.version, self.steps = state["version"], state["steps"]
+
     def weights(self) -> dict:
         return {k: v.detach().clone() for k, v in self.net.state_dict().items()}
 
