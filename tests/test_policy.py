@@ -8,8 +8,8 @@ from tensordict import TensorDict
 
 from tamp_ocp.domains import make_domain
 from tamp_ocp.domains.pick2d import observation_slices
-from tamp_ocp.policy import (AffineSelection, FlatPolicyNet, MotionPolicyNet, PolicySpec, TaskPolicyNet, flat_policy,
-                             hierarchical_policy, log_likelihood, motion_loss, negative_loss, task_loss)
+from tamp_ocp.policy import (AffineSelection, FlatPolicyNet, MotionPolicyNet, PolicySpec, TaskPolicyNet, choose, flat_policy,
+                             head_logits, hierarchical_policy, log_likelihood, motion_loss, negative_loss, task_loss)
 
 DOMAIN = make_domain("pick2d", n_objects=2)
 SPEC = PolicySpec(**DOMAIN.policy_spec())
@@ -37,11 +37,47 @@ def test_task_loss_sums_cross_entropy_over_used_heads():
     obs = batch(2)
     labels = {"action": torch.tensor([0, 1]), "object": torch.tensor([1, 0]), "target": torch.tensor([4, 2])}
     logits = net(obs)
-    ce = [torch.nn.functional.cross_entropy(lg, labels[h], reduction="none") for h, lg in zip(SPEC.heads, logits)]
+    # the target head has a row of 8 logits per object: the labelled object's row is the target distribution
+    rows = logits[2].reshape(2, 2, 8)[torch.arange(2), labels["object"]]
+    per_head = (logits[0], logits[1], rows)
+    ce = [torch.nn.functional.cross_entropy(lg, labels[h], reduction="none") for h, lg in zip(SPEC.heads, per_head)]
     # sample 0 is a grasp: its target head is masked out
     expected = ((ce[0][0] + ce[1][0]) + (ce[0][1] + ce[1][1] + ce[2][1])) / 2
     assert task_loss(SPEC, logits, labels).item() == pytest.approx(expected.item(), rel=1e-6)
     assert motion_loss(torch.ones(3, 4), torch.zeros(3, 4)).item() == pytest.approx(1.0)
+
+
+def test_target_head_is_read_at_the_row_of_the_chosen_object():
+    """Raw logits by hand: object 1 wins, its row prefers target 5, object 0's row target 2."""
+    assert SPEC.logit_sizes() == [3, 2, 16]
+    target_rows = torch.zeros(1, 2, 8)
+    target_rows[0, 0, 2], target_rows[0, 1, 5] = 30.0, 30.0
+    raw = (torch.tensor([[0.0, 3.0, 0.0]]), torch.tensor([[0.0, 3.0]]), target_rows.reshape(1, 16))
+    assert {h: int(v) for h, v in choose(SPEC, raw).items()} == {"action": 1, "object": 1, "target": 5}
+    picked = head_logits(SPEC, raw, {"action": torch.tensor([1]), "object": torch.tensor([0]), "target": torch.tensor([0])})
+    assert torch.equal(picked[2], target_rows[:, 0])
+    # sampled at temperature 1 from equal object logits: every target comes from its own object's row
+    flat = (raw[0].expand(200, 3), torch.zeros(200, 2), raw[2].expand(200, 16))
+    c = choose(SPEC, flat, temperature=1.0, generator=torch.Generator().manual_seed(0))
+    assert 50 < int(c["object"].sum()) < 150 and torch.equal(c["target"], torch.where(c["object"] == 1, 5, 2))
+    with pytest.raises(ValueError, match="conditioned"):
+        PolicySpec(**{**DOMAIN.policy_spec(), "conditioned": {"object": "target"}})
+
+
+def test_conditioned_target_head_learns_a_goal_per_object():
+    """One observation labelled (obj0, targ1) and (obj1, targ6): independent heads can only give each target 1/2;
+    the conditioned head learns both (teacher forcing on the labelled object)."""
+    torch.manual_seed(0)
+    obs = batch(1).expand(2, -1)
+    labels = {"action": torch.tensor([1, 1]), "object": torch.tensor([0, 1]), "target": torch.tensor([1, 6])}
+    net = TaskPolicyNet(SPEC)
+    opt = torch.optim.Adam(net.parameters(), lr=1e-2)
+    for _ in range(60):
+        opt.zero_grad()
+        task_loss(SPEC, net(obs), labels).backward()
+        opt.step()
+    p_target = head_logits(SPEC, net(obs), labels)[2].softmax(-1)
+    assert p_target[0, 1] > 0.9 and p_target[1, 6] > 0.9
 
 
 def test_negative_examples_lower_the_rejected_choice():

@@ -8,6 +8,7 @@ from tamp_ocp.domains import make_domain
 from tamp_ocp.envs import DomainEnv
 from tamp_ocp.policy import PolicySpec, TaskPolicyNet
 from tamp_ocp.workers import PriorityQueue, StructuredRollout, structured_step
+from tamp_ocp.workers.rollouts import recovery_indices
 
 GRASP, TRANSFER = (0, 0, 0), (1, 0, 3)
 
@@ -77,3 +78,26 @@ def test_a_failed_episode_pushes_the_state_of_its_last_action_transition():
     assert final[1] - problem.robot_q[1] > 1.0  # the robot did drive away
     items = [q_task.pop() for _ in range(len(q_task))]
     assert items and all(np.allclose(it.problem.robot_q[:3], problem.robot_q[:3], atol=1e-3) for it in items)
+
+
+def test_recovery_pushes_add_states_from_inside_the_failed_action():
+    """recovery_pushes=1: besides x_prev (the start, as above), the state halfway through the failed action, read
+    back from the episode the collector recorded."""
+    assert recovery_indices(0, 10, 1) == [4] and recovery_indices(3, 12, 2) == [6, 8] and recovery_indices(5, 7, 3) == []
+    domain = make_domain("pick2d", n_objects=1)
+    spec = PolicySpec(**domain.policy_spec())
+    torch.manual_seed(0)
+    problem = domain.sample_problem(5)
+    q_task, d_task, d_neg = PriorityQueue("Q_task"), Dataset("D_task"), Dataset("D_neg", mix={"negative": 1.0})
+    drive = lambda obs, labels: torch.tensor([[0.0, 2.0, 0.0, -1.0]]).expand(obs.shape[0], 4)  # noqa: E731
+    worker = StructuredRollout(domain, DomainEnv(domain, problems=[problem]), TaskPolicyNet(spec), drive, q_task, d_task, d_neg,
+                               temperature=0.5, max_steps=10, recovery_pushes=1)
+    try:
+        assert worker.step() is False
+    finally:
+        worker.shutdown()
+    items = [q_task.pop() for _ in range(len(q_task))]
+    moved = [it for it in items if not np.allclose(it.problem.robot_q[:3], problem.robot_q[:3], atol=1e-3)]
+    assert len(moved) == 1 and len(items) >= 2
+    assert np.allclose(moved[0].problem.robot_q, worker.last_episode["configuration"][4][:4].numpy(), atol=1e-5)
+    assert moved[0].problem.robot_q[1] - problem.robot_q[1] > 0.3  # it did come from the drive, not the start

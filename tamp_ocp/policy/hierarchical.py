@@ -1,7 +1,8 @@
 """Key-addressed policies (TensorDictModule) and the hierarchy as one TensorDictSequential a TorchRL collector
 can run.
 
-Keys: the task policy reads ``"observation"`` and writes ``("plan", "<head>_logits")``; the choice module
+Keys: the task policy reads ``"observation"`` and writes ``("plan", "<head>_logits")`` (raw: a conditioned head has a row per choice of
+its conditioning head, :mod:`tamp_ocp.policy.heads`); the choice module
 writes ``("plan", "<head>")`` (argmax, or a sample at temperature λ); stage 1 writes ``("plan", "params")``;
 stage 2 writes ``"action"`` (the controls, TorchRL's key).
 """
@@ -12,21 +13,21 @@ import torch
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
 
+from tamp_ocp.policy.heads import choose
 from tamp_ocp.policy.networks import AffineSelection, FlatPolicyNet, MotionPolicyNet, TaskPolicyNet
 from tamp_ocp.policy.spec import PolicySpec
 
 
 class Choose(nn.Module):
-    """Logits → indices: argmax when ``temperature`` is 0, else a sample from softmax(logits / temperature)."""
+    """Raw logits → indices, heads in order: argmax when ``temperature`` is 0, else a sample from
+    softmax(logits / temperature) (:func:`tamp_ocp.policy.heads.choose`)."""
 
-    def __init__(self, temperature: float = 0.0):
+    def __init__(self, spec: PolicySpec, temperature: float = 0.0):
         super().__init__()
-        self.temperature = temperature
+        self.spec, self.temperature = spec, temperature
 
     def forward(self, *logits: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        if self.temperature <= 0:
-            return tuple(lg.argmax(-1) for lg in logits)
-        return tuple(torch.distributions.Categorical(logits=lg / self.temperature).sample() for lg in logits)
+        return tuple(choose(self.spec, logits, self.temperature).values())
 
 
 class _Stage1(nn.Module):
@@ -43,7 +44,7 @@ def task_policy(spec: PolicySpec, net: TaskPolicyNet) -> TensorDictModule:
 
 
 def choice_module(spec: PolicySpec, temperature: float = 0.0) -> TensorDictModule:
-    return TensorDictModule(Choose(temperature), in_keys=[("plan", f"{h}_logits") for h in spec.heads],
+    return TensorDictModule(Choose(spec, temperature), in_keys=[("plan", f"{h}_logits") for h in spec.heads],
                             out_keys=[("plan", h) for h in spec.heads])
 
 

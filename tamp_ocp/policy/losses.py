@@ -6,6 +6,7 @@ from __future__ import annotations
 import torch
 from torch.nn import functional as F
 
+from tamp_ocp.policy.heads import head_logits
 from tamp_ocp.policy.spec import PolicySpec
 
 
@@ -19,19 +20,20 @@ def head_mask(spec: PolicySpec, action: torch.Tensor) -> dict[str, torch.Tensor]
 
 
 def task_loss(spec: PolicySpec, logits: tuple[torch.Tensor, ...], labels: dict[str, torch.Tensor]) -> torch.Tensor:
-    """Mean over the batch of Σ_heads mask · CE(logits_h, label_h)."""
+    """Mean over the batch of Σ_heads mask · CE(logits_h, label_h); ``logits`` are the network's raw outputs
+    (conditioned heads at the labelled row: teacher forcing)."""
     masks = head_mask(spec, labels["action"])
     total = 0.0
-    for (head, _), lg in zip(spec.heads.items(), logits):
+    for (head, _), lg in zip(spec.heads.items(), head_logits(spec, logits, labels)):
         total = total + masks[head] * F.cross_entropy(lg, labels[head].long(), reduction="none")
     return total.mean()
 
 
 def log_likelihood(spec: PolicySpec, logits: tuple[torch.Tensor, ...], labels: dict[str, torch.Tensor]) -> torch.Tensor:
-    """(B,) log-probability of the whole choice (product over the heads the action uses)."""
+    """(B,) log-probability of the whole choice (product over the heads the action uses), from raw logits."""
     masks = head_mask(spec, labels["action"])
     total = 0.0
-    for (head, _), lg in zip(spec.heads.items(), logits):
+    for (head, _), lg in zip(spec.heads.items(), head_logits(spec, logits, labels)):
         lp = torch.log_softmax(lg, -1).gather(-1, labels[head].long().unsqueeze(-1)).squeeze(-1)
         total = total + masks[head] * lp
     return total

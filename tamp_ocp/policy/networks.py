@@ -45,14 +45,15 @@ class _Scaled(nn.Module):
 
 
 class TaskPolicyNet(_Scaled):
-    """observation (B, obs_dim) → one logits tensor per head (B, n_choices)."""
+    """observation (B, obs_dim) → one raw logits tensor per head (B, spec.logit_sizes()[h]): n_choices, or one row
+    per choice of the conditioning head (:func:`tamp_ocp.policy.heads.head_logits` picks the row)."""
 
     def __init__(self, spec: PolicySpec, hidden: tuple[int, ...] = (96, 96)):
         super().__init__(spec)
-        self.body = mlp(spec.obs_dim, sum(spec.heads.values()), hidden)
+        self.body = mlp(spec.obs_dim, sum(spec.logit_sizes()), hidden)
 
     def forward(self, observation: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        return tuple(torch.split(self.body(observation / self.obs_scale), list(self.spec.heads.values()), dim=-1))
+        return tuple(torch.split(self.body(observation / self.obs_scale), self.spec.logit_sizes(), dim=-1))
 
 
 class AffineSelection(nn.Module):

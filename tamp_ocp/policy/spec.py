@@ -13,6 +13,9 @@ Frames: with ``heading_index`` set, the observation carries the robot's heading 
 networks predict the planar velocity (controls 0 and 1) in the robot frame; they return it rotated into the
 world axes the simulator takes (an exact rotation, no weights), so datasets and losses stay in the domain's
 controls. ``None`` (robosuite's joint velocities): the controls come out as predicted.
+
+Conditioned heads (``conditioned``): a head with one row of logits per choice of an earlier head, e.g. the
+target per object (:mod:`tamp_ocp.policy.heads`).
 """
 
 from __future__ import annotations
@@ -40,11 +43,20 @@ class PolicySpec:
     obs_scale: tuple[float, ...] | None = None  # (obs_dim,)
     param_scale: float = 1.0
     heading_index: int | None = None  # observation index of cos(yaw), sin(yaw) following
+    conditioned: dict[str, str] = field(default_factory=dict)  # head -> earlier head it has one row of logits per choice of
+
+    def logit_sizes(self) -> list[int]:
+        """Raw output size of each head: n_h, or n_h · n_cond for a head conditioned on head cond."""
+        return [n * self.heads[self.conditioned[h]] if h in self.conditioned else n for h, n in self.heads.items()]
 
     def __post_init__(self):
         self.selection = {a: tuple(t if isinstance(t, SelectionTerm) else SelectionTerm(**t) if isinstance(t, dict) else SelectionTerm(*t) for t in terms)
                           for a, terms in self.selection.items()}
         if next(iter(self.heads)) != "action" or self.heads["action"] != len(self.actions):
             raise ValueError("heads must start with 'action', sized like actions")
+        for head, cond in self.conditioned.items():
+            names = list(self.heads)
+            if head not in self.heads or cond not in self.heads or names.index(cond) >= names.index(head):
+                raise ValueError(f"conditioned[{head!r}] = {cond!r}: both must be heads, the second before the first (heads: {names})")
         if self.obs_scale is not None and len(self.obs_scale) != self.obs_dim:
             raise ValueError(f"obs_scale has {len(self.obs_scale)} entries, expected obs_dim = {self.obs_dim}")

@@ -34,7 +34,7 @@ class InlineRuntime:
                  checkpoint_every_s: float = 60.0, deviation_weight: float = 0.1, separate_motion_nets: bool = False,
                  snapshot_every_s: float | None = None, temperature: float = 1.0, eta: float = 0.5, rollout_max_steps: int = 300,
                  random_task_feedback: bool = False, task_mix: dict[str, float] | None = None, rollout_every: int = 1,
-                 negative_weight: float = 1.0):
+                 negative_weight: float = 1.0, recovery_pushes: int = 0):
         self.domain, self.out_dir = domain, Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.policy, self.feedback, self.train_steps, self.checkpoint_every_s = policy, feedback, train_steps, checkpoint_every_s
@@ -66,7 +66,7 @@ class InlineRuntime:
             motion = motion_controls(self.spec, self._rollout_motion_net)
             self.rollouts = StructuredRollout(domain, DomainEnv(domain, max_steps=rollout_max_steps, seed=seed + 7), self._rollout_task_net, motion,
                                               self.q_task, self.d_task, self.d_neg, temperature, eta, rollout_max_steps,
-                                              random_feedback=random_task_feedback, seed=seed)
+                                              random_feedback=random_task_feedback, recovery_pushes=recovery_pushes, seed=seed)
         self.iteration, self.elapsed_s = 0, 0.0
         self.snapshot_every_s = snapshot_every_s
         self.metrics_log = MetricsLog(self.out_dir)

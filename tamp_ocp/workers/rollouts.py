@@ -11,7 +11,10 @@ At every step the task policy proposes â (sampled at temperature λ). With a th
 Then u = π_motion(x | a). An episode that reaches the goal labels D_task (source ``rollout``); one that does
 not pushes x_prev, the state of its last action transition (the report's §1.3: π_motion failed to execute, so
 query from the last step where both policies were trusted; its Algorithm 4 listing pushes the final x instead,
-which hands the planner the policy's wreckage, e.g. an object shoved beside a finger). Pre/post-conditions are
+which hands the planner the policy's wreckage, e.g. an object shoved beside a finger). With ``recovery_pushes`` = k
+it also pushes k states evenly spaced inside that failed last action, after x_prev: states π_motion led itself
+into before the wreckage, from which the planner's solutions teach it to recover (DAgger-like; not in the
+report, 0 turns it off). Pre/post-conditions are
 read from the env's ``symbolic`` key. This structure is enforced in training only, never in evaluation. The same mistake on consecutive steps is pushed
 once, and at most ``max_pushes`` states per episode go to Q_task (a full Q_task refuses; refusals are counted).
 """
@@ -25,6 +28,7 @@ import torch
 from tensordict import TensorDict
 from torch import nn
 
+from tamp_ocp.policy import PolicySpec, choose
 from tamp_ocp.task import ground_literals
 from tamp_ocp.workers.planning import ProblemItem
 from tamp_ocp.workers.queues import PriorityQueue, QueueFull
@@ -59,6 +63,15 @@ def structured_step(current: tuple, propose, post_holds, pre_holds, max_resample
     return Decision(current)
 
 
+def recovery_indices(start: int, end: int, k: int) -> list[int]:
+    """k step indices evenly spaced strictly inside the failed action that began at ``start`` (x_prev) and ran to
+    the episode's last step ``end − 1`` (fewer when the action is too short)."""
+    if k <= 0 or end - 1 - start < 2:
+        return []
+    inside = np.linspace(start, end - 1, k + 2)[1:-1].round().astype(int)
+    return sorted({int(t) for t in inside if start < t < end - 1})
+
+
 class StructuredPolicy(nn.Module):
     """The rollout policy of Algorithm 4 as a callable on TensorDicts (so a TorchRL Collector can run it).
     Decisions, negatives and pushes of the current batch are kept in ``self.log`` for the worker to drain."""
@@ -68,14 +81,15 @@ class StructuredPolicy(nn.Module):
         self.domain, self.task_net, self.motion_policy = domain, task_net, motion_policy
         self.temperature, self.eta, self.max_resample = temperature, eta, max_resample
         self.index = {a: i for i, a in enumerate(atoms)}
-        self.heads = list(domain.policy_spec()["heads"])
+        self.task_spec = PolicySpec(**domain.policy_spec())  # not ``spec``: a TorchRL collector reads that as the policy's output spec
+        self.heads = list(self.task_spec.heads)
         self.generator = torch.Generator().manual_seed(seed)
-        self.current, self.x_prev, self._last_push = None, None, None
+        self.current, self.x_prev, self.x_prev_index, self._last_push = None, None, 0, None
         self.clear_log()
 
     def clear_log(self) -> None:
         """Empty what the steps since the last call decided (the worker drains it once per batch)."""
-        self.log = {"negatives": [], "push": [], "labels": [], "x_prev": []}
+        self.log = {"negatives": [], "push": [], "labels": [], "x_prev": [], "x_prev_index": []}
 
     def _holds(self, action: tuple, which: str, symbolic: torch.Tensor) -> bool:
         ga = self.domain.ground_action(dict(zip(self.heads, action)))
@@ -87,15 +101,16 @@ class StructuredPolicy(nn.Module):
         return True
 
     def _propose(self, obs: torch.Tensor, k: int) -> tuple:
-        logits = self.task_net(obs.unsqueeze(0))
         temp = max(self.temperature * self.eta**k, 1e-3)
-        return tuple(int(torch.multinomial(torch.softmax(lg[0] / temp, -1), 1, generator=self.generator)) for lg in logits)
+        return tuple(int(c[0]) for c in choose(self.task_spec, self.task_net(obs.unsqueeze(0)), temp, self.generator).values())
 
     def forward(self, td: TensorDict) -> TensorDict:
         obs, sym, conf = td["observation"], td["symbolic"], td["configuration"]
+        index = len(self.log["labels"])  # this step's row in the collector's batch
         with torch.no_grad():
             if int(td["step"]) == 0 or self.current is None:
                 self.current, self.x_prev, self._last_push = self._propose(obs, 0), conf.clone(), None
+                self.x_prev_index = index
             else:
                 d = structured_step(self.current, lambda k: self._propose(obs, k), lambda a: self._holds(a, "post", sym),
                                     lambda a: self._holds(a, "pre", sym), self.max_resample)
@@ -109,12 +124,13 @@ class StructuredPolicy(nn.Module):
                 if not d.push:
                     self._last_push = None
                 if "x" in d.push and d.action != self.current:
-                    self.x_prev = conf.clone()
+                    self.x_prev, self.x_prev_index = conf.clone(), index
                 self.current = d.action
             labels = {h: torch.tensor([v]) for h, v in zip(self.heads, self.current)}
             td["action"] = self.motion_policy(obs.unsqueeze(0), labels)[0].to(torch.float32)
         self.log["labels"].append(self.current)
         self.log["x_prev"].append(self.x_prev.clone())
+        self.log["x_prev_index"].append(self.x_prev_index)
         return td
 
 
@@ -122,7 +138,8 @@ class StructuredRollout:
     """Algorithm 4 as a worker: one episode per :meth:`step`, collected by a TorchRL ``Collector``."""
 
     def __init__(self, domain, env, task_net, motion_policy, q_task: PriorityQueue, d_task, d_neg, temperature: float = 1.0,
-                 eta: float = 0.5, max_steps: int = 300, random_feedback: bool = False, max_pushes: int = 4, seed: int = 0):
+                 eta: float = 0.5, max_steps: int = 300, random_feedback: bool = False, max_pushes: int = 4, recovery_pushes: int = 0,
+                 seed: int = 0):
         from torchrl.collectors import Collector
 
         self.domain, self.env, self.q_task, self.d_task, self.d_neg = domain, env, q_task, d_task, d_neg
@@ -132,7 +149,7 @@ class StructuredRollout:
         env.max_steps = max_steps
         self.collector = Collector(env, self.policy, frames_per_batch=max_steps, total_frames=-1, reset_at_each_iter=True)
         self._iterator = iter(self.collector)
-        self.max_pushes = max_pushes
+        self.max_pushes, self.recovery_pushes = max_pushes, recovery_pushes
         self.episodes = self.successes = self.refused_pushes = 0
         self.last_episode = None
 
@@ -177,6 +194,8 @@ class StructuredRollout:
                                           batch_size=[end]), "rollout")
         else:
             self._push(self.policy.log["x_prev"][end - 1], goal)
+            for t in recovery_indices(self.policy.log["x_prev_index"][end - 1], end, self.recovery_pushes):
+                self._push(episode["configuration"][t], goal)
         return success
 
     def shutdown(self) -> None:

@@ -120,8 +120,8 @@ class Pick2DDomain:
     ACTIONS = ("moveto_and_grasp", "transfer", "place_and_retreat")
 
     def policy_spec(self) -> dict:
-        """Plain-data description for :class:`tamp_ocp.policy.PolicySpec`: heads (action 3, object n, target 8),
-        which heads each action uses, stage 1 as affine selections of the observation, the scales of the
+        """Plain-data description for :class:`tamp_ocp.policy.PolicySpec`: heads (action 3, object n, target 8;
+        the target head has a row per object, so the target is read for the chosen object), which heads each action uses, stage 1 as affine selections of the observation, the scales of the
         observation and of the parameters (m), and where the heading is (planar controls in the robot frame)."""
         sl = observation_slices(self.n_objects)
         g_obj, g_targ = sl["grip_to_obj"].start, sl["grip_to_targ"].start
@@ -132,7 +132,7 @@ class Pick2DDomain:
                 "uses": {"moveto_and_grasp": ("object",), "transfer": ("object", "target"), "place_and_retreat": ("object", "target")},
                 "selection": {"moveto_and_grasp": to_object, "transfer": object_to_target, "place_and_retreat": object_to_target},
                 "obs_scale": observation_scale(self.n_objects).tolist(), "param_scale": DISPLACEMENT_SCALE,
-                "heading_index": sl["heading"].start}
+                "heading_index": sl["heading"].start, "conditioned": {"target": "object"}}
 
     def action_labels(self, action: str) -> dict[str, int]:
         """'transfer(obj1, targ4)' → {'action': 1, 'object': 1, 'target': 4} (unused heads get 0)."""
