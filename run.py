@@ -71,6 +71,7 @@ def main(cfg: DictConfig) -> None:
         problems = [domain.sample_problem(int(cfg.eval.seed_offset) + i) for i in range(int(cfg.eval.problems))]
         result = evaluate(domain, policy, problems, max_steps=int(cfg.eval.max_steps))
         result["checkpoint"] = str(path)
+        result["failed_seeds"] = [int(cfg.eval.seed_offset) + i for i in result.pop("failed")]  # to replay a failure
         write_json(out_dir / "eval.json", result)
         print(f"eval: success_rate={result['success_rate']:.3f} mean_distance={result['mean_object_target_distance']:.3f} "
               f"over {result['problems']} problems; wrote {out_dir / 'eval.json'}")

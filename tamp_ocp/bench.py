@@ -12,6 +12,10 @@ policy of each ``--checkpoints`` file (rollout + deviation cost) vs cold, side b
 
 ``policy``: hierarchical policy step latency at batch 1 on the CPU.
 
+``learn``: the learning loop for ``--minutes`` of wall time (config ``conf/`` with ``--set`` overrides, e.g.
+``feedback=full policy=flat``), then the policy alone on ``--problems`` held-out problems (seeds from
+``eval.seed_offset``), once per ``--objects`` count; the run directories stay under ``--run-dir``.
+
 ``ocp``: the OCPs met while solving the problems, each solved cold (the domain's initial guess) and
 warm-started from its solution perturbed by ``--noise`` (m, rad), side by side in one run: iterations and the
 wall-time ratio cold / warm.
@@ -179,6 +183,40 @@ def bench_accel(args) -> dict:
     return {"benchmark": "accel", "domain": args.domain, "solver": args.solver, "deviation_weight": args.deviation_weight, "points": points}
 
 
+def bench_learn(args) -> dict:
+    """Train for a fixed wall budget, then evaluate the checkpoint alone on held-out problems (one JSON)."""
+    from pathlib import Path
+
+    import torch
+    from hydra import compose, initialize_config_dir
+
+    from tamp_ocp.config import build_expert, build_runtime
+    from tamp_ocp.runtime import CHECKPOINT, evaluate, policy_from_checkpoint
+
+    conf_dir = Path(__file__).resolve().parents[1] / "conf"
+    runs = []
+    for n in args.objects:
+        overrides = [f"domain.name={args.domain}", f"domain.n_objects={n}", "mode=train", *args.set]
+        with initialize_config_dir(config_dir=str(conf_dir), version_base=None):
+            cfg = compose("config", overrides=overrides)
+        run_dir = Path(args.run_dir) / f"{args.domain}_{n}obj"
+        domain, expert = build_expert(cfg)
+        runtime = build_runtime(cfg, domain, expert, run_dir)
+        t0 = time.perf_counter()
+        final = runtime.run(budget_s=60.0 * args.minutes, max_iterations=args.iterations)
+        train_s = time.perf_counter() - t0
+        if cfg.runtime.name == "ray":
+            runtime.shutdown()
+        policy = policy_from_checkpoint(torch.load(run_dir / CHECKPOINT, weights_only=False))
+        seeds = [int(cfg.eval.seed_offset) + i for i in range(args.problems)]
+        result = evaluate(domain, policy, [domain.sample_problem(s) for s in seeds], max_steps=int(cfg.eval.max_steps))
+        result["failed_seeds"] = [seeds[i] for i in result.pop("failed")]
+        runs.append({"n_objects": n, "overrides": overrides, "run_dir": str(run_dir), "train_wall_s": train_s, "train": final, "eval": result})
+        print(f"{n} objects ({' '.join(args.set) or 'defaults'}): success {result['success_rate']:.1%} on {args.problems} held-out problems "
+              f"after {train_s / 60:.1f} min, {final.get('iteration')} iterations")
+    return {"benchmark": "learn", "domain": args.domain, "minutes": args.minutes, "runs": runs}
+
+
 def bench_policy(args) -> dict:
     """Hierarchical policy step latency at batch 1 on the CPU (median and p90 over ``--problems`` × 100 calls)."""
     import torch
@@ -206,7 +244,7 @@ def bench_policy(args) -> dict:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m tamp_ocp.bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("which", choices=["tamp", "ocp", "accel", "policy"])
+    parser.add_argument("which", choices=["tamp", "ocp", "accel", "policy", "learn"])
     parser.add_argument("--checkpoints", nargs="*", default=[], help="accel: policy checkpoints (points of training)")
     parser.add_argument("--deviation-weight", type=float, default=0.1)
     parser.add_argument("--domain", default="pick2d")
@@ -216,10 +254,14 @@ def main(argv=None):
     parser.add_argument("--seed-offset", type=int, default=100000)
     parser.add_argument("--planner-timeout", type=float, default=30.0)
     parser.add_argument("--noise", type=float, default=0.2)
+    parser.add_argument("--minutes", type=float, default=60.0, help="learn: wall-clock training budget per run")
+    parser.add_argument("--iterations", type=int, default=None, help="learn: or stop after this many iterations")
+    parser.add_argument("--set", nargs="*", default=[], help="learn: Hydra overrides, e.g. feedback=full policy=hierarchical")
+    parser.add_argument("--run-dir", default="out/bench_learn", help="learn: where the run directories go")
     parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
-    result = {"tamp": bench_tamp, "ocp": bench_ocp, "accel": bench_accel, "policy": bench_policy}[args.which](args)
+    result = {"tamp": bench_tamp, "ocp": bench_ocp, "accel": bench_accel, "policy": bench_policy, "learn": bench_learn}[args.which](args)
     result["wall_time_s"] = time.perf_counter() - t0
     out = args.out or f"bench_{args.which}.json"
     write_json(out, result)

@@ -29,6 +29,8 @@ def motion_policy_from_checkpoint(state: dict):
 
 
 def evaluate(domain, policy, problems, max_steps: int = 300) -> dict:
+    """Success rate, mean remaining object–target distance (m), mean steps, and the indices of the problems
+    that failed (``failed``), over one episode per problem."""
     env = DomainEnv(domain, max_steps=max_steps, problems=problems)
     successes, distances, steps = [], [], []
     with torch.no_grad():
@@ -38,4 +40,5 @@ def evaluate(domain, policy, problems, max_steps: int = 300) -> dict:
             distances.append(float(np.mean(domain.goal_distances(env.state))))
             steps.append(int(td.shape[0]))
     return {"success_rate": float(np.mean(successes)), "mean_object_target_distance": float(np.mean(distances)),
-            "mean_steps": float(np.mean(steps)), "problems": len(problems), "max_steps": max_steps}
+            "mean_steps": float(np.mean(steps)), "problems": len(problems), "max_steps": max_steps,
+            "failed": [i for i, ok in enumerate(successes) if not ok]}
