@@ -9,7 +9,7 @@ from tensordict import TensorDict
 from tamp_ocp.domains import make_domain
 from tamp_ocp.domains.pick2d import observation_slices
 from tamp_ocp.policy import (AffineSelection, FlatPolicyNet, MotionPolicyNet, PolicySpec, TaskPolicyNet, choose, flat_policy,
-                             head_logits, hierarchical_policy, log_likelihood, motion_loss, negative_loss, task_loss)
+                             head_logits, hierarchical_policy, log_likelihood, motion_loss, negative_loss, net_from_weights, task_loss)
 
 DOMAIN = make_domain("pick2d", n_objects=2)
 SPEC = PolicySpec(**DOMAIN.policy_spec())
@@ -178,3 +178,18 @@ def test_trainer_weighs_the_negative_term():
         neg = negative_loss(SPEC, net(neg_obs), {h: v.view(1) for h, v in rejected.items()})
         assert trainers[0.0].loss(pos_batch).item() == pytest.approx(ce.item(), rel=1e-6)
         assert trainers[0.3].loss(pos_batch).item() == pytest.approx(ce.item() + 0.3 * neg.item(), rel=1e-5)
+
+
+def test_networks_load_from_weights_of_any_width():
+    """A checkpoint trained with other hidden widths loads: the widths are read off the weights."""
+    obs = batch(3)
+    choices = {"action": torch.tensor([0, 1, 2]), "object": torch.tensor([1, 0, 1]), "target": torch.tensor([3, 5, 7])}
+    params = AffineSelection(SPEC)(obs, choices)
+    for separate in (False, True):
+        motion = MotionPolicyNet(SPEC, (32, 16, 8), separate=separate)
+        loaded = net_from_weights(SPEC, "motion", motion.state_dict())
+        assert len(loaded.nets) == len(motion.nets) and loaded.nets[0][2].out_features == 16
+        assert torch.equal(loaded(obs, choices["action"], params), motion(obs, choices["action"], params))
+    task, flat = TaskPolicyNet(SPEC, (128,)), FlatPolicyNet(SPEC, (40, 40))
+    assert all(torch.equal(a, b) for a, b in zip(net_from_weights(SPEC, "task", task.state_dict())(obs), task(obs)))
+    assert torch.equal(net_from_weights(SPEC, "flat", flat.state_dict())(obs), flat(obs))

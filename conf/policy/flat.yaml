@@ -1,2 +1,3 @@
 name: flat
 separate_motion_nets: null
+flat_hidden: [96, 96]

@@ -1,7 +1,7 @@
 """Goal-conditioned policies (torch + tensordict only): task policy, motion policy (stage 1 + stage 2), the flat
 baseline, their losses, and the hierarchy as one TensorDictSequential."""
 
-from tamp_ocp.policy.hierarchical import (Choose, choice_module, flat_policy, hierarchical_policy, motion_controls, motion_net_from_weights,
+from tamp_ocp.policy.hierarchical import (Choose, choice_module, flat_policy, hierarchical_policy, motion_controls, net_from_weights,
                                          motion_policy, task_policy)
 from tamp_ocp.policy.heads import choose, head_logits
 from tamp_ocp.policy.losses import head_mask, log_likelihood, motion_loss, negative_loss, task_loss
@@ -10,4 +10,4 @@ from tamp_ocp.policy.spec import PolicySpec, SelectionTerm
 
 __all__ = ["PolicySpec", "SelectionTerm", "TaskPolicyNet", "MotionPolicyNet", "FlatPolicyNet", "AffineSelection", "mlp",
            "task_loss", "negative_loss", "motion_loss", "log_likelihood", "head_mask", "head_logits", "choose", "Choose", "task_policy",
-           "choice_module", "motion_policy", "motion_controls", "motion_net_from_weights", "hierarchical_policy", "flat_policy"]
+           "choice_module", "motion_policy", "motion_controls", "net_from_weights", "hierarchical_policy", "flat_policy"]

@@ -62,9 +62,24 @@ def motion_controls(spec: PolicySpec, net: MotionPolicyNet):
     return lambda obs, labels: net(obs, labels["action"], stage1(obs, labels))
 
 
-def motion_net_from_weights(spec: PolicySpec, weights: dict) -> MotionPolicyNet:
-    """A MotionPolicyNet loaded with ``weights`` (one network per action if the weights hold several)."""
-    net = MotionPolicyNet(spec, separate=any(k.startswith("nets.1") for k in weights))
+def _hidden_of(weights: dict, prefix: str) -> tuple[int, ...]:
+    """Hidden widths of the MLP whose Linear weights are ``prefix.<i>.weight`` (outputs of all but the last)."""
+    layers = sorted((int(k[len(prefix) + 1:].split(".")[0]), v) for k, v in weights.items()
+                    if k.startswith(prefix + ".") and k.endswith(".weight"))
+    return tuple(int(v.shape[0]) for _, v in layers[:-1])
+
+
+def net_from_weights(spec: PolicySpec, kind: str, weights: dict):
+    """The network of ``kind`` ('task', 'motion' or 'flat') loaded with ``weights``; its hidden widths (and, for
+    motion, one network per action or one in all) are read off the weights, so any training config loads."""
+    if kind == "task":
+        net = TaskPolicyNet(spec, _hidden_of(weights, "body"))
+    elif kind == "motion":
+        net = MotionPolicyNet(spec, _hidden_of(weights, "nets.0"), separate=any(k.startswith("nets.1") for k in weights))
+    elif kind == "flat":
+        net = FlatPolicyNet(spec, _hidden_of(weights, "net"))
+    else:
+        raise ValueError(f"kind={kind!r}: one of 'task', 'motion', 'flat'")
     net.load_state_dict(weights)
     return net
 

@@ -6,26 +6,21 @@ import numpy as np
 import torch
 
 from tamp_ocp.envs import DomainEnv
-from tamp_ocp.policy import (FlatPolicyNet, PolicySpec, TaskPolicyNet, flat_policy, hierarchical_policy, motion_controls,
-                             motion_net_from_weights)
+from tamp_ocp.policy import PolicySpec, flat_policy, hierarchical_policy, motion_controls, net_from_weights
 
 
 def policy_from_checkpoint(state: dict):
     spec = PolicySpec(**state["spec"])
     tr = state["trainers"]
     if state["policy"] == "hierarchical":
-        task = TaskPolicyNet(spec)
-        task.load_state_dict(tr["task"]["net"])
-        return hierarchical_policy(spec, task, motion_net_from_weights(spec, tr["motion"]["net"]))
-    flat = FlatPolicyNet(spec)
-    flat.load_state_dict(tr["flat"]["net"])
-    return flat_policy(flat)
+        return hierarchical_policy(spec, net_from_weights(spec, "task", tr["task"]["net"]), net_from_weights(spec, "motion", tr["motion"]["net"]))
+    return flat_policy(net_from_weights(spec, "flat", tr["flat"]["net"]))
 
 
 def motion_policy_from_checkpoint(state: dict):
     """Callable (obs (B, d), labels) → controls, for the motion planner's policy rollouts."""
     spec = PolicySpec(**state["spec"])
-    return motion_controls(spec, motion_net_from_weights(spec, state["trainers"]["motion"]["net"]))
+    return motion_controls(spec, net_from_weights(spec, "motion", state["trainers"]["motion"]["net"]))
 
 
 def evaluate(domain, policy, problems, max_steps: int = 300) -> dict:

@@ -21,7 +21,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from tamp_ocp.data import Dataset
 from tamp_ocp.io import atomic_write_bytes
-from tamp_ocp.policy import PolicySpec, motion_controls, motion_net_from_weights
+from tamp_ocp.policy import PolicySpec, motion_controls, net_from_weights
 from tamp_ocp.runtime.metrics import MetricsLog
 from tamp_ocp.workers import MotionPlanner, PolicyTrainer, PriorityQueue, ProblemSampler, TaskPlanner
 
@@ -34,7 +34,9 @@ class InlineRuntime:
                  checkpoint_every_s: float = 60.0, deviation_weight: float = 0.1, separate_motion_nets: bool = False,
                  snapshot_every_s: float | None = None, temperature: float = 1.0, eta: float = 0.5, rollout_max_steps: int = 300,
                  random_task_feedback: bool = False, task_mix: dict[str, float] | None = None, rollout_every: int = 1,
-                 negative_weight: float = 1.0, recovery_pushes: int = 0):
+                 negative_weight: float = 1.0, recovery_pushes: int = 0, hidden: dict | None = None):
+        """``hidden``: {'task' | 'motion' | 'flat': hidden widths}; a network left out gets Appendix A's sizes."""
+        hidden = hidden or {}
         self.domain, self.out_dir = domain, Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.policy, self.feedback, self.train_steps, self.checkpoint_every_s = policy, feedback, train_steps, checkpoint_every_s
@@ -49,10 +51,11 @@ class InlineRuntime:
         self.task_planner = TaskPlanner(domain, expert.planner, self.sampler, self.q_motion)
         if policy == "hierarchical":
             self.trainers = {"task": PolicyTrainer("task", self.spec, self.d_task, self.d_neg, batch_size=batch_size, seed=seed,
-                                                   negative_weight=negative_weight),
-                             "motion": PolicyTrainer("motion", self.spec, self.d_motion, batch_size=batch_size, separate=separate_motion_nets, seed=seed)}
+                                                   negative_weight=negative_weight, hidden=hidden.get("task")),
+                             "motion": PolicyTrainer("motion", self.spec, self.d_motion, batch_size=batch_size, separate=separate_motion_nets, seed=seed,
+                                                     hidden=hidden.get("motion"))}
         else:
-            self.trainers = {"flat": PolicyTrainer("flat", self.spec, self.d_motion, batch_size=batch_size, seed=seed)}
+            self.trainers = {"flat": PolicyTrainer("flat", self.spec, self.d_motion, batch_size=batch_size, seed=seed, hidden=hidden.get("flat"))}
         use_policy = feedback in ("motion", "full") and policy == "hierarchical"
         self.motion_planner = MotionPlanner(domain, expert, self.q_motion, self.q_task, self.d_motion, self.d_task,
                                             use_policy=use_policy, deviation_weight=deviation_weight)
@@ -77,7 +80,7 @@ class InlineRuntime:
             self._rollout_task_net.load_state_dict(self.trainers["task"].weights())
             self._rollout_motion_net.load_state_dict(self.trainers["motion"].weights())
         if "motion" in self.trainers and self.motion_planner.use_policy and self.trainers["motion"].steps > 0:
-            self.motion_planner.motion_policy = motion_controls(self.spec, motion_net_from_weights(self.spec, self.trainers["motion"].weights()))
+            self.motion_planner.motion_policy = motion_controls(self.spec, net_from_weights(self.spec, "motion", self.trainers["motion"].weights()))
 
     # -- checkpoints -----------------------------------------------------------------------------------
     def checkpoint(self) -> Path:

@@ -122,10 +122,10 @@ class _PlannerActor:
                                         use_policy=use_policy, deviation_weight=deviation_weight)
 
     def set_motion_weights(self, weights):
-        from tamp_ocp.policy import PolicySpec, motion_controls, motion_net_from_weights
+        from tamp_ocp.policy import PolicySpec, motion_controls, net_from_weights
 
         spec = PolicySpec(**self.domain.policy_spec())
-        self.worker.motion_policy = motion_controls(spec, motion_net_from_weights(spec, weights))
+        self.worker.motion_policy = motion_controls(spec, net_from_weights(spec, "motion", weights))
 
     def run_for(self, seconds: float) -> dict:
         end = time.perf_counter() + seconds
@@ -151,13 +151,13 @@ class _RolloutActor:
         self.worker = None  # built with the first weights
 
     def set_weights(self, task_weights, motion_weights):
-        from tamp_ocp.policy import TaskPolicyNet, motion_controls, motion_net_from_weights
+        from tamp_ocp.policy import motion_controls, net_from_weights
 
         if self.worker is None:
             from tamp_ocp.envs import DomainEnv
             from tamp_ocp.workers import StructuredRollout
 
-            self.task_net, self.motion_net = TaskPolicyNet(self.spec), motion_net_from_weights(self.spec, motion_weights)
+            self.task_net, self.motion_net = net_from_weights(self.spec, "task", task_weights), net_from_weights(self.spec, "motion", motion_weights)
             env = DomainEnv(self.domain, max_steps=self.max_steps, seed=self.seed + 7)
             self.worker = StructuredRollout(self.domain, env, self.task_net, motion_controls(self.spec, self.motion_net), *self.sinks,
                                             self.temperature, self.eta, self.max_steps, random_feedback=self.random_feedback,
@@ -177,7 +177,8 @@ class _RolloutActor:
 
 
 class _TrainerActor:
-    def __init__(self, kind: str, spec: dict, datasets, batch_size: int, seed: int, separate: bool, negative_weight: float):
+    def __init__(self, kind: str, spec: dict, datasets, batch_size: int, seed: int, separate: bool, negative_weight: float,
+                 hidden: tuple[int, ...] | None = None):
         torch.set_num_threads(1)
         from tamp_ocp.policy import PolicySpec
         from tamp_ocp.workers import PolicyTrainer
@@ -185,7 +186,7 @@ class _TrainerActor:
         source = {"task": "D_task", "motion": "D_motion", "flat": "D_motion"}[kind]
         negatives = RemoteDataset(datasets, "D_neg") if kind == "task" else None
         self.trainer = PolicyTrainer(kind, PolicySpec(**spec), RemoteDataset(datasets, source), negatives, batch_size=batch_size,
-                                     separate=separate, seed=seed, negative_weight=negative_weight)
+                                     separate=separate, seed=seed, negative_weight=negative_weight, hidden=hidden)
 
     def run_for(self, seconds: float, steps_per_call: int) -> dict:
         end = time.perf_counter() + seconds
@@ -212,8 +213,10 @@ class RayRuntime:
                  round_s: float = 10.0, batch_size: int = 128, train_steps: int = 20, deviation_weight: float = 0.1,
                  separate_motion_nets: bool = False, p_new: float = 0.5, rollout_workers: int = 1, temperature: float = 1.0,
                  eta: float = 0.5, rollout_max_steps: int = 300, random_task_feedback: bool = False, negative_weight: float = 1.0,
-                 recovery_pushes: int = 0):
-        """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy."""
+                 recovery_pushes: int = 0, hidden: dict | None = None):
+        """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy.
+        ``hidden``: {'task' | 'motion' | 'flat': hidden widths} (Appendix A's sizes for a network left out)."""
+        hidden = hidden or {}
         if not ray.is_initialized():
             # Ray starts its workers at niceness 15: on a machine that also runs anything else the actors, which
             # are the whole job here, would starve (a worker import took 180 s instead of 16 s beside 5 busy jobs)
@@ -242,7 +245,7 @@ class RayRuntime:
                                 for i in range(motion_workers)]
         T = ray.remote(num_cpus=0)(_TrainerActor)  # trainers share the CPUs with the planners
         kinds = ("task", "motion") if policy == "hierarchical" else ("flat",)
-        self.trainers = {k: T.remote(k, spec, self.datasets, batch_size, seed, separate_motion_nets, negative_weight) for k in kinds}
+        self.trainers = {k: T.remote(k, spec, self.datasets, batch_size, seed, separate_motion_nets, negative_weight, hidden.get(k)) for k in kinds}
         self.use_policy = use_policy
         self.rollout_workers = []
         if rollout_workers:
