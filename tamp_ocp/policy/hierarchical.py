@@ -1,9 +1,9 @@
 """Key-addressed policies (TensorDictModule) and the hierarchy as one TensorDictSequential a TorchRL collector
 can run.
 
-Keys: the task policy reads ``"observation"`` and writes ``("plan", "<head>_logits")`` (raw: a conditioned head has a row per choice of
-its conditioning head, :mod:`tamp_ocp.policy.heads`); the choice module
-writes ``("plan", "<head>")`` (argmax, or a sample at temperature λ); stage 1 writes ``("plan", "params")``;
+Keys: the task policy reads ``"observation"`` and writes ``("plan", "<head>_logits")`` (raw: a conditioned head
+has a row per choice of its conditioning head, :mod:`tamp_ocp.policy.heads`); the choice module writes
+``("plan", "<head>")`` (argmax, or a sample at temperature λ), head by head; stage 1 writes ``("plan", "params")``;
 stage 2 writes ``"action"`` (the controls, TorchRL's key).
 """
 
