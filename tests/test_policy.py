@@ -9,7 +9,8 @@ from tensordict import TensorDict
 from tamp_ocp.domains import make_domain
 from tamp_ocp.domains.pick2d import observation_slices
 from tamp_ocp.policy import (AffineSelection, FlatPolicyNet, MotionPolicyNet, PolicySpec, TaskPolicyNet, choose, flat_policy,
-                             head_logits, hierarchical_policy, log_likelihood, motion_loss, negative_loss, net_from_weights, task_loss)
+                             culprit_heads, head_logits, hierarchical_policy, log_likelihood, motion_loss, negative_loss, net_from_weights,
+                             task_loss)
 
 DOMAIN = make_domain("pick2d", n_objects=2)
 SPEC = PolicySpec(**DOMAIN.policy_spec())
@@ -78,6 +79,32 @@ def test_conditioned_target_head_learns_a_goal_per_object():
         opt.step()
     p_target = head_logits(SPEC, net(obs), labels)[2].softmax(-1)
     assert p_target[0, 1] > 0.9 and p_target[1, 6] > 0.9
+
+
+def test_negatives_blame_the_heads_that_differ_from_the_action_followed():
+    def lab(a, o, t=0):
+        return {"action": a, "object": o, "target": t}
+    grasp0, transfer0_5 = lab(0, 0), lab(1, 0, 5)
+    assert culprit_heads(SPEC, grasp0, transfer0_5) == {"action": 1.0, "object": 0.0, "target": 0.0}  # switched too early
+    assert culprit_heads(SPEC, transfer0_5, lab(1, 0, 3)) == {"action": 0.0, "object": 0.0, "target": 1.0}  # changed target
+    assert culprit_heads(SPEC, grasp0, lab(0, 1)) == {"action": 0.0, "object": 1.0, "target": 0.0}
+    assert culprit_heads(SPEC, transfer0_5, transfer0_5) == {"action": 1.0, "object": 0.0, "target": 0.0}  # redundant
+
+
+def test_blamed_negatives_leave_the_unanchored_target_head_alone():
+    """Before a grasp finishes, D_task labels the grasp (target head masked) and D_neg rejects an early
+    transfer(obj0, targ5). Blamed on the action, the negative's gradient lowers the transfer logit and does not
+    reach the target logits at all; blamed on the whole choice it also lowers targ5 (what taught 1-object
+    policies to drive to stray targets)."""
+    raw = [torch.zeros(4, n, requires_grad=True) for n in SPEC.logit_sizes()]
+    rejected = {"action": torch.ones(4, dtype=torch.long), "object": torch.zeros(4, dtype=torch.long), "target": torch.full((4,), 5)}
+    blame = {h: torch.full((4,), v) for h, v in culprit_heads(SPEC, {"action": 0, "object": 0, "target": 0}, {"action": 1, "object": 0, "target": 5}).items()}
+    negative_loss(SPEC, tuple(raw), rejected, blame).backward()
+    assert (raw[0].grad[:, 1] > 0).all() and raw[1].grad.abs().max() == 0 and raw[2].grad.abs().max() == 0
+    for r in raw:
+        r.grad = None
+    negative_loss(SPEC, tuple(raw), rejected).backward()
+    assert (raw[2].grad.reshape(4, 2, 8)[:, 0, 5] > 0).all()  # descent lowers targ5 in obj0's row
 
 
 def test_negative_examples_lower_the_rejected_choice():

@@ -57,6 +57,10 @@ def test_one_episode_writes_negatives_and_pushes_problems():
     assert item.problem.objects.shape == (1, 2) and item.origin == "rollout"
     neg = d_neg.sample(4)
     assert neg["observation"].shape == (4, domain.observation_size)
+    # every negative blames at least one head, and the action head whenever it proposed another action than the
+    # grasp being followed (the policy that stands still never finishes its grasp)
+    blamed = torch.stack([neg[f"{h}_culprit"] for h in spec.heads], -1)
+    assert (blamed.sum(-1) >= 1).all() and (neg["action_culprit"][neg["action"] != 0] == 1).all()
 
 
 def test_a_failed_episode_pushes_the_state_of_its_last_action_transition():

@@ -28,7 +28,7 @@ import torch
 from tensordict import TensorDict
 from torch import nn
 
-from tamp_ocp.policy import PolicySpec, choose
+from tamp_ocp.policy import PolicySpec, choose, culprit_heads
 from tamp_ocp.task import ground_literals
 from tamp_ocp.workers.planning import ProblemItem
 from tamp_ocp.workers.queues import PriorityQueue, QueueFull
@@ -115,7 +115,8 @@ class StructuredPolicy(nn.Module):
                 d = structured_step(self.current, lambda k: self._propose(obs, k), lambda a: self._holds(a, "post", sym),
                                     lambda a: self._holds(a, "pre", sym), self.max_resample)
                 for neg in d.negatives:
-                    self.log["negatives"].append((obs.clone(), neg))
+                    blamed = culprit_heads(self.task_spec, dict(zip(self.heads, self.current)), dict(zip(self.heads, neg)))
+                    self.log["negatives"].append((obs.clone(), neg, blamed))
                 for which in d.push:
                     key = (which, self.current, d.action)
                     if key != self._last_push:  # the same mistake on consecutive steps is one problem, not many
@@ -183,8 +184,9 @@ class StructuredRollout:
         negs = self.policy.log["negatives"]
         if negs:
             heads = self.policy.heads
-            self.d_neg.extend(TensorDict({"observation": torch.stack([o for o, _ in negs]),
-                                          **{h: torch.tensor([a[i] for _, a in negs]) for i, h in enumerate(heads)}},
+            self.d_neg.extend(TensorDict({"observation": torch.stack([o for o, _, _ in negs]),
+                                          **{h: torch.tensor([a[i] for _, a, _ in negs]) for i, h in enumerate(heads)},
+                                          **{f"{h}_culprit": torch.tensor([c[h] for _, _, c in negs]) for h in heads}},
                                          batch_size=[len(negs)]), "negative")
         if success:
             self.successes += 1

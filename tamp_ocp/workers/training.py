@@ -40,7 +40,9 @@ class PolicyTrainer:
             if self.negatives is not None and self.negative_weight > 0 and len(self.negatives):
                 neg = self.negatives.sample(self.batch_size)
                 rejected = {h: neg[h] for h in self.spec.heads}
-                loss = loss + self.negative_weight * negative_loss(self.spec, self.net(neg["observation"]), rejected)
+                # rows written before negatives named their culprit heads blame the whole choice
+                culprit = {h: neg[f"{h}_culprit"] for h in self.spec.heads} if "action_culprit" in neg.keys() else None
+                loss = loss + self.negative_weight * negative_loss(self.spec, self.net(neg["observation"]), rejected, culprit)
             return loss
         if self.kind == "motion":
             params = self.stage1(batch["observation"], labels)
