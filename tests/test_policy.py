@@ -220,3 +220,16 @@ def test_networks_load_from_weights_of_any_width():
     task, flat = TaskPolicyNet(SPEC, (128,)), FlatPolicyNet(SPEC, (40, 40))
     assert all(torch.equal(a, b) for a, b in zip(net_from_weights(SPEC, "task", task.state_dict())(obs), task(obs)))
     assert torch.equal(net_from_weights(SPEC, "flat", flat.state_dict())(obs), flat(obs))
+
+
+def test_stage2_sees_fine_scaled_parameters_when_asked():
+    """param_fine_scale adds tanh(params / s) to stage 2's input: the same first layer as a hand-built input."""
+    import dataclasses
+
+    fine = dataclasses.replace(SPEC, param_fine_scale=0.5)
+    net = MotionPolicyNet(fine, (16,))
+    obs, action, params = batch(3), torch.tensor([0, 1, 2]), torch.tensor([[0.1, -0.2], [3.0, 0.0], [-0.4, 0.7]])
+    x = torch.cat([obs / torch.tensor(SPEC.obs_scale), torch.nn.functional.one_hot(action, 3).float(), params / SPEC.param_scale,
+                   torch.tanh(params / 0.5)], -1)
+    assert net.nets[0][0].in_features == x.shape[-1] == MotionPolicyNet(SPEC).nets[0][0].in_features + 2
+    assert torch.allclose(net(obs, action, params), net.to_world(obs, net.nets[0](x)), atol=1e-6)

@@ -86,12 +86,15 @@ class MotionPolicyNet(_Scaled):
         super().__init__(spec)
         self.separate = separate
         n_act = spec.heads["action"]
-        inp = spec.obs_dim + n_act + spec.param_dim
+        inp = spec.obs_dim + n_act + spec.param_dim * (2 if spec.param_fine_scale else 1)
         self.nets = nn.ModuleList([mlp(inp, spec.control_dim, hidden) for _ in range(n_act if separate else 1)])
 
     def forward(self, observation: torch.Tensor, action: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
         onehot = nn.functional.one_hot(action.long(), self.spec.heads["action"]).to(observation.dtype)
-        x = torch.cat([observation / self.obs_scale, onehot, params / self.spec.param_scale], dim=-1)
+        parts = [observation / self.obs_scale, onehot, params / self.spec.param_scale]
+        if self.spec.param_fine_scale:
+            parts.append(torch.tanh(params / self.spec.param_fine_scale))
+        x = torch.cat(parts, dim=-1)
         if not self.separate:
             return self.to_world(observation, self.nets[0](x))
         outs = torch.stack([net(x) for net in self.nets], dim=-2)  # (B, n_act, control_dim)

@@ -9,6 +9,9 @@ Scales: the networks see ``observation / obs_scale`` and ``params / param_scale`
 domain gives them in its units, ``None`` means 1. Controls stay in the domain's units, and so does the L2 loss:
 dividing the pick2d velocities by their limits (8 m/s) in the loss made the policies less precise.
 
+With ``param_fine_scale`` set, stage 2 also sees tanh(params / param_fine_scale): the last few decimetres of a
+transfer, where placing within an object's radius is decided, are then of order one too.
+
 Frames: with ``heading_index`` set, the observation carries the robot's heading (cos, sin) there, and the
 networks predict the planar velocity (controls 0 and 1) in the robot frame; they return it rotated into the
 world axes the simulator takes (an exact rotation, no weights), so datasets and losses stay in the domain's
@@ -43,6 +46,7 @@ class PolicySpec:
     obs_scale: tuple[float, ...] | None = None  # (obs_dim,)
     param_scale: float = 1.0
     heading_index: int | None = None  # observation index of cos(yaw), sin(yaw) following
+    param_fine_scale: float | None = None  # also give stage 2 tanh(params / this): resolution near zero (m)
     conditioned: dict[str, str] = field(default_factory=dict)  # head -> earlier head it has one row of logits per choice of
 
     def logit_sizes(self) -> list[int]:
