@@ -138,7 +138,8 @@ def test_action_labels_from_plan_text():
 
 def test_networks_see_the_observation_in_the_domain_scales():
     """The same weights see observation / obs_scale and params / param_scale (controls stay in domain units)."""
-    raw = PolicySpec(**{k: v for k, v in DOMAIN.policy_spec().items() if k not in ("obs_scale", "param_scale")})
+    raw = PolicySpec(**{k: v for k, v in DOMAIN.policy_spec().items() if k not in ("obs_scale", "param_scale", "param_fine_scale")})
+    spec = PolicySpec(**{**DOMAIN.policy_spec(), "param_fine_scale": None})  # the fine scale has a test of its own
     obs_scale = torch.tensor(SPEC.obs_scale)
     sl = observation_slices(2)
     assert obs_scale[sl["goal"]].eq(1).all() and obs_scale[sl["grip_to_obj"]].eq(5).all() and obs_scale[sl["lidar"]].eq(5).all()
@@ -147,7 +148,7 @@ def test_networks_see_the_observation_in_the_domain_scales():
     choices = {"action": torch.tensor([0, 1, 2]), "object": torch.tensor([1, 0, 1]), "target": torch.tensor([3, 5, 7])}
     params = AffineSelection(SPEC)(obs, choices)
     for separate in (False, True):
-        scaled, plain = MotionPolicyNet(SPEC, separate=separate), MotionPolicyNet(raw, separate=separate)
+        scaled, plain = MotionPolicyNet(spec, separate=separate), MotionPolicyNet(raw, separate=separate)
         plain.load_state_dict(scaled.state_dict())
         expected = plain(obs / obs_scale, choices["action"], params / SPEC.param_scale)
         assert torch.allclose(scaled(obs, choices["action"], params), expected, atol=1e-6)
@@ -226,10 +227,11 @@ def test_stage2_sees_fine_scaled_parameters_when_asked():
     """param_fine_scale adds tanh(params / s) to stage 2's input: the same first layer as a hand-built input."""
     import dataclasses
 
-    fine = dataclasses.replace(SPEC, param_fine_scale=0.5)
+    assert SPEC.param_fine_scale == 0.5  # pick2d's default
+    fine, coarse = SPEC, dataclasses.replace(SPEC, param_fine_scale=None)
     net = MotionPolicyNet(fine, (16,))
     obs, action, params = batch(3), torch.tensor([0, 1, 2]), torch.tensor([[0.1, -0.2], [3.0, 0.0], [-0.4, 0.7]])
     x = torch.cat([obs / torch.tensor(SPEC.obs_scale), torch.nn.functional.one_hot(action, 3).float(), params / SPEC.param_scale,
                    torch.tanh(params / 0.5)], -1)
-    assert net.nets[0][0].in_features == x.shape[-1] == MotionPolicyNet(SPEC).nets[0][0].in_features + 2
+    assert net.nets[0][0].in_features == x.shape[-1] == MotionPolicyNet(coarse).nets[0][0].in_features + 2
     assert torch.allclose(net(obs, action, params), net.to_world(obs, net.nets[0](x)), atol=1e-6)

@@ -37,6 +37,10 @@ def observation_slices(n_objects: int, lidar_rays: int = 39) -> dict[str, slice]
 SLICE_SCALES = {"goal": 1.0, "grip_to_obj": 5.0, "obj_to_targ": 5.0, "grip_to_targ": 5.0, "heading": 1.0, "gripper": 0.5,
                 "velocity": 4.0, "lidar": 5.0}
 DISPLACEMENT_SCALE = 5.0  # m: stage-1 parameters are displacements
+# m: stage 2 also sees tanh(params / 0.5), so the last decimetres of an approach or a transfer are of order one.
+# Offline, the same 119k-row 1-object D_motion, task net, 30k steps and 200 held-out problems: 0.99 success with
+# it, 0.955 without (the motion loss 0.029 against 0.051)
+FINE_DISPLACEMENT_SCALE = 0.5
 
 
 def observation_scale(n_objects: int, lidar_rays: int = 39) -> np.ndarray:
