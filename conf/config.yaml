@@ -31,6 +31,8 @@ train:
                             # the report ran 10 rollout workers beside 18 motion planners)
   task_mix: {optimal: 1.0, rollout: 1.0}   # D_task sampling weights per source (planner vs structured rollouts)
   negative_weight: 0.1      # weight of the D_neg term in the task loss (1.0 pulled 1-object success from 0.97 to 0.81)
+  negative_blame: choice    # choice: a negative lowers the whole rejected choice | culprit: only the heads where it
+                            # differs from the action followed (1 object: 96.5 % vs 97.0 %; 2 objects: 11.5 % vs 20.0 %)
   recovery_pushes: 1         # on a failed structured rollout, also push this many states from inside the failed action
                             # to Q_task (after x_prev: the planner then shows recovery from the policy's own states)
   snapshot_every_s: null    # also keep the policy weights every N s (snapshots/), for bench accel

@@ -235,3 +235,30 @@ def test_stage2_sees_fine_scaled_parameters_when_asked():
                    torch.tanh(params / 0.5)], -1)
     assert net.nets[0][0].in_features == x.shape[-1] == MotionPolicyNet(coarse).nets[0][0].in_features + 2
     assert torch.allclose(net(obs, action, params), net.to_world(obs, net.nets[0](x)), atol=1e-6)
+
+
+def test_trainer_blames_the_culprit_heads_when_asked():
+    """negative_blame='culprit' uses the D_neg row's <head>_culprit columns; 'choice' ignores them."""
+    from tamp_ocp.data import Dataset
+    from tamp_ocp.workers import PolicyTrainer
+
+    positive = {"action": torch.tensor([0]), "object": torch.tensor([1]), "target": torch.tensor([0])}
+    rejected = {"action": torch.tensor([1]), "object": torch.tensor([1]), "target": torch.tensor([3])}
+    blame = culprit_heads(SPEC, {h: int(v) for h, v in positive.items()}, {h: int(v) for h, v in rejected.items()})
+    obs, neg_obs = batch(1, seed=1), batch(1, seed=2)
+    d_task, d_neg = Dataset("D_task"), Dataset("D_neg", mix={"negative": 1.0})
+    d_task.extend(TensorDict({"observation": obs, **positive}, batch_size=[1]))
+    d_neg.extend(TensorDict({"observation": neg_obs, **rejected, **{f"{h}_culprit": torch.tensor([v]) for h, v in blame.items()}},
+                            batch_size=[1]), "negative")
+    trainers = {b: PolicyTrainer("task", SPEC, d_task, d_neg, batch_size=2, negative_weight=1.0, negative_blame=b) for b in ("choice", "culprit")}
+    trainers["culprit"].net.load_state_dict(trainers["choice"].net.state_dict())
+    net, pos = trainers["choice"].net, TensorDict({"observation": obs.expand(2, -1), **{h: v.expand(2) for h, v in positive.items()}}, batch_size=[2])
+    with torch.no_grad():
+        ce = task_loss(SPEC, net(pos["observation"]), {h: pos[h] for h in SPEC.heads})
+        whole = negative_loss(SPEC, net(neg_obs), rejected)
+        blamed = negative_loss(SPEC, net(neg_obs), rejected, {h: torch.tensor([v]) for h, v in blame.items()})
+        assert trainers["choice"].loss(pos).item() == pytest.approx((ce + whole).item(), rel=1e-5)
+        assert trainers["culprit"].loss(pos).item() == pytest.approx((ce + blamed).item(), rel=1e-5)
+    assert blamed.item() != pytest.approx(whole.item())
+    with pytest.raises(ValueError, match="negative_blame"):
+        PolicyTrainer("task", SPEC, d_task, d_neg, negative_blame="heads")

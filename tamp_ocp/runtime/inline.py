@@ -34,7 +34,7 @@ class InlineRuntime:
                  checkpoint_every_s: float = 60.0, deviation_weight: float = 0.1, separate_motion_nets: bool = False,
                  snapshot_every_s: float | None = None, temperature: float = 1.0, eta: float = 0.5, rollout_max_steps: int = 300,
                  random_task_feedback: bool = False, task_mix: dict[str, float] | None = None, rollout_every: int = 1,
-                 negative_weight: float = 1.0, recovery_pushes: int = 0, hidden: dict | None = None):
+                 negative_weight: float = 1.0, recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice"):
         """``hidden``: {'task' | 'motion' | 'flat': hidden widths}; a network left out gets Appendix A's sizes."""
         hidden = hidden or {}
         self.domain, self.out_dir = domain, Path(out_dir)
@@ -51,7 +51,7 @@ class InlineRuntime:
         self.task_planner = TaskPlanner(domain, expert.planner, self.sampler, self.q_motion)
         if policy == "hierarchical":
             self.trainers = {"task": PolicyTrainer("task", self.spec, self.d_task, self.d_neg, batch_size=batch_size, seed=seed,
-                                                   negative_weight=negative_weight, hidden=hidden.get("task")),
+                                                   negative_weight=negative_weight, negative_blame=negative_blame, hidden=hidden.get("task")),
                              "motion": PolicyTrainer("motion", self.spec, self.d_motion, batch_size=batch_size, separate=separate_motion_nets, seed=seed,
                                                      hidden=hidden.get("motion"))}
         else:

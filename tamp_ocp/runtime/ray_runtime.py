@@ -178,7 +178,7 @@ class _RolloutActor:
 
 class _TrainerActor:
     def __init__(self, kind: str, spec: dict, datasets, batch_size: int, seed: int, separate: bool, negative_weight: float,
-                 hidden: tuple[int, ...] | None = None):
+                 hidden: tuple[int, ...] | None = None, negative_blame: str = "choice"):
         torch.set_num_threads(1)
         from tamp_ocp.policy import PolicySpec
         from tamp_ocp.workers import PolicyTrainer
@@ -186,7 +186,8 @@ class _TrainerActor:
         source = {"task": "D_task", "motion": "D_motion", "flat": "D_motion"}[kind]
         negatives = RemoteDataset(datasets, "D_neg") if kind == "task" else None
         self.trainer = PolicyTrainer(kind, PolicySpec(**spec), RemoteDataset(datasets, source), negatives, batch_size=batch_size,
-                                     separate=separate, seed=seed, negative_weight=negative_weight, hidden=hidden)
+                                     separate=separate, seed=seed, negative_weight=negative_weight, hidden=hidden,
+                                     negative_blame=negative_blame)
 
     def run_for(self, seconds: float, steps_per_call: int) -> dict:
         end = time.perf_counter() + seconds
@@ -213,7 +214,7 @@ class RayRuntime:
                  round_s: float = 10.0, batch_size: int = 128, train_steps: int = 20, deviation_weight: float = 0.1,
                  separate_motion_nets: bool = False, p_new: float = 0.5, rollout_workers: int = 1, temperature: float = 1.0,
                  eta: float = 0.5, rollout_max_steps: int = 300, random_task_feedback: bool = False, negative_weight: float = 1.0,
-                 recovery_pushes: int = 0, hidden: dict | None = None):
+                 recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice"):
         """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy.
         ``hidden``: {'task' | 'motion' | 'flat': hidden widths} (Appendix A's sizes for a network left out)."""
         hidden = hidden or {}
@@ -245,7 +246,8 @@ class RayRuntime:
                                 for i in range(motion_workers)]
         T = ray.remote(num_cpus=0)(_TrainerActor)  # trainers share the CPUs with the planners
         kinds = ("task", "motion") if policy == "hierarchical" else ("flat",)
-        self.trainers = {k: T.remote(k, spec, self.datasets, batch_size, seed, separate_motion_nets, negative_weight, hidden.get(k)) for k in kinds}
+        self.trainers = {k: T.remote(k, spec, self.datasets, batch_size, seed, separate_motion_nets, negative_weight, hidden.get(k), negative_blame)
+                         for k in kinds}
         self.use_policy = use_policy
         self.rollout_workers = []
         if rollout_workers:
