@@ -77,7 +77,8 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
                           separate_motion_nets=separate, p_new=float(t["p_new"]), rollout_workers=int(r.get("rollout_workers", 1)),
                           temperature=float(t.get("temperature", 1.0)), eta=float(t.get("eta", 0.5)),
                           rollout_max_steps=int(t.get("rollout_max_steps", 300)), random_task_feedback=bool(cfg["feedback"].get("random", False)),
-                          negative_weight=float(t.get("negative_weight", 1.0)), recovery_pushes=int(t.get("recovery_pushes", 0)), hidden=hidden, negative_blame=str(t.get("negative_blame", "choice")))
+                          negative_weight=float(t.get("negative_weight", 1.0)), recovery_pushes=int(t.get("recovery_pushes", 0)),
+                          hidden=hidden, negative_blame=str(t.get("negative_blame", "choice")))
     torch.set_num_threads(int(cfg["runtime"].get("torch_threads", 1)))
     return InlineRuntime(domain, expert, out_dir, policy=cfg["policy"]["name"], feedback=cfg["feedback"]["name"], seed=int(cfg["seed"]),
                          train_steps=int(t["steps_per_iteration"]), batch_size=int(t["batch_size"]), p_new=float(t["p_new"]),

@@ -1,5 +1,5 @@
 """Losses of the report (Appendix A): task heads — cross-entropy summed over the heads an action uses; negative
-examples (D_neg) — lower the likelihood of the rejected choice, through the heads it is blamed on; motion — L2."""
+examples (D_neg) — lower the likelihood of the rejected choice (or of the heads it is blamed on); motion — L2."""
 
 from __future__ import annotations
 
@@ -48,7 +48,9 @@ def culprit_heads(spec: PolicySpec, current: dict[str, int], rejected: dict[str,
     followed, among the heads both actions use (the action head always counts); the same choice again (a
     redundant action) blames the action head. Blaming the whole choice let the loss lower it through a head
     nothing else anchors: before a grasp finishes, D_task's rows mask the target head, and rejected early
-    transfers taught it wrong targets (1-object pick2d: 5 of 7 failures drove to a stray target, nothing held)."""
+    transfers could teach it wrong targets (1-object pick2d: 5 of 7 failures drove to a stray target, nothing
+    held). Online it did not help (1 object 96.5 % against 97.0 %, 2 objects 11.5 % against 20.0 %, one run each),
+    so :class:`~tamp_ocp.workers.PolicyTrainer` uses it only with ``negative_blame='culprit'``."""
     used = lambda a: {"action", *spec.uses[spec.actions[int(a)]]}  # noqa: E731
     both = used(current["action"]) & used(rejected["action"])
     blamed = {h for h in spec.heads if h in both and int(current[h]) != int(rejected[h])} or {"action"}
