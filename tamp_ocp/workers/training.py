@@ -46,9 +46,12 @@ class PolicyTrainer:
             if self.negatives is not None and self.negative_weight > 0 and len(self.negatives):
                 neg = self.negatives.sample(self.batch_size)
                 rejected = {h: neg[h] for h in self.spec.heads}
-                # rows written before negatives named their culprit heads blame the whole choice
-                blamed = self.negative_blame == "culprit" and "action_culprit" in neg.keys()
-                culprit = {h: neg[f"{h}_culprit"] for h in self.spec.heads} if blamed else None
+                culprit = None
+                if self.negative_blame == "culprit" and "action_culprit" in neg.keys():
+                    culprit = {h: neg[f"{h}_culprit"] for h in self.spec.heads}
+                    # rows written before negatives named their culprits read back as all zeros: blame the whole choice
+                    unnamed = sum(culprit.values()) == 0
+                    culprit = {h: torch.where(unnamed, torch.ones_like(c), c) for h, c in culprit.items()}
                 loss = loss + self.negative_weight * negative_loss(self.spec, self.net(neg["observation"]), rejected, culprit)
             return loss
         if self.kind == "motion":
