@@ -162,8 +162,9 @@ class _RolloutActor:
             self.worker = StructuredRollout(self.domain, env, self.task_net, motion_controls(self.spec, self.motion_net), *self.sinks,
                                             self.temperature, self.eta, self.max_steps, random_feedback=self.random_feedback,
                                             recovery_pushes=self.recovery_pushes, seed=self.seed)
-        self.task_net.load_state_dict(task_weights)
-        self.motion_net.load_state_dict(motion_weights)
+        else:  # the first call built the networks from these weights
+            self.task_net.load_state_dict(task_weights)
+            self.motion_net.load_state_dict(motion_weights)
 
     def run_for(self, seconds: float) -> dict:
         end = time.perf_counter() + seconds
