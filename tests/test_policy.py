@@ -138,8 +138,9 @@ def test_action_labels_from_plan_text():
 
 def test_networks_see_the_observation_in_the_domain_scales():
     """The same weights see observation / obs_scale and params / param_scale (controls stay in domain units)."""
-    raw = PolicySpec(**{k: v for k, v in DOMAIN.policy_spec().items() if k not in ("obs_scale", "param_scale", "param_fine_scale")})
-    spec = PolicySpec(**{**DOMAIN.policy_spec(), "param_fine_scale": None})  # the fine scale has a test of its own
+    fine = ("param_fine_scale", "obs_fine_scale")  # the fine scales have tests of their own
+    raw = PolicySpec(**{k: v for k, v in DOMAIN.policy_spec().items() if k not in ("obs_scale", "param_scale") + fine})
+    spec = PolicySpec(**{**DOMAIN.policy_spec(), **dict.fromkeys(fine)})
     obs_scale = torch.tensor(SPEC.obs_scale)
     sl = observation_slices(2)
     assert obs_scale[sl["goal"]].eq(1).all() and obs_scale[sl["grip_to_obj"]].eq(5).all() and obs_scale[sl["lidar"]].eq(5).all()
@@ -152,10 +153,10 @@ def test_networks_see_the_observation_in_the_domain_scales():
         plain.load_state_dict(scaled.state_dict())
         expected = plain(obs / obs_scale, choices["action"], params / SPEC.param_scale)
         assert torch.allclose(scaled(obs, choices["action"], params), expected, atol=1e-6)
-    task, task_plain = TaskPolicyNet(SPEC), TaskPolicyNet(raw)
+    task, task_plain = TaskPolicyNet(spec), TaskPolicyNet(raw)
     task_plain.load_state_dict(task.state_dict())
     assert all(torch.allclose(a, b) for a, b in zip(task(obs), task_plain(obs / obs_scale)))
-    flat, flat_plain = FlatPolicyNet(SPEC), FlatPolicyNet(raw)
+    flat, flat_plain = FlatPolicyNet(spec), FlatPolicyNet(raw)
     flat_plain.load_state_dict(flat.state_dict())
     assert torch.allclose(flat(obs), flat_plain(obs / obs_scale), atol=1e-6)
     with pytest.raises(ValueError, match="obs_scale has 3 entries"):
@@ -235,6 +236,27 @@ def test_stage2_sees_fine_scaled_parameters_when_asked():
                    torch.tanh(params / 0.5)], -1)
     assert net.nets[0][0].in_features == x.shape[-1] == MotionPolicyNet(coarse).nets[0][0].in_features + 2
     assert torch.allclose(net(obs, action, params), net.to_world(obs, net.nets[0](x)), atol=1e-6)
+
+
+def test_task_net_sees_fine_scaled_displacements():
+    """obs_fine_scale appends tanh(obs_i / s_i) of pick2d's gripper→object and object→target entries to the task
+    net's input (the same first layer as a hand-built input), and to no other network's."""
+    import dataclasses
+
+    sl = observation_slices(2)
+    fine_index = [*range(sl["grip_to_obj"].start, sl["grip_to_obj"].stop), *range(sl["obj_to_targ"].start, sl["obj_to_targ"].stop)]
+    assert SPEC.fine_indices() == fine_index and {SPEC.obs_fine_scale[i] for i in fine_index} == {0.5}
+    assert SPEC.task_input_dim() == SPEC.obs_dim + 8
+    obs = batch(3)
+    x = torch.cat([obs / torch.tensor(SPEC.obs_scale), torch.tanh(obs[:, fine_index] / 0.5)], -1)
+    task = TaskPolicyNet(SPEC, (16,))
+    assert torch.allclose(torch.cat(task(obs), -1), task.body(x), atol=1e-6)
+    coarse = dataclasses.replace(SPEC, obs_fine_scale=None)
+    assert task.body[0].in_features == TaskPolicyNet(coarse).body[0].in_features + 8
+    assert MotionPolicyNet(SPEC).nets[0][0].in_features == MotionPolicyNet(coarse).nets[0][0].in_features
+    assert FlatPolicyNet(SPEC).net[0].in_features == FlatPolicyNet(coarse).net[0].in_features == SPEC.obs_dim
+    with pytest.raises(ValueError, match="obs_fine_scale has 2 entries"):
+        dataclasses.replace(SPEC, obs_fine_scale=(0.5, 0.5))
 
 
 def test_trainer_blames_the_culprit_heads_when_asked():

@@ -46,14 +46,25 @@ class _Scaled(nn.Module):
 
 class TaskPolicyNet(_Scaled):
     """observation (B, obs_dim) → one raw logits tensor per head (B, spec.logit_sizes()[h]): n_choices, or one row
-    per choice of the conditioning head (:func:`tamp_ocp.policy.heads.head_logits` picks the row)."""
+    per choice of the conditioning head (:func:`tamp_ocp.policy.heads.head_logits` picks the row). The body sees
+    observation / obs_scale, then tanh(entry / fine scale) of the spec's fine entries."""
 
     def __init__(self, spec: PolicySpec, hidden: tuple[int, ...] = (96, 96)):
         super().__init__(spec)
-        self.body = mlp(spec.obs_dim, sum(spec.logit_sizes()), hidden)
+        fine = spec.fine_indices()
+        self.register_buffer("fine_index", torch.as_tensor(fine, dtype=torch.long), persistent=False)
+        self.register_buffer("fine_scale", torch.as_tensor([spec.obs_fine_scale[i] for i in fine], dtype=torch.float32), persistent=False)
+        self.body = mlp(spec.task_input_dim(), sum(spec.logit_sizes()), hidden)
+
+    def inputs(self, observation: torch.Tensor) -> torch.Tensor:
+        """observation (B, obs_dim) → (B, spec.task_input_dim())."""
+        scaled = observation / self.obs_scale
+        if not len(self.fine_index):
+            return scaled
+        return torch.cat([scaled, torch.tanh(observation[..., self.fine_index] / self.fine_scale)], dim=-1)
 
     def forward(self, observation: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        return tuple(torch.split(self.body(observation / self.obs_scale), self.spec.logit_sizes(), dim=-1))
+        return tuple(torch.split(self.body(self.inputs(observation)), self.spec.logit_sizes(), dim=-1))
 
 
 class AffineSelection(nn.Module):

@@ -10,7 +10,9 @@ domain gives them in its units, ``None`` means 1. Controls stay in the domain's 
 dividing the pick2d velocities by their limits (8 m/s) in the loss made the policies less precise.
 
 With ``param_fine_scale`` set, stage 2 also sees tanh(params / param_fine_scale): the last few decimetres of a
-transfer, where placing within an object's radius is decided, are then of order one too.
+transfer, where placing within an object's radius is decided, are then of order one too. ``obs_fine_scale`` does
+the same for observation entries (0: none) in the task policy, which decides transfer → place in those decimetres
+(stage 2 did not gain from them on pick2d, offline).
 
 Frames: with ``heading_index`` set, the observation carries the robot's heading (cos, sin) there, and the
 networks predict the planar velocity (controls 0 and 1) in the robot frame; they return it rotated into the
@@ -47,6 +49,7 @@ class PolicySpec:
     param_scale: float = 1.0
     heading_index: int | None = None  # observation index of cos(yaw), sin(yaw) following
     param_fine_scale: float | None = None  # also give stage 2 tanh(params / this): resolution near zero (m)
+    obs_fine_scale: tuple[float, ...] | None = None  # (obs_dim,): also give the task net tanh(obs_i / this_i) where > 0
     conditioned: dict[str, str] = field(default_factory=dict)  # head -> earlier head it has one row of logits per choice of
 
     def logit_sizes(self) -> list[int]:
@@ -62,5 +65,15 @@ class PolicySpec:
             names = list(self.heads)
             if head not in self.heads or cond not in self.heads or names.index(cond) >= names.index(head):
                 raise ValueError(f"conditioned[{head!r}] = {cond!r}: both must be heads, the second before the first (heads: {names})")
-        if self.obs_scale is not None and len(self.obs_scale) != self.obs_dim:
-            raise ValueError(f"obs_scale has {len(self.obs_scale)} entries, expected obs_dim = {self.obs_dim}")
+        for name in ("obs_scale", "obs_fine_scale"):
+            value = getattr(self, name)
+            if value is not None and len(value) != self.obs_dim:
+                raise ValueError(f"{name} has {len(value)} entries, expected obs_dim = {self.obs_dim}")
+
+    def fine_indices(self) -> list[int]:
+        """Observation entries the task net also sees at their fine scale."""
+        return [i for i, s in enumerate(self.obs_fine_scale or ()) if s > 0]
+
+    def task_input_dim(self) -> int:
+        """Size of what the task net sees of one observation: obs_dim entries, then one per fine entry."""
+        return self.obs_dim + len(self.fine_indices())

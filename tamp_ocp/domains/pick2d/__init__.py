@@ -12,7 +12,7 @@ import numpy as np
 
 from tamp_ocp.domains.pick2d.actions import Pick2DOcpParams, build_ocp, controls, detour_inits, moving_knots
 from tamp_ocp.domains.pick2d.layout import MAX_OBJECTS, N_TARGETS, TARGETS, Pick2DLayout
-from tamp_ocp.domains.pick2d.observation import DISPLACEMENT_SCALE, FINE_DISPLACEMENT_SCALE, observation, observation_scale, observation_slices
+from tamp_ocp.domains.pick2d.observation import DISPLACEMENT_SCALE, FINE_DISPLACEMENT_SCALE, observation, observation_fine_scale, observation_scale, observation_slices
 from tamp_ocp.domains.pick2d.sampler import Pick2DProblem, check_n_objects, sample_problem
 from tamp_ocp.domains.pick2d.sim import Pick2DSim, Pick2DState, build_scene
 from tamp_ocp.domains.pick2d.symbolic import make_domain, obj_index, task_problem
@@ -132,7 +132,8 @@ class Pick2DDomain:
                 "uses": {"moveto_and_grasp": ("object",), "transfer": ("object", "target"), "place_and_retreat": ("object", "target")},
                 "selection": {"moveto_and_grasp": to_object, "transfer": object_to_target, "place_and_retreat": object_to_target},
                 "obs_scale": observation_scale(self.n_objects).tolist(), "param_scale": DISPLACEMENT_SCALE,
-                "heading_index": sl["heading"].start, "conditioned": {"target": "object"}, "param_fine_scale": FINE_DISPLACEMENT_SCALE}
+                "heading_index": sl["heading"].start, "conditioned": {"target": "object"}, "param_fine_scale": FINE_DISPLACEMENT_SCALE,
+                "obs_fine_scale": observation_fine_scale(self.n_objects).tolist()}
 
     def action_labels(self, action: str) -> dict[str, int]:
         """'transfer(obj1, targ4)' → {'action': 1, 'object': 1, 'target': 4} (unused heads get 0)."""

@@ -41,11 +41,22 @@ DISPLACEMENT_SCALE = 5.0  # m: stage-1 parameters are displacements
 # Offline, the same 119k-row 1-object D_motion, task net, 30k steps and 200 held-out problems: 0.99 success with
 # it, 0.955 without (the motion loss 0.029 against 0.051)
 FINE_DISPLACEMENT_SCALE = 0.5
+# slices the task net also sees as tanh(entry / FINE_DISPLACEMENT_SCALE) (PolicySpec.obs_fine_scale): where an
+# object sits relative to the grip and to its goal decides transfer → place and which object is done. Offline, a
+# 2-object run's D_task and D_neg, 30k steps, the same motion net, 200 held-out problems: 0.215 success against
+# 0.135 (1 object: 0.99 against 1.00). Stage 2 given them too: 0.18 against 0.32 on 60 problems
+FINE_SLICES = ("grip_to_obj", "obj_to_targ")
 
 
 def observation_scale(n_objects: int, lidar_rays: int = 39) -> np.ndarray:
     """(obs_dim,) scale of each observation entry (m, m/s, rad/s as the entry's units)."""
     return entry_scales(observation_slices(n_objects, lidar_rays), SLICE_SCALES)
+
+
+def observation_fine_scale(n_objects: int, lidar_rays: int = 39) -> np.ndarray:
+    """(obs_dim,) fine scale of each observation entry (m), 0 where the entry has none."""
+    return entry_scales(observation_slices(n_objects, lidar_rays), {name: FINE_DISPLACEMENT_SCALE if name in FINE_SLICES else 0.0
+                                                                    for name in SLICE_SCALES})
 
 
 def observation(state: Pick2DState) -> np.ndarray:
