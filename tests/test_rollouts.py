@@ -8,7 +8,7 @@ from tamp_ocp.domains import make_domain
 from tamp_ocp.envs import DomainEnv
 from tamp_ocp.policy import PolicySpec, TaskPolicyNet
 from tamp_ocp.workers import PriorityQueue, StructuredRollout, structured_step
-from tamp_ocp.workers.rollouts import recovery_indices
+from tamp_ocp.workers.rollouts import recovery_indices, relabel_redundant
 
 GRASP, TRANSFER = (0, 0, 0), (1, 0, 3)
 
@@ -31,7 +31,19 @@ def test_pre_not_met_resamples_with_negatives_until_it_holds():
 
 def test_redundant_action_is_a_negative():
     d = structured_step(GRASP, scripted(GRASP), post_holds=lambda a: True, pre_holds=lambda a: True)
-    assert d.action == GRASP and d.negatives == [GRASP] and d.push == ["x"]
+    assert d.action == GRASP and d.negatives == [GRASP] and d.push == ["x"] and d.redundant
+    moved_on = structured_step(GRASP, scripted(TRANSFER), post_holds=lambda a: True, pre_holds=lambda a: True)
+    assert moved_on.action == TRANSFER and not moved_on.redundant
+
+
+def test_redundant_steps_are_labelled_with_the_action_followed_next():
+    """A rollout that kept transferring after the object was over its target (steps 2, 3 redundant) labels those
+    steps place, as the planner's rows do; a redundant step with nothing after it keeps its label."""
+    PLACE = (2, 0, 3)
+    labels = [GRASP, TRANSFER, TRANSFER, TRANSFER, PLACE, PLACE]
+    redundant = [False, False, True, True, False, True]
+    assert relabel_redundant(labels, redundant) == [GRASP, TRANSFER, PLACE, PLACE, PLACE, PLACE]
+    assert relabel_redundant([GRASP, GRASP], [True, True]) == [GRASP, GRASP]
 
 
 def test_valid_continuation_changes_nothing():
@@ -53,6 +65,7 @@ def test_one_episode_writes_negatives_and_pushes_problems():
     finally:
         worker.shutdown()
     assert len(d_neg) > 0 and len(q_task) > 0 and len(d_task) == 0
+    assert len(worker.policy.log["redundant"]) == len(worker.policy.log["labels"]) and not any(worker.policy.log["redundant"])
     item = q_task.pop()
     assert item.problem.objects.shape == (1, 2) and item.origin == "rollout"
     neg = d_neg.sample(4)

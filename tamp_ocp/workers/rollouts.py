@@ -8,8 +8,11 @@ At every step the task policy proposes â (sampled at temperature λ). With a th
 - â ≠ a and a.post does not hold → â is rejected: a negative, and x_prev goes to Q_task;
 - â = a and a.post holds → a is redundant: a negative, and x goes to Q_task.
 
-Then u = π_motion(x | a). An episode that reaches the goal labels D_task (source ``rollout``); one that does
-not pushes x_prev, the state of its last action transition (the report's §1.3: π_motion failed to execute, so
+Then u = π_motion(x | a). An episode that reaches the goal labels D_task (source ``rollout``), each step with
+the action followed, except redundant steps: those get the action followed next, as the planner's rows label the
+steps at which an action's post-conditions already held (:func:`~tamp_ocp.workers.planning.task_rows`). Labelled
+with the finished action they contradicted their own negatives and taught the task policy to keep transferring
+an object it had already brought over its target. One that does not reach the goal pushes x_prev, the state of its last action transition (the report's §1.3: π_motion failed to execute, so
 query from the last step where both policies were trusted; its Algorithm 4 listing pushes the final x instead,
 which hands the planner the policy's wreckage, e.g. an object shoved beside a finger). With ``recovery_pushes`` = k
 it also pushes k states evenly spaced inside that failed last action, after x_prev: states π_motion led itself
@@ -41,6 +44,7 @@ class Decision:
     action: tuple
     negatives: list = field(default_factory=list)
     push: list = field(default_factory=list)  # "x" (current state) or "x_prev"
+    redundant: bool = False  # the action kept had already finished (its post-conditions held)
 
 
 def structured_step(current: tuple, propose, post_holds, pre_holds, max_resample: int = 5) -> Decision:
@@ -59,8 +63,20 @@ def structured_step(current: tuple, propose, post_holds, pre_holds, max_resample
     if proposed != current:
         return Decision(current, negatives=[proposed], push=["x_prev"])
     if post_holds(current):
-        return Decision(current, negatives=[current], push=["x"])
+        return Decision(current, negatives=[current], push=["x"], redundant=True)
     return Decision(current)
+
+
+def relabel_redundant(labels: list, redundant: list) -> list:
+    """Labels of an episode's steps (one action tuple per step) with every redundant step's label replaced by the
+    action the episode followed next (unchanged where it followed none)."""
+    out, following = list(labels), None
+    for t in range(len(labels) - 1, -1, -1):
+        if t + 1 < len(labels) and labels[t + 1] != labels[t]:
+            following = labels[t + 1]
+        if redundant[t] and following is not None:
+            out[t] = following
+    return out
 
 
 def recovery_indices(start: int, end: int, k: int) -> list[int]:
@@ -89,7 +105,7 @@ class StructuredPolicy(nn.Module):
 
     def clear_log(self) -> None:
         """Empty what the steps since the last call decided (the worker drains it once per batch)."""
-        self.log = {"negatives": [], "push": [], "labels": [], "x_prev": [], "x_prev_index": []}
+        self.log = {"negatives": [], "push": [], "labels": [], "redundant": [], "x_prev": [], "x_prev_index": []}
 
     def _holds(self, action: tuple, which: str, symbolic: torch.Tensor) -> bool:
         ga = self.domain.ground_action(dict(zip(self.heads, action)))
@@ -108,6 +124,7 @@ class StructuredPolicy(nn.Module):
         obs, sym, conf = td["observation"], td["symbolic"], td["configuration"]
         index = len(self.log["labels"])  # this step's row in the collector's batch
         with torch.no_grad():
+            redundant = False
             if int(td["step"]) == 0 or self.current is None:
                 self.current, self.x_prev, self._last_push = self._propose(obs, 0), conf.clone(), None
                 self.x_prev_index = index
@@ -126,10 +143,11 @@ class StructuredPolicy(nn.Module):
                     self._last_push = None
                 if "x" in d.push and d.action != self.current:
                     self.x_prev, self.x_prev_index = conf.clone(), index
-                self.current = d.action
+                self.current, redundant = d.action, d.redundant
             labels = {h: torch.tensor([v]) for h, v in zip(self.heads, self.current)}
             td["action"] = self.motion_policy(obs.unsqueeze(0), labels)[0].to(torch.float32)
         self.log["labels"].append(self.current)
+        self.log["redundant"].append(redundant)
         self.log["x_prev"].append(self.x_prev.clone())
         self.log["x_prev_index"].append(self.x_prev_index)
         return td
@@ -171,7 +189,7 @@ class StructuredRollout:
         goal = episode["goal"][0]
         success = bool(episode["next", "terminated"][-1])
         self.episodes += 1
-        labels = self.policy.log["labels"][:end]
+        labels = relabel_redundant(self.policy.log["labels"][:end], self.policy.log["redundant"][:end])
         pushes = self.policy.log["push"]
         if len(pushes) > self.max_pushes:  # keep an even spread over the episode
             pushes = [pushes[int(i)] for i in np.linspace(0, len(pushes) - 1, self.max_pushes)]
