@@ -8,18 +8,18 @@ At every step the task policy proposes â (sampled at temperature λ). With a th
 - â ≠ a and a.post does not hold → â is rejected: a negative, and x_prev goes to Q_task;
 - â = a and a.post holds → a is redundant: a negative, and x goes to Q_task.
 
-Then u = π_motion(x | a). An episode that reaches the goal labels D_task (source ``rollout``), each step with
-the action followed, except redundant steps: those get the action followed next, as the planner's rows label the
-steps at which an action's post-conditions already held (:func:`~tamp_ocp.workers.planning.task_rows`). Labelled
-with the finished action they contradicted their own negatives and taught the task policy to keep transferring
-an object it had already brought over its target. One that does not reach the goal pushes x_prev, the state of its last action transition (the report's §1.3: π_motion failed to execute, so
-query from the last step where both policies were trusted; its Algorithm 4 listing pushes the final x instead,
-which hands the planner the policy's wreckage, e.g. an object shoved beside a finger). With ``recovery_pushes`` = k
-it also pushes k states evenly spaced inside that failed last action, after x_prev: states π_motion led itself
-into before the wreckage, from which the planner's solutions teach it to recover (DAgger-like; not in the
-report, 0 turns it off). Pre/post-conditions are
-read from the env's ``symbolic`` key. This structure is enforced in training only, never in evaluation. The same mistake on consecutive steps is pushed
-once, and at most ``max_pushes`` states per episode go to Q_task (a full Q_task refuses; refusals are counted).
+Then u = π_motion(x | a). An episode that reaches the goal labels D_task (source ``rollout``), each step with the
+action followed, except redundant steps: those get the action followed next, as the planner's rows label the steps
+at which an action's post-conditions already held (:func:`~tamp_ocp.workers.planning.task_rows`); labelled with
+the finished action, they contradicted their own negatives. One that does not reach the goal pushes x_prev, the
+state of its last action transition (the report's §1.3: π_motion failed to execute, so query from the last step
+where both policies were trusted; its Algorithm 4 listing pushes the final x instead, which hands the planner the
+policy's wreckage, e.g. an object shoved beside a finger). With ``recovery_pushes`` = k it also pushes k states
+evenly spaced inside that failed last action, after x_prev: states π_motion led itself into before the wreckage,
+from which the planner's solutions teach it to recover (DAgger-like; not in the report, 0 turns it off).
+Pre/post-conditions are read from the env's ``symbolic`` key. This structure is enforced in training only, never
+in evaluation. The same mistake on consecutive steps is pushed once, and at most ``max_pushes`` states per episode
+go to Q_task (a full Q_task refuses; refusals are counted).
 """
 
 from __future__ import annotations
