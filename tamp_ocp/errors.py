@@ -30,6 +30,12 @@ class ConfigError(TampOcpError, ValueError):
         )
 
 
+class CheckpointMismatch(TampOcpError):
+    """A run to resume was trained with another policy spec than the code builds now (its weights do not fit)."""
+
+    hint = "resume it with the code it was trained with, or start a new run"
+
+
 class PlanningFailed(TampOcpError):
     """The task planner found no plan (unreachable goal, time-out, or planner error)."""
 

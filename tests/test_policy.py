@@ -284,3 +284,20 @@ def test_trainer_blames_the_culprit_heads_when_asked():
     assert blamed.item() != pytest.approx(whole.item())
     with pytest.raises(ValueError, match="negative_blame"):
         PolicyTrainer("task", SPEC, d_task, d_neg, negative_blame="heads")
+
+
+def test_spec_differences_name_what_a_checkpoint_was_trained_without():
+    """A checkpoint saved before obs_fine_scale existed differs from today's pick2d spec in that field alone; the
+    inline runtime's resume check names it, with the fix."""
+    import dataclasses
+
+    from tamp_ocp.errors import CheckpointMismatch
+    from tamp_ocp.policy import spec_differences
+    from tamp_ocp.runtime.inline import check_resumable
+
+    current = DOMAIN.policy_spec()
+    old = {k: v for k, v in dataclasses.asdict(SPEC).items() if k != "obs_fine_scale"}
+    assert spec_differences(current, current) == [] and spec_differences(dataclasses.asdict(SPEC), current) == []
+    assert spec_differences(old, current) == ["obs_fine_scale"]
+    with pytest.raises(CheckpointMismatch, match="obs_fine_scale differ.*fix: resume it with the code it was trained with"):
+        check_resumable("RUN", old, current)

@@ -25,7 +25,7 @@ target per object (:mod:`tamp_ocp.policy.heads`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 
 
 @dataclass(frozen=True)
@@ -77,3 +77,17 @@ class PolicySpec:
     def task_input_dim(self) -> int:
         """Size of what the task net sees of one observation: obs_dim entries, then one per fine entry."""
         return self.obs_dim + len(self.fine_indices())
+
+
+def spec_differences(saved: dict, current: dict) -> list[str]:
+    """Names of the PolicySpec fields in which two specs (as dicts, e.g. a checkpoint's and the domain's) differ;
+    a field the saved one lacks takes its default."""
+    def plain(value):  # tuples and lists compare alike
+        if isinstance(value, (list, tuple)):
+            return [plain(v) for v in value]
+        if isinstance(value, dict):
+            return {k: plain(v) for k, v in value.items()}
+        return value
+
+    a, b = asdict(PolicySpec(**saved)), asdict(PolicySpec(**current))
+    return [f.name for f in fields(PolicySpec) if plain(a[f.name]) != plain(b[f.name])]

@@ -21,7 +21,8 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from tamp_ocp.data import Dataset
 from tamp_ocp.io import atomic_write_bytes
-from tamp_ocp.policy import PolicySpec, motion_controls, net_from_weights
+from tamp_ocp.errors import CheckpointMismatch
+from tamp_ocp.policy import PolicySpec, motion_controls, net_from_weights, spec_differences
 from tamp_ocp.runtime.metrics import MetricsLog
 from tamp_ocp.workers import MotionPlanner, PolicyTrainer, PriorityQueue, ProblemSampler, TaskPlanner
 
@@ -105,6 +106,7 @@ class InlineRuntime:
     def resume(self, run_dir: str | Path) -> None:
         run_dir = Path(run_dir)
         state = torch.load(run_dir / CHECKPOINT, weights_only=False)
+        check_resumable(run_dir, state["spec"], asdict(self.spec))
         for d in (self.d_task, self.d_motion, self.d_neg):
             if d.is_saved_in(run_dir / "datasets"):
                 d.load(run_dir / "datasets")
@@ -164,3 +166,11 @@ class InlineRuntime:
         if self.rollouts is not None:
             self.rollouts.shutdown()
         return self.metrics()
+
+
+def check_resumable(run_dir, saved_spec: dict, spec: dict) -> None:
+    """Raise :class:`CheckpointMismatch` naming the fields when the run at ``run_dir`` was trained with another policy
+    spec than ``spec`` (its weights would not load, or would read other inputs)."""
+    differ = spec_differences(saved_spec, spec)
+    if differ:
+        raise CheckpointMismatch(f"{run_dir} was trained with another policy spec than this code builds: {', '.join(differ)} differ")

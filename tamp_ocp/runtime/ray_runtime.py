@@ -23,7 +23,7 @@ import torch
 
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.io import atomic_write_bytes
-from tamp_ocp.runtime.inline import CHECKPOINT
+from tamp_ocp.runtime.inline import CHECKPOINT, check_resumable
 from tamp_ocp.runtime.metrics import MetricsLog
 
 
@@ -309,6 +309,7 @@ class RayRuntime:
         round count and elapsed time. Rows written after the checkpoint's dataset save are lost, none before."""
         run_dir = Path(run_dir)
         state = torch.load(run_dir / CHECKPOINT, weights_only=False)
+        check_resumable(run_dir, state["spec"], self.spec)
         ray.get(self.datasets.load.remote(str(run_dir / "datasets")))
         ray.get([t.load_state.remote(state["trainers"][k]) for k, t in self.trainers.items()])
         ray.get(self.queues["Q_task"].restore.remote(state.get("q_task", [])))
