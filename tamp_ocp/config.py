@@ -66,26 +66,20 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
     separate = cfg["policy"].get("separate_motion_nets")
     separate = bool(getattr(domain, "separate_motion_nets", False) if separate is None else separate)
     hidden = {k: tuple(int(w) for w in cfg["policy"][f"{k}_hidden"]) for k in ("task", "motion", "flat") if cfg["policy"].get(f"{k}_hidden")}
+    # what both runtimes take from the same keys
+    common = dict(policy=cfg["policy"]["name"], feedback=cfg["feedback"]["name"], seed=int(cfg["seed"]), batch_size=int(t["batch_size"]),
+                  train_steps=int(t["steps_per_iteration"]), deviation_weight=float(t["deviation_weight"]), separate_motion_nets=separate,
+                  p_new=float(t["p_new"]), temperature=float(t.get("temperature", 1.0)), eta=float(t.get("eta", 0.5)),
+                  rollout_max_steps=int(t.get("rollout_max_steps", 300)), random_task_feedback=bool(cfg["feedback"].get("random", False)),
+                  negative_weight=float(t.get("negative_weight", 1.0)), recovery_pushes=int(t.get("recovery_pushes", 0)), hidden=hidden,
+                  negative_blame=str(t.get("negative_blame", "choice")))
     if cfg["runtime"]["name"] == "ray":
         from tamp_ocp.runtime.ray_runtime import RayRuntime
 
         r = cfg["runtime"]
-        return RayRuntime(functools.partial(build_expert, cfg), domain, out_dir, policy=cfg["policy"]["name"], feedback=cfg["feedback"]["name"], seed=int(cfg["seed"]),
-                          motion_workers=int(r["motion_workers"]), task_workers=int(r["task_workers"]), address=r.get("address"),
-                          num_cpus=r.get("num_cpus"), round_s=float(r["round_s"]), batch_size=int(t["batch_size"]),
-                          train_steps=int(t["steps_per_iteration"]), deviation_weight=float(t["deviation_weight"]),
-                          separate_motion_nets=separate, p_new=float(t["p_new"]), rollout_workers=int(r.get("rollout_workers", 1)),
-                          temperature=float(t.get("temperature", 1.0)), eta=float(t.get("eta", 0.5)),
-                          rollout_max_steps=int(t.get("rollout_max_steps", 300)), random_task_feedback=bool(cfg["feedback"].get("random", False)),
-                          negative_weight=float(t.get("negative_weight", 1.0)), recovery_pushes=int(t.get("recovery_pushes", 0)),
-                          hidden=hidden, negative_blame=str(t.get("negative_blame", "choice")))
+        return RayRuntime(functools.partial(build_expert, cfg), domain, out_dir, motion_workers=int(r["motion_workers"]),
+                          task_workers=int(r["task_workers"]), address=r.get("address"), num_cpus=r.get("num_cpus"),
+                          round_s=float(r["round_s"]), rollout_workers=int(r.get("rollout_workers", 1)), **common)
     torch.set_num_threads(int(cfg["runtime"].get("torch_threads", 1)))
-    return InlineRuntime(domain, expert, out_dir, policy=cfg["policy"]["name"], feedback=cfg["feedback"]["name"], seed=int(cfg["seed"]),
-                         train_steps=int(t["steps_per_iteration"]), batch_size=int(t["batch_size"]), p_new=float(t["p_new"]),
-                         checkpoint_every_s=float(t["checkpoint_every_s"]), deviation_weight=float(t["deviation_weight"]),
-                         separate_motion_nets=separate,
-                         snapshot_every_s=t.get("snapshot_every_s"), temperature=float(t.get("temperature", 1.0)),
-                         eta=float(t.get("eta", 0.5)), rollout_max_steps=int(t.get("rollout_max_steps", 300)),
-                         random_task_feedback=bool(cfg["feedback"].get("random", False)), task_mix=t.get("task_mix"),
-                         rollout_every=int(t.get("rollout_every", 1)), negative_weight=float(t.get("negative_weight", 1.0)),
-                         recovery_pushes=int(t.get("recovery_pushes", 0)), hidden=hidden, negative_blame=str(t.get("negative_blame", "choice")))
+    return InlineRuntime(domain, expert, out_dir, checkpoint_every_s=float(t["checkpoint_every_s"]), snapshot_every_s=t.get("snapshot_every_s"),
+                         task_mix=t.get("task_mix"), rollout_every=int(t.get("rollout_every", 1)), **common)
