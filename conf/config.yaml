@@ -20,6 +20,8 @@ budget:
   iterations: null  # or a number of round-robin iterations
 train:
   steps_per_iteration: 40   # gradient steps per trainer per iteration
+  task_steps_per_iteration: null   # inline: the task trainer's own count (null: steps_per_iteration); under Ray every
+                                   # trainer trains for the whole round
   batch_size: 128
   p_new: 0.5                # probability of a new problem rather than one from Q_task
   deviation_weight: 0.1     # weight of ||tau - tau_hat||_A^2 when feedback uses the motion policy

@@ -6,11 +6,13 @@
 #   flat1 / flat2       the flat baseline, no feedback, 1 / 2 objects
 # The inline runtime is one process on one core: two runs side by side each have a core of this 2-core machine.
 #   RUNS="h1_full h2_full" MINUTES=60 OUT=out/cmp sweeps/pick2d_feedback.sh
+# EXTRA adds overrides to every run, e.g. EXTRA="train.task_steps_per_iteration=120".
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-out/pick2d_feedback}
 MINUTES=${MINUTES:-60}
 RUNS=${RUNS:-"h1_full h2_full"}
+EXTRA=${EXTRA:-}
 declare -A OVERRIDES=(
   [h1_full]="domain.n_objects=1 feedback=full policy=hierarchical"
   [h2_full]="domain.n_objects=2 feedback=full policy=hierarchical"
@@ -24,7 +26,7 @@ for name in $RUNS; do
   [[ -n "${OVERRIDES[$name]:-}" ]] || { echo "unknown run $name; known: ${!OVERRIDES[*]}" >&2; exit 2; }
   # shellcheck disable=SC2086  # the overrides are words
   python run.py mode=train budget.minutes="$MINUTES" train.snapshot_every_s=900 hydra.run.dir="$OUT/$name" \
-    ${OVERRIDES[$name]} > "$OUT/$name.log" 2>&1 &
+    ${OVERRIDES[$name]} $EXTRA > "$OUT/$name.log" 2>&1 &
 done
 wait
 set -- $RUNS

@@ -82,4 +82,5 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
                           round_s=float(r["round_s"]), rollout_workers=int(r.get("rollout_workers", 1)), **common)
     torch.set_num_threads(int(cfg["runtime"].get("torch_threads", 1)))
     return InlineRuntime(domain, expert, out_dir, checkpoint_every_s=float(t["checkpoint_every_s"]), snapshot_every_s=t.get("snapshot_every_s"),
-                         task_mix=t.get("task_mix"), rollout_every=int(t.get("rollout_every", 1)), **common)
+                         task_mix=t.get("task_mix"), rollout_every=int(t.get("rollout_every", 1)),
+                         task_train_steps=None if t.get("task_steps_per_iteration") is None else int(t["task_steps_per_iteration"]), **common)

@@ -1,8 +1,8 @@
 """``runtime=inline``: every worker in one process, round-robin, reproducible for a seed.
 
 One iteration = TaskPlanner.step → MotionPlanner.step → (feedback task/full, every ``rollout_every`` iterations:
-StructuredRollout.step) → each PolicyTrainer takes ``train_steps`` gradient steps → planners and rollouts receive
-copies of the weights (as Ray would broadcast them).
+StructuredRollout.step) → each PolicyTrainer takes ``train_steps`` gradient steps (the task trainer
+``task_train_steps`` when given) → planners and rollouts receive copies of the weights (as Ray would broadcast them).
 Every ``checkpoint_every_s`` the datasets are saved, then ``checkpoint.pt`` is written atomically; a killed
 run resumes from it with ``resume=RUN_DIR`` and loses no dataset row written before that checkpoint.
 Metrics go to ``metrics.csv`` and TensorBoard (``tb/``).
@@ -35,8 +35,10 @@ class InlineRuntime:
                  checkpoint_every_s: float = 60.0, deviation_weight: float = 0.1, separate_motion_nets: bool = False,
                  snapshot_every_s: float | None = None, temperature: float = 1.0, eta: float = 0.5, rollout_max_steps: int = 300,
                  random_task_feedback: bool = False, task_mix: dict[str, float] | None = None, rollout_every: int = 1,
-                 negative_weight: float = 1.0, recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice"):
-        """``hidden``: {'task' | 'motion' | 'flat': hidden widths}; a network left out gets Appendix A's sizes."""
+                 negative_weight: float = 1.0, recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice",
+                 task_train_steps: int | None = None):
+        """``hidden``: {'task' | 'motion' | 'flat': hidden widths}; a network left out gets Appendix A's sizes.
+        ``task_train_steps``: gradient steps of the task trainer per iteration (None: ``train_steps``, as every trainer)."""
         hidden = hidden or {}
         self.domain, self.out_dir = domain, Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
@@ -44,6 +46,8 @@ class InlineRuntime:
         if rollout_every < 1:
             raise ValueError(f"rollout_every={rollout_every}: structured rollouts run every N ≥ 1 iterations")
         self.rollout_every = rollout_every
+        if task_train_steps is not None and task_train_steps < 1:
+            raise ValueError(f"task_train_steps={task_train_steps}: give N ≥ 1 gradient steps per iteration, or None for train_steps")
         self.spec = PolicySpec(**domain.policy_spec())
         self.q_task, self.q_motion = PriorityQueue("Q_task"), PriorityQueue("Q_motion")
         self.d_task = Dataset("D_task", mix=task_mix or {"optimal": 1.0, "rollout": 1.0}, seed=seed)
@@ -57,6 +61,7 @@ class InlineRuntime:
                                                      hidden=hidden.get("motion"))}
         else:
             self.trainers = {"flat": PolicyTrainer("flat", self.spec, self.d_motion, batch_size=batch_size, seed=seed, hidden=hidden.get("flat"))}
+        self.steps_per_iteration = {k: task_train_steps if k == "task" and task_train_steps else train_steps for k in self.trainers}
         use_policy = feedback in ("motion", "full") and policy == "hierarchical"
         self.motion_planner = MotionPlanner(domain, expert, self.q_motion, self.q_task, self.d_motion, self.d_task,
                                             use_policy=use_policy, deviation_weight=deviation_weight)
@@ -146,8 +151,8 @@ class InlineRuntime:
                 self.motion_planner.step()
                 if self.rollouts is not None and len(self.d_motion) and len(self.d_task) and self.iteration % self.rollout_every == 0:
                     self.rollouts.step()
-                for t in self.trainers.values():
-                    t.step(self.train_steps)
+                for k, t in self.trainers.items():
+                    t.step(self.steps_per_iteration[k])
                 self._broadcast()
                 self.iteration += 1
                 row = self.metrics()
