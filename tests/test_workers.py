@@ -54,8 +54,9 @@ class NearProblems:
 def test_one_inline_iteration_writes_datasets_and_trains(feedback, tmp_path):
     domain = make_domain("pick2d", n_objects=1, horizons=HORIZONS)
     domain.sample_problem = NearProblems(domain)
+    task_steps = 5 if feedback == "none" else None  # the task trainer's own count, on one of the three
     rt = InlineRuntime(domain, TampExpert(domain, FastDownwardPlanner(timeout_s=20)), tmp_path, feedback=feedback, train_steps=3, batch_size=16,
-                       p_new=1.0, rollout_max_steps=20)
+                       p_new=1.0, rollout_max_steps=20, task_train_steps=task_steps)
     before = {k: [p.detach().clone() for p in t.net.parameters()] for k, t in rt.trainers.items()}
     metrics = rt.run(max_iterations=2, progress=False)
     assert metrics["plans_done"] == 2 and metrics["D_motion"] > 0 and metrics["D_task"] >= metrics["D_motion"]
@@ -65,7 +66,7 @@ def test_one_inline_iteration_writes_datasets_and_trains(feedback, tmp_path):
     if feedback == "full":  # the untrained task policy's mistakes became negatives and new problems
         assert metrics["rollouts"] == 2 and metrics["D_neg"] > 0 and (metrics["Q_task"] > 0 or rt.task_planner.plans > 2)
     for k, t in rt.trainers.items():
-        assert t.steps == 6 and any(not torch.equal(a, b) for a, b in zip(before[k], t.net.parameters()))
+        assert t.steps == (10 if k == "task" and task_steps else 6) and any(not torch.equal(a, b) for a, b in zip(before[k], t.net.parameters()))
     assert (tmp_path / "checkpoint.pt").exists() and (tmp_path / "datasets" / "D_motion").exists()
     assert (tmp_path / "metrics.csv").read_text().count("\n") == 3  # header + 2 iterations
 
