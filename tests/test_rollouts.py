@@ -8,7 +8,7 @@ from tamp_ocp.domains import make_domain
 from tamp_ocp.envs import DomainEnv
 from tamp_ocp.policy import PolicySpec, TaskPolicyNet
 from tamp_ocp.workers import PriorityQueue, StructuredRollout, structured_step
-from tamp_ocp.workers.rollouts import recovery_indices, relabel_redundant, shortcut_loops
+from tamp_ocp.workers.rollouts import recovery_indices, relabel_redundant
 
 GRASP, TRANSFER = (0, 0, 0), (1, 0, 3)
 
@@ -44,21 +44,6 @@ def test_redundant_steps_are_labelled_with_the_action_followed_next():
     redundant = [False, False, True, True, False, True]
     assert relabel_redundant(labels, redundant) == [GRASP, TRANSFER, PLACE, PLACE, PLACE, PLACE]
     assert relabel_redundant([GRASP, GRASP], [True, True]) == [GRASP, GRASP]
-
-
-def test_a_detour_back_to_a_symbolic_state_is_cut_from_a_successful_episode():
-    """Object 0 placed (state A), grasped again (B, C) and placed again (A), then object 1 grasped (D): the detour's
-    steps are dropped and the first visit of A is labelled with the grasp of object 1 followed from A at last."""
-    G0, P0, G1, T0 = (0, 0, 0), (2, 0, 3), (0, 1, 0), (1, 0, 3)
-    states = ["A", "A", "B", "C", "A", "A", "D"]
-    labels = [G0, G0, T0, P0, G1, G1, (1, 1, 5)]
-    out, keep = shortcut_loops(labels, states)
-    assert keep == [True, True, False, False, True, True, True]
-    assert out[:2] == [G1, G1] and out[4:] == labels[4:]
-    no_loop = ["A", "B", "B", "C"]  # nothing visited twice: unchanged
-    assert shortcut_loops(labels[:4], no_loop) == (labels[:4], [True] * 4)
-    out, keep = shortcut_loops(list("abcde"), ["A", "B", "A", "B", "C"])  # overlapping loops: A…A, then B…B
-    assert keep == [True, False, True, True, True] and [a for a, k in zip(out, keep) if k] == ["c", "c", "d", "e"]
 
 
 def test_valid_continuation_changes_nothing():

@@ -11,10 +11,7 @@ At every step the task policy proposes â (sampled at temperature λ). With a th
 Then u = π_motion(x | a). An episode that reaches the goal labels D_task (source ``rollout``), each step with the
 action followed, except redundant steps: those get the action followed next, as the planner's rows label the steps
 at which an action's post-conditions already held (:func:`~tamp_ocp.workers.planning.task_rows`); labelled with
-the finished action, they contradicted their own negatives. Its detours are cut first (:func:`shortcut_loops`):
-successful 2-object episodes often placed an object, grasped it again and placed it again. Beside an object just
-placed (within 0.3 m of its target, the gripper within 0.5 m) one run's rollout rows labelled grasp(that object)
-1805 times and grasp(the other object) 209 times; the planner's rows, 4 and 1458. One that does not reach the goal pushes x_prev, the
+the finished action, they contradicted their own negatives. One that does not reach the goal pushes x_prev, the
 state of its last action transition (the report's §1.3: π_motion failed to execute, so query from the last step
 where both policies were trusted; its Algorithm 4 listing pushes the final x instead, which hands the planner the
 policy's wreckage, e.g. an object shoved beside a finger). With ``recovery_pushes`` = k it also pushes k states
@@ -80,32 +77,6 @@ def relabel_redundant(labels: list, redundant: list) -> list:
         if redundant[t] and following is not None:
             out[t] = following
     return out
-
-
-def shortcut_loops(labels: list, symbolic: list) -> tuple[list, list[bool]]:
-    """Loop elimination on a successful episode, as the planner's plans are shortened (``planner.shorten``).
-    ``labels``: one action tuple per step; ``symbolic``: the symbolic state at each step (hashable). Where the
-    episode leaves a symbolic state and comes back to it later, the steps in between are a detour (e.g. an object
-    placed on its target, grasped again and placed again): they are dropped, and the steps of the first visit are
-    labelled with the action the episode followed when it was there for the last time. → (labels, keep mask)."""
-    n = len(labels)
-    last = {key: t for t, key in enumerate(symbolic)}
-    out, keep = list(labels), [True] * n
-    t = 0
-    while t < n:
-        run_end = t
-        while run_end + 1 < n and symbolic[run_end + 1] == symbolic[t]:
-            run_end += 1
-        if last[symbolic[t]] <= run_end:
-            t = run_end + 1
-            continue
-        final = last[symbolic[t]]
-        while symbolic[final - 1] == symbolic[t]:
-            final -= 1
-        keep[run_end + 1:final] = [False] * (final - run_end - 1)
-        out[t:run_end + 1] = [labels[final]] * (run_end + 1 - t)
-        t = final
-    return out, keep
 
 
 def recovery_indices(start: int, end: int, k: int) -> list[int]:
@@ -238,11 +209,9 @@ class StructuredRollout:
         if success:
             self.successes += 1
             heads = self.policy.heads
-            labels, keep = shortcut_loops(labels, [row.tobytes() for row in episode["symbolic"].numpy()])
-            kept = [a for a, k in zip(labels, keep) if k]
-            self.d_task.extend(TensorDict({"observation": episode["observation"][torch.as_tensor(keep)],
-                                           **{h: torch.tensor([a[i] for a in kept]) for i, h in enumerate(heads)}},
-                                          batch_size=[len(kept)]), "rollout")
+            self.d_task.extend(TensorDict({"observation": episode["observation"],
+                                           **{h: torch.tensor([a[i] for a in labels]) for i, h in enumerate(heads)}},
+                                          batch_size=[end]), "rollout")
         else:
             self._push(self.policy.log["x_prev"][end - 1], goal)
             for t in recovery_indices(self.policy.log["x_prev_index"][end - 1], end, self.recovery_pushes):
