@@ -38,11 +38,9 @@ def test_task_loss_sums_cross_entropy_over_used_heads():
     obs = batch(2)
     labels = {"action": torch.tensor([0, 1]), "object": torch.tensor([1, 0]), "target": torch.tensor([4, 2])}
     logits = net(obs)
-    # the object head has a row of 2 logits per action and the target head a row of 8 per object: the labelled
-    # action's and object's rows are the distributions
-    object_rows = logits[1].reshape(2, 3, 2)[torch.arange(2), labels["action"]]
-    target_rows = logits[2].reshape(2, 2, 8)[torch.arange(2), labels["object"]]
-    per_head = (logits[0], object_rows, target_rows)
+    # the target head has a row of 8 logits per object: the labelled object's row is the target distribution
+    rows = logits[2].reshape(2, 2, 8)[torch.arange(2), labels["object"]]
+    per_head = (logits[0], logits[1], rows)
     ce = [torch.nn.functional.cross_entropy(lg, labels[h], reduction="none") for h, lg in zip(SPEC.heads, per_head)]
     # sample 0 is a grasp: its target head is masked out
     expected = ((ce[0][0] + ce[1][0]) + (ce[0][1] + ce[1][1] + ce[2][1])) / 2
@@ -52,16 +50,15 @@ def test_task_loss_sums_cross_entropy_over_used_heads():
 
 def test_target_head_is_read_at_the_row_of_the_chosen_object():
     """Raw logits by hand: object 1 wins, its row prefers target 5, object 0's row target 2."""
-    assert SPEC.logit_sizes() == [3, 6, 16]
+    assert SPEC.logit_sizes() == [3, 2, 16]
     target_rows = torch.zeros(1, 2, 8)
     target_rows[0, 0, 2], target_rows[0, 1, 5] = 30.0, 30.0
-    object_rows = torch.tensor([[[3.0, 0.0], [0.0, 3.0], [3.0, 0.0]]])  # transfer (action 1) prefers object 1
-    raw = (torch.tensor([[0.0, 3.0, 0.0]]), object_rows.reshape(1, 6), target_rows.reshape(1, 16))
+    raw = (torch.tensor([[0.0, 3.0, 0.0]]), torch.tensor([[0.0, 3.0]]), target_rows.reshape(1, 16))
     assert {h: int(v) for h, v in choose(SPEC, raw).items()} == {"action": 1, "object": 1, "target": 5}
     picked = head_logits(SPEC, raw, {"action": torch.tensor([1]), "object": torch.tensor([0]), "target": torch.tensor([0])})
     assert torch.equal(picked[2], target_rows[:, 0])
     # sampled at temperature 1 from equal object logits: every target comes from its own object's row
-    flat = (raw[0].expand(200, 3), torch.zeros(200, 6), raw[2].expand(200, 16))
+    flat = (raw[0].expand(200, 3), torch.zeros(200, 2), raw[2].expand(200, 16))
     c = choose(SPEC, flat, temperature=1.0, generator=torch.Generator().manual_seed(0))
     assert 50 < int(c["object"].sum()) < 150 and torch.equal(c["target"], torch.where(c["object"] == 1, 5, 2))
     with pytest.raises(ValueError, match="conditioned"):
@@ -85,9 +82,9 @@ def test_conditioned_target_head_learns_a_goal_per_object():
 
 
 def test_conditioned_object_head_learns_an_object_per_action():
-    """Beside an object just placed the planner labels place(obj0) while it retreats and grasp(obj1) after: one
-    observation with both labels, 9 to 1. An object head shared by the actions would say object 0 for the grasp
-    too; the head with a row per action picks object 1 once the grasp is chosen."""
+    """``conditioned={"object": "action", ...}`` (not pick2d's default: one 60-min 2-object run with it reached 11.5 %,
+    against 26.5 % without). One observation labelled place(obj0) and grasp(obj1), 9 to 1: the shared object head
+    says object 0 for the grasp too; a head with a row per action picks object 1 once the grasp is chosen."""
     obs = batch(1).expand(10, -1)
     labels = {"action": torch.tensor([2] * 9 + [0]), "object": torch.tensor([0] * 9 + [1]), "target": torch.tensor([4] * 10)}
 
@@ -104,9 +101,9 @@ def test_conditioned_object_head_learns_an_object_per_action():
         chosen = {"action": torch.tensor([action]), "object": torch.tensor([0]), "target": torch.tensor([0])}
         return head_logits(spec, raw, chosen)[1].softmax(-1)[0]
 
-    assert p_object(SPEC, 0)[1] > 0.9 and p_object(SPEC, 2)[0] > 0.9
-    shared = PolicySpec(**{**DOMAIN.policy_spec(), "conditioned": {"target": "object"}})
-    assert p_object(shared, 0)[1] < 0.5
+    per_action = PolicySpec(**{**DOMAIN.policy_spec(), "conditioned": {"object": "action", "target": "object"}})
+    assert p_object(per_action, 0)[1] > 0.9 and p_object(per_action, 2)[0] > 0.9
+    assert p_object(SPEC, 0)[1] < 0.5
 
 
 def test_negatives_blame_the_heads_that_differ_from_the_action_followed():

@@ -3,12 +3,9 @@
 A conditioned head (``PolicySpec.conditioned``, e.g. ``{"target": "object"}`` for pick2d) has one row of logits
 per choice of the head it is conditioned on: the network outputs (…, n_object · n_target) and the target
 distribution is the row of the chosen object. Holding object 1, the policy then reads the target row of object 1
-and cannot hand over object 0's goal, which independent heads did on 2-object pick2d. The policy is then
-p(action) · p(object | action) · p(target | object) with ``{"object": "action"}`` as well: beside an object just
-placed, the planner labels place(that object) while it retreats and grasp(the other one) after. One object head
-for all actions learnt the first object there and paired it with the grasp the action head chose. Training
-conditions on the labelled choice (teacher forcing); at run time the heads are chosen in order, each conditioned
-head on the choice just made.
+and cannot hand over object 0's goal, which independent heads did on 2-object pick2d. Training conditions on the
+labelled choice (teacher forcing); at run time the heads are chosen in order, each conditioned head on the
+choice just made.
 """
 
 from __future__ import annotations

@@ -121,10 +121,8 @@ class Pick2DDomain:
 
     def policy_spec(self) -> dict:
         """Plain-data description for :class:`tamp_ocp.policy.PolicySpec`: heads (action 3, object n, target 8;
-        the object head has a row per action and the target head a row per object, so the policy reads the object
-        for the action chosen and the target for the object chosen), which heads each action uses, stage 1 as
-        affine selections of the observation, the scales of the observation and of the parameters (m), and where
-        the heading is (planar controls in the robot frame)."""
+        the target head has a row per object, so the target is read for the chosen object), which heads each action uses, stage 1 as affine selections of the observation, the scales of the
+        observation and of the parameters (m), and where the heading is (planar controls in the robot frame)."""
         sl = observation_slices(self.n_objects)
         g_obj, g_targ = sl["grip_to_obj"].start, sl["grip_to_targ"].start
         to_object = ((1.0, g_obj, "object", 2),)
@@ -134,7 +132,7 @@ class Pick2DDomain:
                 "uses": {"moveto_and_grasp": ("object",), "transfer": ("object", "target"), "place_and_retreat": ("object", "target")},
                 "selection": {"moveto_and_grasp": to_object, "transfer": object_to_target, "place_and_retreat": object_to_target},
                 "obs_scale": observation_scale(self.n_objects).tolist(), "param_scale": DISPLACEMENT_SCALE,
-                "heading_index": sl["heading"].start, "conditioned": {"object": "action", "target": "object"}, "param_fine_scale": FINE_DISPLACEMENT_SCALE,
+                "heading_index": sl["heading"].start, "conditioned": {"target": "object"}, "param_fine_scale": FINE_DISPLACEMENT_SCALE,
                 "obs_fine_scale": observation_fine_scale(self.n_objects).tolist()}
 
     def action_labels(self, action: str) -> dict[str, int]:

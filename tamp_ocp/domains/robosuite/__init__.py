@@ -107,7 +107,7 @@ class RobosuiteDomain:
     ACTIONS = ("moveto", "grasp", "moveholding", "putdown")
 
     def policy_spec(self) -> dict:
-        """Heads: action (4), object (n, a row per action); every action uses the object head; stage 1 selects the gripper →
+        """Heads: action (4), object (n); every action uses the object head; stage 1 selects the gripper →
         object translation (moveto, grasp) or the gripper → compartment translation (moveholding, putdown)."""
         sl = observation_slices(self.n_objects)
         to_obj = ((1.0, sl["grip_to_obj"].start, "object", 3),)
@@ -115,8 +115,7 @@ class RobosuiteDomain:
         return {"obs_dim": self.observation_size, "control_dim": 8, "actions": self.ACTIONS,
                 "heads": {"action": 4, "object": self.n_objects}, "uses": {a: ("object",) for a in self.ACTIONS},
                 "selection": {"moveto": to_obj, "grasp": to_obj, "moveholding": to_bin, "putdown": to_bin}, "param_dim": 3,
-                "obs_scale": observation_scale(self.n_objects).tolist(), "param_scale": TRANSLATION_SCALE,
-                "conditioned": {"object": "action"}}
+                "obs_scale": observation_scale(self.n_objects).tolist(), "param_scale": TRANSLATION_SCALE}
 
     def action_labels(self, action: str) -> dict[str, int]:
         """'grasp(cereal)' → {'action': 1, 'object': index of cereal among the active objects}."""
