@@ -65,18 +65,24 @@ def test_target_head_is_read_at_the_row_of_the_chosen_object():
         PolicySpec(**{**DOMAIN.policy_spec(), "conditioned": {"object": "target"}})
 
 
+def fitted_task_net(spec, obs, labels, steps=60):
+    """A task net (seed 0) after ``steps`` Adam steps (lr 1e-2) on the task loss of ``obs`` / ``labels``."""
+    torch.manual_seed(0)
+    net = TaskPolicyNet(spec)
+    opt = torch.optim.Adam(net.parameters(), lr=1e-2)
+    for _ in range(steps):
+        opt.zero_grad()
+        task_loss(spec, net(obs), labels).backward()
+        opt.step()
+    return net
+
+
 def test_conditioned_target_head_learns_a_goal_per_object():
     """One observation labelled (obj0, targ1) and (obj1, targ6): independent heads can only give each target 1/2;
     the conditioned head learns both (teacher forcing on the labelled object)."""
-    torch.manual_seed(0)
     obs = batch(1).expand(2, -1)
     labels = {"action": torch.tensor([1, 1]), "object": torch.tensor([0, 1]), "target": torch.tensor([1, 6])}
-    net = TaskPolicyNet(SPEC)
-    opt = torch.optim.Adam(net.parameters(), lr=1e-2)
-    for _ in range(60):
-        opt.zero_grad()
-        task_loss(SPEC, net(obs), labels).backward()
-        opt.step()
+    net = fitted_task_net(SPEC, obs, labels)
     p_target = head_logits(SPEC, net(obs), labels)[2].softmax(-1)
     assert p_target[0, 1] > 0.9 and p_target[1, 6] > 0.9
 
@@ -88,22 +94,18 @@ def test_conditioned_object_head_learns_an_object_per_action():
     obs = batch(1).expand(10, -1)
     labels = {"action": torch.tensor([2] * 9 + [0]), "object": torch.tensor([0] * 9 + [1]), "target": torch.tensor([4] * 10)}
 
-    def p_object(spec, action):
-        torch.manual_seed(0)
-        net = TaskPolicyNet(spec)
-        opt = torch.optim.Adam(net.parameters(), lr=1e-2)
-        for _ in range(60):
-            opt.zero_grad()
-            task_loss(spec, net(obs), labels).backward()
-            opt.step()
-        raw = net(obs[:1])
+    def p_object(spec, actions):
+        """Object probabilities (2,) for each action in ``actions``, from one fitted net."""
+        raw = fitted_task_net(spec, obs, labels)(obs[:1])
         assert int(choose(spec, raw)["action"]) == 2  # the majority action
-        chosen = {"action": torch.tensor([action]), "object": torch.tensor([0]), "target": torch.tensor([0])}
-        return head_logits(spec, raw, chosen)[1].softmax(-1)[0]
+        chosen = lambda a: {"action": torch.tensor([a]), "object": torch.tensor([0]), "target": torch.tensor([0])}  # noqa: E731
+        return [head_logits(spec, raw, chosen(a))[1].softmax(-1)[0] for a in actions]
 
     per_action = PolicySpec(**{**DOMAIN.policy_spec(), "conditioned": {"object": "action", "target": "object"}})
-    assert p_object(per_action, 0)[1] > 0.9 and p_object(per_action, 2)[0] > 0.9
-    assert p_object(SPEC, 0)[1] < 0.5
+    grasp, place = p_object(per_action, (0, 2))
+    assert grasp[1] > 0.9 and place[0] > 0.9
+    (shared_grasp,) = p_object(SPEC, (0,))
+    assert shared_grasp[1] < 0.5
 
 
 def test_negatives_blame_the_heads_that_differ_from_the_action_followed():

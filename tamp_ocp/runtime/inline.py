@@ -42,7 +42,7 @@ class InlineRuntime:
         hidden = hidden or {}
         self.domain, self.out_dir = domain, Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        self.policy, self.feedback, self.train_steps, self.checkpoint_every_s = policy, feedback, train_steps, checkpoint_every_s
+        self.policy, self.feedback, self.checkpoint_every_s = policy, feedback, checkpoint_every_s
         if rollout_every < 1:
             raise ValueError(f"rollout_every={rollout_every}: structured rollouts run every N ≥ 1 iterations")
         self.rollout_every = rollout_every
