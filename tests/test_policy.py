@@ -158,6 +158,40 @@ def test_hierarchy_runs_as_one_tensordict_sequential(separate):
     assert flat_policy(FlatPolicyNet(SPEC))(TensorDict({"observation": batch(4)}, batch_size=[4]))["action"].shape == (4, 4)
 
 
+def test_policies_execute_the_gripper_as_its_sign_and_train_the_raw_output():
+    """pick2d's gripper is a binary control: the hierarchy, the flat policy and the planners' motion callable
+    give sign(raw) for it and the raw net output elsewhere; the motion loss still sees the raw value."""
+    from tamp_ocp.policy import motion_controls
+
+    assert SPEC.binary_controls == (3,) and PolicySpec(**make_domain("pick2d", n_objects=2, binary_gripper=False).policy_spec()).binary_controls == ()
+    torch.manual_seed(0)
+    task, motion, flat = TaskPolicyNet(SPEC), MotionPolicyNet(SPEC), FlatPolicyNet(SPEC)
+    obs = batch(64)
+    with torch.no_grad():  # centre the untrained gripper outputs on 0, so that both signs occur
+        plan = hierarchical_policy(SPEC, task, motion)(TensorDict({"observation": obs}, batch_size=[64]))
+        motion.nets[0][-1].bias[3] -= motion(obs, plan["plan", "action"], plan["plan", "params"])[:, 3].median()
+        flat.net[-1].bias[3] -= flat(obs)[:, 3].median()
+        td = hierarchical_policy(SPEC, task, motion)(TensorDict({"observation": obs}, batch_size=[64]))
+        raw = motion(obs, td["plan", "action"], td["plan", "params"])
+        labels = {h: td["plan", h] for h in SPEC.heads}
+        flat_raw, flat_u = flat(obs), flat_policy(flat)(TensorDict({"observation": obs}, batch_size=[64]))["action"]
+    for out in (raw, flat_raw):
+        assert (out[:, 3] > 0).any() and (out[:, 3] < 0).any() and not torch.isin(out[:, 3], torch.tensor([-1.0, 1.0])).any()
+    for executed, net_out in ((td["action"], raw), (motion_controls(SPEC, motion)(obs, labels), raw), (flat_u, flat_raw)):
+        assert torch.equal(executed[:, 3], torch.where(net_out[:, 3] >= 0, 1.0, -1.0))
+        assert torch.equal(executed[:, :3], net_out[:, :3])
+    # the trainer fits the raw output: against the executed controls as targets its loss is the gripper's gap alone
+    from tamp_ocp.workers import PolicyTrainer
+
+    trainer = PolicyTrainer("motion", SPEC, dataset=None)
+    trainer.net.load_state_dict(motion.state_dict())
+    rows = TensorDict({"observation": obs, "control": td["action"], **labels}, batch_size=[64])
+    gap = motion_loss(raw, td["action"]).item()
+    assert gap > 0 and trainer.loss(rows).item() == pytest.approx(gap, rel=1e-5)
+    with pytest.raises(ValueError, match="binary_controls"):
+        PolicySpec(**{**DOMAIN.policy_spec(), "binary_controls": (4,)})
+
+
 def test_action_labels_from_plan_text():
     assert DOMAIN.action_labels("transfer(obj1, targ4)") == {"action": 1, "object": 1, "target": 4}
     assert DOMAIN.action_labels("moveto_and_grasp(obj0)")["action"] == 0

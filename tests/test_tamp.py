@@ -36,6 +36,9 @@ def test_tamp_solves_executes_and_succeeds_in_mujoco(domain, tmp_path):
     obs, us, labels = result.samples()
     assert len(obs) == len(us) == len(labels) == sum(a.horizon for a in result.actions)
     assert obs.shape[1] == domain.observation_size and us.shape[1] == 4
+    # the policies execute pick2d's binary controls as their sign: the planner only ever commands them at ±1
+    binary = list(domain.policy_spec()["binary_controls"])
+    assert binary == [3] and np.allclose(np.abs(us[:, binary]), 1.0, atol=1e-3) and len(np.unique(np.sign(us[:, 3]))) == 2
     summary = write_run(tmp_path, result, domain, near_problem())
     saved = json.loads((tmp_path / "result.json").read_text())
     assert saved["success"] and saved == json.loads(json.dumps(summary))

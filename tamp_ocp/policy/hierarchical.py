@@ -4,7 +4,8 @@ can run.
 Keys: the task policy reads ``"observation"`` and writes ``("plan", "<head>_logits")`` (raw: a conditioned head
 has a row per choice of its conditioning head, :mod:`tamp_ocp.policy.heads`); the choice module writes
 ``("plan", "<head>")`` (argmax, or a sample at temperature λ), head by head; stage 1 writes ``("plan", "params")``;
-stage 2 writes ``"action"`` (the controls, TorchRL's key).
+stage 2 writes ``"action"`` (the controls, TorchRL's key), with the spec's binary controls snapped to ±1
+(:func:`executed_controls`; the losses train the networks' raw outputs).
 """
 
 from __future__ import annotations
@@ -30,6 +31,28 @@ class Choose(nn.Module):
         return tuple(choose(self.spec, logits, self.temperature).values())
 
 
+def executed_controls(spec: PolicySpec, controls: torch.Tensor) -> torch.Tensor:
+    """Controls (…, control_dim) as a policy executes them: the spec's ``binary_controls`` snapped to their sign
+    (≥ 0 → 1), the rest as predicted."""
+    if not spec.binary_controls:
+        return controls
+    idx = list(spec.binary_controls)
+    out = controls.clone()
+    out[..., idx] = torch.where(controls[..., idx] >= 0, 1.0, -1.0).to(controls.dtype)
+    return out
+
+
+class _Executed(nn.Module):
+    """A controls network (stage 2 or flat) followed by :func:`executed_controls`."""
+
+    def __init__(self, spec: PolicySpec, net: nn.Module):
+        super().__init__()
+        self.spec, self.net = spec, net
+
+    def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
+        return executed_controls(self.spec, self.net(*inputs))
+
+
 class _Stage1(nn.Module):
     def __init__(self, spec: PolicySpec):
         super().__init__()
@@ -51,15 +74,15 @@ def choice_module(spec: PolicySpec, temperature: float = 0.0) -> TensorDictModul
 def motion_policy(spec: PolicySpec, net: MotionPolicyNet) -> TensorDictSequential:
     """Stage 1 + stage 2, reading the chosen ``("plan", head)`` indices."""
     stage1 = TensorDictModule(_Stage1(spec), in_keys=["observation"] + [("plan", h) for h in spec.heads], out_keys=[("plan", "params")])
-    stage2 = TensorDictModule(net, in_keys=["observation", ("plan", "action"), ("plan", "params")], out_keys=["action"])
+    stage2 = TensorDictModule(_Executed(spec, net), in_keys=["observation", ("plan", "action"), ("plan", "params")], out_keys=["action"])
     return TensorDictSequential(stage1, stage2)
 
 
 def motion_controls(spec: PolicySpec, net: MotionPolicyNet):
     """Callable (obs (B, d), labels {head: (B,)}) → controls (B, control_dim): stage 1 then stage 2, for
     the motion planner's policy rollouts and the structured rollouts."""
-    stage1 = AffineSelection(spec)
-    return lambda obs, labels: net(obs, labels["action"], stage1(obs, labels))
+    stage1, stage2 = AffineSelection(spec), _Executed(spec, net)
+    return lambda obs, labels: stage2(obs, labels["action"], stage1(obs, labels))
 
 
 def _hidden_of(weights: dict, prefix: str) -> tuple[int, ...]:
@@ -89,4 +112,4 @@ def hierarchical_policy(spec: PolicySpec, task_net: TaskPolicyNet, motion_net: M
 
 
 def flat_policy(net: FlatPolicyNet) -> TensorDictModule:
-    return TensorDictModule(net, in_keys=["observation"], out_keys=["action"])
+    return TensorDictModule(_Executed(net.spec, net), in_keys=["observation"], out_keys=["action"])

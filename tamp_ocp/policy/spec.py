@@ -19,6 +19,11 @@ networks predict the planar velocity (controls 0 and 1) in the robot frame; they
 world axes the simulator takes (an exact rotation, no weights), so datasets and losses stay in the domain's
 controls. ``None`` (robosuite's joint velocities): the controls come out as predicted.
 
+Binary controls (``binary_controls``): control entries that the planner only ever commands at −1 or 1 (pick2d's
+gripper: open or closed). The networks regress them like the others (L2), and what is executed is their sign
+(:func:`tamp_ocp.policy.hierarchical.executed_controls`). Otherwise a switch the network has half learnt leaves the
+fingers half open, and their hooks drag the object just placed as the robot backs away.
+
 Conditioned heads (``conditioned``): a head with one row of logits per choice of an earlier head, e.g. the
 target per object (:mod:`tamp_ocp.policy.heads`).
 """
@@ -51,6 +56,7 @@ class PolicySpec:
     param_fine_scale: float | None = None  # also give stage 2 tanh(params / this): resolution near zero (m)
     obs_fine_scale: tuple[float, ...] | None = None  # (obs_dim,): also give the task net tanh(obs_i / this_i) where > 0
     conditioned: dict[str, str] = field(default_factory=dict)  # head -> earlier head it has one row of logits per choice of
+    binary_controls: tuple[int, ...] = ()  # control indices executed as their sign (±1)
 
     def logit_sizes(self) -> list[int]:
         """Raw output size of each head: n_h, or n_h · n_cond for a head conditioned on head cond."""
@@ -65,6 +71,9 @@ class PolicySpec:
             names = list(self.heads)
             if head not in self.heads or cond not in self.heads or names.index(cond) >= names.index(head):
                 raise ValueError(f"conditioned[{head!r}] = {cond!r}: both must be heads, the second before the first (heads: {names})")
+        self.binary_controls = tuple(int(i) for i in self.binary_controls)
+        if any(not 0 <= i < self.control_dim for i in self.binary_controls):
+            raise ValueError(f"binary_controls {self.binary_controls}: indices of the controls, 0 ≤ i < control_dim = {self.control_dim}")
         for name in ("obs_scale", "obs_fine_scale"):
             value = getattr(self, name)
             if value is not None and len(value) != self.obs_dim:

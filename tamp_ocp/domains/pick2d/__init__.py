@@ -32,6 +32,8 @@ class Pick2DDomain:
     ocp: Pick2DOcpParams = field(default_factory=Pick2DOcpParams)
     layout: Pick2DLayout = field(default_factory=Pick2DLayout)
     horizons: dict[str, int] | None = None  # per-action minimum knots; default: the schemas' (20 / 20 / 7)
+    # policies execute the gripper command as its sign, as the planner commands it (PolicySpec.binary_controls)
+    binary_gripper: bool = True
     name: str = "pick2d"
 
     def __post_init__(self):
@@ -122,7 +124,8 @@ class Pick2DDomain:
     def policy_spec(self) -> dict:
         """Plain-data description for :class:`tamp_ocp.policy.PolicySpec`: heads (action 3, object n, target 8;
         the target head has a row per object, so the target is read for the chosen object), which heads each action uses, stage 1 as affine selections of the observation, the scales of the
-        observation and of the parameters (m), and where the heading is (planar controls in the robot frame)."""
+        observation and of the parameters (m), where the heading is (planar controls in the robot frame), and the
+        gripper command as a binary control (``binary_gripper``)."""
         sl = observation_slices(self.n_objects)
         g_obj, g_targ = sl["grip_to_obj"].start, sl["grip_to_targ"].start
         to_object = ((1.0, g_obj, "object", 2),)
@@ -133,7 +136,7 @@ class Pick2DDomain:
                 "selection": {"moveto_and_grasp": to_object, "transfer": object_to_target, "place_and_retreat": object_to_target},
                 "obs_scale": observation_scale(self.n_objects).tolist(), "param_scale": DISPLACEMENT_SCALE,
                 "heading_index": sl["heading"].start, "conditioned": {"target": "object"}, "param_fine_scale": FINE_DISPLACEMENT_SCALE,
-                "obs_fine_scale": observation_fine_scale(self.n_objects).tolist()}
+                "obs_fine_scale": observation_fine_scale(self.n_objects).tolist(), "binary_controls": (self.gripper_dof,) if self.binary_gripper else ()}
 
     def action_labels(self, action: str) -> dict[str, int]:
         """'transfer(obj1, targ4)' → {'action': 1, 'object': 1, 'target': 4} (unused heads get 0)."""
