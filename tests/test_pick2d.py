@@ -5,7 +5,7 @@ import pytest
 
 from tamp_ocp.domains import make_domain
 from tamp_ocp.domains.pick2d import Pick2DProblem, Pick2DSim, observation, observation_slices, sample_problem
-from tamp_ocp.domains.pick2d.symbolic import at, handempty, holding, occupied, over
+from tamp_ocp.domains.pick2d.symbolic import at, handempty, holding, occupied, over, retreated
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.robot.kinematics import forward_kinematics, frame_placement
 
@@ -70,6 +70,10 @@ def test_at_over_occupied_on_states(sim1):
     assert not over(state, "obj0", "targ3")  # not held
     state = sim1.reset(np.array([t[0], t[1] - 3.0, np.pi / 2]), np.array([t + [0.5, 0.0]]), np.array([3]))
     assert not at(state, "obj0", "targ3")
+    # retreated: facing the object from below, the finger tips (1.15 m ahead of the robot) clear of it by 0.1 m
+    for behind, clear in ((0.75, False), (1.15 + 0.3 + 0.05, False), (1.15 + 0.3 + 0.15, True), (0.75 + 1.0, True)):
+        state = sim1.reset(np.array([t[0], t[1] - behind, np.pi / 2]), np.array([t]), np.array([3]))
+        assert retreated(state, "obj0") == clear, behind
 
 
 def test_sampler_spacing_targets_and_bad_counts():

@@ -42,6 +42,13 @@ def handempty(state: Pick2DState) -> bool:
     return not any(holding(state, f"obj{i}") for i in range(state.n_objects))
 
 
+def retreated(state: Pick2DState, o: str) -> bool:
+    """The fingers are clear of o: its centre at least the finger reach ahead of the grip site (finger end − grip
+    offset, 0.4 m), its radius and 0.1 m from the grip site. place_and_retreat backs 1.0 m away."""
+    p, r = state.layout.robot, state.layout.object_radius
+    return bool(np.linalg.norm(object_in_robot_frame(state, o)) >= p.finger_end - p.grip_offset + r + 0.1)
+
+
 def at(state: Pick2DState, o: str, t: str) -> bool:
     """Released on the target: ‖p_obj − p_targ‖ ≤ r_obj (the success test) and not in the gripper."""
     close = np.linalg.norm(state.objects[obj_index(o)] - state.targets[targ_index(t)]) <= state.layout.object_radius
@@ -69,6 +76,7 @@ def make_domain() -> SymbolicDomain:
         "over": Predicate("over", (("?o", O), ("?t", T)), over, doc="o held above t"),
         "at": Predicate("at", (("?o", O), ("?t", T)), at, doc="o released on t"),
         "occupied": Predicate("occupied", (("?t", T),), occupied, doc="some object covers t"),
+        "retreated": Predicate("retreated", (("?o", O),), retreated, doc="the fingers are clear of o"),
         "obstructs": Predicate("obstructs", (("?b", O), ("?o", O)), discovered=True, doc="b is in the way of grasping o"),
         "blocked": Predicate("blocked", (("?o", O),), discovered=True, doc="something is in the way of grasping o"),
     }
@@ -76,7 +84,7 @@ def make_domain() -> SymbolicDomain:
         "moveto_and_grasp": ActionSchema(
             "moveto_and_grasp", (("?o", O),),
             pre=(lit("handempty"), neg("blocked", "?o")),
-            post=(lit("holding", "?o"), neg("handempty")),
+            post=(lit("holding", "?o"), neg("handempty"), neg("retreated", "?o")),
             conditional=(ForallWhen("?t", T, Atom("at", ("?o", "?t")), (neg("at", "?o", "?t"), neg("occupied", "?t"))),
                          ForallWhen("?x", O, Atom("obstructs", ("?o", "?x")), (neg("obstructs", "?o", "?x"), neg("blocked", "?x")))),
             horizon=20, doc="drive to o, enter it between the open fingers, close them"),
@@ -89,7 +97,11 @@ def make_domain() -> SymbolicDomain:
         "place_and_retreat": ActionSchema(
             "place_and_retreat", (("?o", O), ("?t", T)),
             pre=(lit("holding", "?o"), lit("over", "?o", "?t")),
-            post=(lit("at", "?o", "?t"), lit("occupied", "?t"), lit("handempty"), neg("holding", "?o"), neg("over", "?o", "?t")),
+            # retreated: until the fingers are clear the task policy keeps placing (Alg. 4 rejects an earlier
+            # switch, and the planner's rows label the whole retreat place), so the next approach starts clear of the
+            # object just placed instead of driving the fingers through it
+            post=(lit("at", "?o", "?t"), lit("occupied", "?t"), lit("handempty"), neg("holding", "?o"), neg("over", "?o", "?t"),
+                  lit("retreated", "?o")),
             horizon=7, doc="open the fingers and back away"),
     }
     return SymbolicDomain("pick2d", (O, T), predicates, actions)
