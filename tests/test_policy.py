@@ -98,8 +98,8 @@ def test_conditioned_object_head_learns_an_object_per_action():
         """Object probabilities (2,) for each action in ``actions``, from one fitted net."""
         raw = fitted_task_net(spec, obs, labels)(obs[:1])
         assert int(choose(spec, raw)["action"]) == 2  # the majority action
-        chosen = lambda a: {"action": torch.tensor([a]), "object": torch.tensor([0]), "target": torch.tensor([0])}  # noqa: E731
-        return [head_logits(spec, raw, chosen(a))[1].softmax(-1)[0] for a in actions]
+        return [head_logits(spec, raw, {"action": torch.tensor([a]), "object": torch.tensor([0]), "target": torch.tensor([0])})[1].softmax(-1)[0]
+                for a in actions]
 
     per_action = PolicySpec(**{**DOMAIN.policy_spec(), "conditioned": {"object": "action", "target": "object"}})
     grasp, place = p_object(per_action, (0, 2))

@@ -123,9 +123,10 @@ class Pick2DDomain:
 
     def policy_spec(self) -> dict:
         """Plain-data description for :class:`tamp_ocp.policy.PolicySpec`: heads (action 3, object n, target 8;
-        the target head has a row per object, so the target is read for the chosen object), which heads each action uses, stage 1 as affine selections of the observation, the scales of the
-        observation and of the parameters (m), where the heading is (planar controls in the robot frame), and the
-        gripper command as a binary control (``binary_gripper``)."""
+        the target head has a row per object, so the target is read for the chosen object), which heads each action
+        uses, stage 1 as affine selections of the observation, the scales of the observation and of the parameters
+        (m), where the heading is (planar controls in the robot frame), and the gripper command as a binary control
+        (``binary_gripper``)."""
         sl = observation_slices(self.n_objects)
         g_obj, g_targ = sl["grip_to_obj"].start, sl["grip_to_targ"].start
         to_object = ((1.0, g_obj, "object", 2),)

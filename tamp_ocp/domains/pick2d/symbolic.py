@@ -43,8 +43,8 @@ def handempty(state: Pick2DState) -> bool:
 
 
 def retreated(state: Pick2DState, o: str) -> bool:
-    """The fingers are clear of o: its centre at least the finger reach ahead of the grip site (finger end − grip
-    offset, 0.4 m), its radius and 0.1 m from the grip site. place_and_retreat backs 1.0 m away."""
+    """The fingers are clear of o: its centre is at least finger reach (finger end − grip offset, 0.4 m) + its
+    radius + 0.1 m = 0.8 m from the grip site. place_and_retreat backs the grip site 1.0 m away."""
     p, r = state.layout.robot, state.layout.object_radius
     return bool(np.linalg.norm(object_in_robot_frame(state, o)) >= p.finger_end - p.grip_offset + r + 0.1)
 
