@@ -72,7 +72,7 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
                   p_new=float(t["p_new"]), temperature=float(t.get("temperature", 1.0)), eta=float(t.get("eta", 0.5)),
                   rollout_max_steps=int(t.get("rollout_max_steps", 300)), random_task_feedback=bool(cfg["feedback"].get("random", False)),
                   negative_weight=float(t.get("negative_weight", 1.0)), recovery_pushes=int(t.get("recovery_pushes", 0)), hidden=hidden,
-                  negative_blame=str(t.get("negative_blame", "choice")))
+                  negative_blame=str(t.get("negative_blame", "choice")), keep_goals=bool(t.get("keep_goals", False)))
     if cfg["runtime"]["name"] == "ray":
         from tamp_ocp.runtime.ray_runtime import RayRuntime
 

@@ -118,3 +118,29 @@ def test_recovery_pushes_add_states_from_inside_the_failed_action():
     assert len(moved) == 1 and len(items) >= 2
     assert np.allclose(moved[0].problem.robot_q, worker.last_episode["configuration"][4][:4].numpy(), atol=1e-5)
     assert moved[0].problem.robot_q[1] - problem.robot_q[1] > 0.3  # it did come from the drive, not the start
+
+
+def test_keep_goals_rejects_grasping_an_object_on_its_own_target():
+    """obj0 lies on its goal target, the fingers are clear of it (place_and_retreat(obj0) finished): the schemas
+    allow grasping it again, keep_goals turns that into a pre-condition violation (a negative, then a resample)."""
+    from tamp_ocp.domains.pick2d import Pick2DProblem, TARGETS
+    from tamp_ocp.task import Atom
+    from tamp_ocp.workers.rollouts import StructuredPolicy
+
+    domain = make_domain("pick2d", n_objects=2)
+    goal = np.array([3, 6])
+    env = DomainEnv(domain, problems=[Pick2DProblem(np.array([0.0, -5.0, 0.0]), np.array([TARGETS[3], [4.0, -6.0]]), goal)])
+    td = env.reset()
+    assert {a for a, g in zip(env.atoms, td["goal_atoms"].tolist()) if g} == {Atom("at", ("obj0", "targ3")), Atom("at", ("obj1", "targ6"))}
+    grasp0, grasp1, place0 = (0, 0, 0), (0, 1, 0), (2, 0, 3)
+    still = lambda obs, labels: torch.zeros(obs.shape[0], 4)  # noqa: E731
+    net = TaskPolicyNet(PolicySpec(**domain.policy_spec()))
+    for keep_goals, followed in ((True, grasp1), (False, grasp0)):
+        policy = StructuredPolicy(domain, env.atoms, net, still, keep_goals=keep_goals)
+        assert policy._undoes_goal(grasp0, td["symbolic"], td["goal_atoms"]) and not policy._undoes_goal(grasp1, td["symbolic"], td["goal_atoms"])
+        proposals = iter([grasp0, grasp1])
+        policy._propose = lambda obs, k: next(proposals)  # scripted proposals: first grasp obj0, then obj1
+        policy.current, policy.x_prev = place0, td["configuration"].clone()
+        policy(td.clone().set("step", torch.tensor(1)))
+        assert policy.current == followed
+        assert [a for _, a, _ in policy.log["negatives"]] == ([grasp0] if keep_goals else [])

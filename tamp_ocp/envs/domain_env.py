@@ -3,7 +3,8 @@
 
 Keys: ``observation`` (obs_dim,) float32 — the observation of the report; ``goal`` (n,) int64 — each object's
 target (pick2d) or bin (robosuite); ``symbolic`` (n_atoms,) bool — the truth of every ground atom of the
-symbolic state in the order of ``env.atoms`` (for the structured-rollout checks); ``configuration`` — the
+symbolic state in the order of ``env.atoms`` (for the structured-rollout checks); ``goal_atoms`` (n_atoms,) bool —
+the atoms the goal needs true, in the same order; ``configuration`` — the
 domain's flat description of the state (``domain.configuration``), from which ``domain.problem_from_configuration``
 rebuilds it as a new problem; ``step`` () int64; ``action`` — the domain's controls (pick2d: x, y velocity, yaw
 rate, gripper; robosuite: 7 joint velocities scaled to [−1, 1] and the gripper).
@@ -44,6 +45,7 @@ class DomainEnv(EnvBase):
             observation=Unbounded(shape=(d,), dtype=torch.float32),
             goal=Categorical(n=domain.goal_choices, shape=(n,), dtype=torch.int64),
             symbolic=Binary(n=len(self.atoms), shape=(len(self.atoms),), dtype=torch.bool),
+            goal_atoms=Binary(n=len(self.atoms), shape=(len(self.atoms),), dtype=torch.bool),
             configuration=Unbounded(shape=(domain.configuration_size(self.sim),), dtype=torch.float64),
             step=Unbounded(shape=(), dtype=torch.int64))
         self.action_spec = Bounded(low=-lim, high=lim, shape=lim.shape, dtype=torch.float32)
@@ -52,6 +54,7 @@ class DomainEnv(EnvBase):
         self.full_done_spec = Composite(done=flag(), terminated=flag(), truncated=flag())
         self.state = None
         self.steps = 0
+        self._goal_atoms = torch.zeros(len(self.atoms), dtype=torch.bool)
 
     def _observe(self) -> dict:
         self.state = self.domain.read_state(self.sim)
@@ -59,6 +62,7 @@ class DomainEnv(EnvBase):
         return {"observation": torch.as_tensor(self.domain.observe_state(self.state)),
                 "goal": torch.as_tensor(self.domain.goal(self.state), dtype=torch.int64),
                 "symbolic": torch.tensor([a in sym for a in self.atoms], dtype=torch.bool),
+                "goal_atoms": self._goal_atoms.clone(),
                 "configuration": torch.as_tensor(self.domain.configuration(self.sim, self.state), dtype=torch.float64),
                 "step": torch.tensor(self.steps, dtype=torch.int64)}
 
@@ -77,6 +81,8 @@ class DomainEnv(EnvBase):
         self.problem = problem
         self.domain.reset(self.sim, problem)
         self.steps = 0
+        goal = {l.atom for l in self.domain.task_problem(self.domain.read_state(self.sim)).goal if l.positive}
+        self._goal_atoms = torch.tensor([a in goal for a in self.atoms], dtype=torch.bool)
         out = self._observe()
         false = torch.zeros(1, dtype=torch.bool)
         return TensorDict({**out, "done": false.clone(), "terminated": false.clone(), "truncated": false.clone()}, batch_size=[])

@@ -140,7 +140,7 @@ class _RolloutActor:
     pushing to the Q_task actor and writing D_task / D_neg through the dataset actor."""
 
     def __init__(self, make_expert, spec: dict, queues: dict, datasets, seed: int, temperature: float, eta: float,
-                 max_steps: int, random_feedback: bool, recovery_pushes: int = 0):
+                 max_steps: int, random_feedback: bool, recovery_pushes: int = 0, keep_goals: bool = False):
         torch.set_num_threads(1)
         from tamp_ocp.policy import PolicySpec
 
@@ -148,6 +148,7 @@ class _RolloutActor:
         self.spec, self.seed, self.max_steps = PolicySpec(**spec), seed, max_steps
         self.sinks = (RemoteQueue(queues["Q_task"]), RemoteDataset(datasets, "D_task"), RemoteDataset(datasets, "D_neg"))
         self.temperature, self.eta, self.random_feedback, self.recovery_pushes = temperature, eta, random_feedback, recovery_pushes
+        self.keep_goals = keep_goals
         self.worker = None  # built with the first weights
 
     def set_weights(self, task_weights, motion_weights):
@@ -161,7 +162,7 @@ class _RolloutActor:
             env = DomainEnv(self.domain, max_steps=self.max_steps, seed=self.seed + 7)
             self.worker = StructuredRollout(self.domain, env, self.task_net, motion_controls(self.spec, self.motion_net), *self.sinks,
                                             self.temperature, self.eta, self.max_steps, random_feedback=self.random_feedback,
-                                            recovery_pushes=self.recovery_pushes, seed=self.seed)
+                                            recovery_pushes=self.recovery_pushes, seed=self.seed, keep_goals=self.keep_goals)
         else:  # the first call built the networks from these weights
             self.task_net.load_state_dict(task_weights)
             self.motion_net.load_state_dict(motion_weights)
@@ -215,7 +216,7 @@ class RayRuntime:
                  round_s: float = 10.0, batch_size: int = 128, train_steps: int = 20, deviation_weight: float = 0.1,
                  separate_motion_nets: bool = False, p_new: float = 0.5, rollout_workers: int = 1, temperature: float = 1.0,
                  eta: float = 0.5, rollout_max_steps: int = 300, random_task_feedback: bool = False, negative_weight: float = 1.0,
-                 recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice"):
+                 recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice", keep_goals: bool = False):
         """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy.
         ``hidden``: {'task' | 'motion' | 'flat': hidden widths} (Appendix A's sizes for a network left out)."""
         hidden = hidden or {}
@@ -254,7 +255,7 @@ class RayRuntime:
         if rollout_workers:
             R = ray.remote(num_cpus=1)(_RolloutActor)
             self.rollout_workers = [R.remote(make_expert, spec, self.queues, self.datasets, seed + 200 + i, temperature, eta,
-                                             rollout_max_steps, random_task_feedback, recovery_pushes) for i in range(rollout_workers)]
+                                             rollout_max_steps, random_task_feedback, recovery_pushes, keep_goals) for i in range(rollout_workers)]
         self.iteration, self.elapsed_s = 0, 0.0
         self.metrics_log = MetricsLog(self.out_dir, step_key="round")
 

@@ -8,6 +8,12 @@ At every step the task policy proposes â (sampled at temperature λ). With a th
 - â ≠ a and a.post does not hold → â is rejected: a negative, and x_prev goes to Q_task;
 - â = a and a.post holds → a is redundant: a negative, and x goes to Q_task.
 
+With ``keep_goals`` a proposal whose effects would undo a goal atom that holds (pick2d: grasping an object that
+lies on its own target) also counts as â.pre not met. The schemas allow it, the planner never plans it, and a task
+policy that grasps the object it has just placed, places it again and so on never finishes: the report's rules
+only ever see valid switches there (not in the report; such loops were in 5 of 10 and 6 of 12 failures on the first
+40 held-out problems of two 60-min 2-object pick2d runs).
+
 Then u = π_motion(x | a). An episode that reaches the goal labels D_task (source ``rollout``), each step with the
 action followed, except redundant steps: those get the action followed next, as the planner's rows label the steps
 at which an action's post-conditions already held (:func:`~tamp_ocp.workers.planning.task_rows`); labelled with
@@ -32,7 +38,7 @@ from tensordict import TensorDict
 from torch import nn
 
 from tamp_ocp.policy import PolicySpec, choose, culprit_heads
-from tamp_ocp.task import ground_literals
+from tamp_ocp.task import Problem, apply, ground_literals
 from tamp_ocp.workers.planning import ProblemItem
 from tamp_ocp.workers.queues import PriorityQueue, QueueFull
 
@@ -92,10 +98,12 @@ class StructuredPolicy(nn.Module):
     """The rollout policy of Algorithm 4 as a callable on TensorDicts (so a TorchRL Collector can run it).
     Decisions, negatives and pushes of the current batch are kept in ``self.log`` for the worker to drain."""
 
-    def __init__(self, domain, atoms, task_net, motion_policy, temperature: float = 1.0, eta: float = 0.5, max_resample: int = 5, seed: int = 0):
+    def __init__(self, domain, atoms, task_net, motion_policy, temperature: float = 1.0, eta: float = 0.5, max_resample: int = 5, seed: int = 0,
+                 keep_goals: bool = False):
         super().__init__()
         self.domain, self.task_net, self.motion_policy = domain, task_net, motion_policy
-        self.temperature, self.eta, self.max_resample = temperature, eta, max_resample
+        self.temperature, self.eta, self.max_resample, self.keep_goals = temperature, eta, max_resample, keep_goals
+        self.atoms = list(atoms)
         self.index = {a: i for i, a in enumerate(atoms)}
         self.task_spec = PolicySpec(**domain.policy_spec())  # not ``spec``: a TorchRL collector reads that as the policy's output spec
         self.heads = list(self.task_spec.heads)
@@ -116,6 +124,16 @@ class StructuredPolicy(nn.Module):
                 return False
         return True
 
+    def _undoes_goal(self, action: tuple, symbolic: torch.Tensor, goal_atoms: torch.Tensor) -> bool:
+        """Whether ``action``'s effects (conditional ones included) delete a goal atom that holds now."""
+        ga = self.domain.ground_action(dict(zip(self.heads, action)))
+        now = frozenset(a for a, true in zip(self.atoms, symbolic.tolist()) if true)
+        after = apply(Problem(self.domain.symbolic, self.domain.symbol_objects(), now, ()), ga, now)
+        return any(g and a in now and a not in after for a, g in zip(self.atoms, goal_atoms.tolist()))
+
+    def _pre_holds(self, action: tuple, symbolic: torch.Tensor, goal_atoms: torch.Tensor) -> bool:
+        return self._holds(action, "pre", symbolic) and not (self.keep_goals and self._undoes_goal(action, symbolic, goal_atoms))
+
     def _propose(self, obs: torch.Tensor, k: int) -> tuple:
         temp = max(self.temperature * self.eta**k, 1e-3)
         return tuple(int(c[0]) for c in choose(self.task_spec, self.task_net(obs.unsqueeze(0)), temp, self.generator).values())
@@ -130,7 +148,7 @@ class StructuredPolicy(nn.Module):
                 self.x_prev_index = index
             else:
                 d = structured_step(self.current, lambda k: self._propose(obs, k), lambda a: self._holds(a, "post", sym),
-                                    lambda a: self._holds(a, "pre", sym), self.max_resample)
+                                    lambda a: self._pre_holds(a, sym, td["goal_atoms"]), self.max_resample)
                 for neg in d.negatives:
                     blamed = culprit_heads(self.task_spec, dict(zip(self.heads, self.current)), dict(zip(self.heads, neg)))
                     self.log["negatives"].append((obs.clone(), neg, blamed))
@@ -158,13 +176,13 @@ class StructuredRollout:
 
     def __init__(self, domain, env, task_net, motion_policy, q_task: PriorityQueue, d_task, d_neg, temperature: float = 1.0,
                  eta: float = 0.5, max_steps: int = 300, random_feedback: bool = False, max_pushes: int = 4, recovery_pushes: int = 0,
-                 seed: int = 0):
+                 seed: int = 0, keep_goals: bool = False):
         from torchrl.collectors import Collector
 
         self.domain, self.env, self.q_task, self.d_task, self.d_neg = domain, env, q_task, d_task, d_neg
         self.random_feedback = random_feedback
         self.rng = np.random.default_rng(seed)
-        self.policy = StructuredPolicy(domain, env.atoms, task_net, motion_policy, temperature, eta, seed=seed)
+        self.policy = StructuredPolicy(domain, env.atoms, task_net, motion_policy, temperature, eta, seed=seed, keep_goals=keep_goals)
         env.max_steps = max_steps
         self.collector = Collector(env, self.policy, frames_per_batch=max_steps, total_frames=-1, reset_at_each_iter=True)
         self._iterator = iter(self.collector)
