@@ -38,7 +38,8 @@ train:
   recovery_pushes: 1         # on a failed structured rollout, also push this many states from inside the failed action
                             # to Q_task (after x_prev: the planner then shows recovery from the policy's own states)
   keep_goals: false         # structured rollouts also reject a proposal that would undo a goal atom that holds (e.g.
-                            # grasping an object on its own target); not in the report, not yet measured online
+                            # grasping an object on its own target); not in the report (2 objects, 45 min: 50.0 % with it,
+                            # 51.5 % without)
   snapshot_every_s: null    # also keep the policy weights every N s (snapshots/), for bench accel
 resume: null        # RUN_DIR of a killed run to continue
 checkpoint: null    # mode=eval: a run directory or its checkpoint.pt
