@@ -4,10 +4,10 @@
 Keys: ``observation`` (obs_dim,) float32 — the observation of the report; ``goal`` (n,) int64 — each object's
 target (pick2d) or bin (robosuite); ``symbolic`` (n_atoms,) bool — the truth of every ground atom of the
 symbolic state in the order of ``env.atoms`` (for the structured-rollout checks); ``goal_atoms`` (n_atoms,) bool —
-the atoms the goal needs true, in the same order; ``configuration`` — the
-domain's flat description of the state (``domain.configuration``), from which ``domain.problem_from_configuration``
-rebuilds it as a new problem; ``step`` () int64; ``action`` — the domain's controls (pick2d: x, y velocity, yaw
-rate, gripper; robosuite: 7 joint velocities scaled to [−1, 1] and the gripper).
+the atoms the goal needs true, in the same order (set at reset); ``configuration`` — the domain's flat description
+of the state (``domain.configuration``), from which ``domain.problem_from_configuration`` rebuilds it as a new
+problem; ``step`` () int64; ``action`` — the domain's controls (pick2d: x, y velocity, yaw rate, gripper; robosuite:
+7 joint velocities scaled to [−1, 1] and the gripper).
 Reward: the decrease of the summed object–goal distance; ``terminated`` when the domain's success test holds,
 ``truncated`` after ``max_steps``.
 """

@@ -104,7 +104,7 @@ class StructuredPolicy(nn.Module):
         self.domain, self.task_net, self.motion_policy = domain, task_net, motion_policy
         self.temperature, self.eta, self.max_resample, self.keep_goals = temperature, eta, max_resample, keep_goals
         self.atoms = list(atoms)
-        self.index = {a: i for i, a in enumerate(atoms)}
+        self.index = {a: i for i, a in enumerate(self.atoms)}
         self.task_spec = PolicySpec(**domain.policy_spec())  # not ``spec``: a TorchRL collector reads that as the policy's output spec
         self.heads = list(self.task_spec.heads)
         self.generator = torch.Generator().manual_seed(seed)
