@@ -40,6 +40,8 @@ train:
   keep_goals: false         # structured rollouts also reject a proposal that would undo a goal atom that holds (e.g.
                             # grasping an object on its own target); not in the report (2 objects, 45 min: 50.0 % with it,
                             # 51.5 % without)
+  final_fit_minutes: 0.0    # the last N minutes of budget.minutes only train (no planning, no rollouts): every network
+                            # on the whole data gathered; not in the report
   snapshot_every_s: null    # also keep the policy weights every N s (snapshots/), for bench accel
 resume: null        # RUN_DIR of a killed run to continue
 checkpoint: null    # mode=eval: a run directory or its checkpoint.pt

@@ -63,6 +63,10 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
     if cfg["policy"]["name"] not in POLICIES:
         raise ConfigError("policy", cfg["policy"]["name"], POLICIES)
     t = cfg["train"]
+    final_fit_min, budget_min = float(t.get("final_fit_minutes") or 0.0), (cfg.get("budget") or {}).get("minutes")
+    if final_fit_min < 0 or (final_fit_min > 0 and budget_min is not None and final_fit_min >= float(budget_min)):
+        raise ConfigError("train.final_fit_minutes", final_fit_min, f"0 ≤ minutes < budget.minutes ({budget_min})",
+                          hint="give the last minutes of the wall budget that only train, fewer than budget.minutes (0: none)")
     separate = cfg["policy"].get("separate_motion_nets")
     separate = bool(getattr(domain, "separate_motion_nets", False) if separate is None else separate)
     hidden = {k: tuple(int(w) for w in cfg["policy"][f"{k}_hidden"]) for k in ("task", "motion", "flat") if cfg["policy"].get(f"{k}_hidden")}
@@ -72,7 +76,8 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
                   p_new=float(t["p_new"]), temperature=float(t.get("temperature", 1.0)), eta=float(t.get("eta", 0.5)),
                   rollout_max_steps=int(t.get("rollout_max_steps", 300)), random_task_feedback=bool(cfg["feedback"].get("random", False)),
                   negative_weight=float(t.get("negative_weight", 1.0)), recovery_pushes=int(t.get("recovery_pushes", 0)), hidden=hidden,
-                  negative_blame=str(t.get("negative_blame", "choice")), keep_goals=bool(t.get("keep_goals", False)))
+                  negative_blame=str(t.get("negative_blame", "choice")), keep_goals=bool(t.get("keep_goals", False)),
+                  final_fit_s=60.0 * final_fit_min)
     if cfg["runtime"]["name"] == "ray":
         from tamp_ocp.runtime.ray_runtime import RayRuntime
 

@@ -48,3 +48,16 @@ def test_more_actors_than_cpus_is_refused_with_the_fix(tmp_path):
                         "runtime.motion_workers=2", f"hydra.run.dir={tmp_path}"], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert r.returncode == 2
     assert "runtime.num_cpus=4" in r.stderr and "for 4 actors" in r.stderr
+
+
+def test_ray_final_fit_rounds_only_train(tmp_path):
+    # 60 s with a 30-s final fit: the first round plans (it starts at 0 s), the rounds from 30 s on only train
+    r = ray_train(tmp_path, "budget.minutes=1.0", "train.final_fit_minutes=0.5", "runtime.round_s=8")
+    assert r.returncode == 0, r.stderr[-3000:]
+    rows = list(csv.DictReader(open(tmp_path / "metrics.csv")))
+    phases = [int(row["fit_only"]) for row in rows]
+    assert phases[0] == 0 and phases[-1] == 1 and phases == sorted(phases), phases
+    planned = [row for row in rows if row["fit_only"] == "0"][-1]
+    for row in rows[phases.index(1):]:  # no planner or rollout ran: the datasets and the planners' counts stay
+        assert all(row[k] == planned[k] for k in ("supervised_steps", "plans_done", "D_motion", "D_task", "rollouts")), (row, planned)
+    assert int(rows[-1]["steps_task"]) > int(planned["steps_task"]) and int(rows[-1]["steps_motion"]) > int(planned["steps_motion"])

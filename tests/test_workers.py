@@ -1,6 +1,8 @@
 """Workers: queue order and capacity, policy rollouts leave the simulator untouched, one tiny inline training
 iteration writes D_task and D_motion and trains."""
 
+import csv
+
 import numpy as np
 import pytest
 import torch
@@ -69,6 +71,25 @@ def test_one_inline_iteration_writes_datasets_and_trains(feedback, tmp_path):
         assert t.steps == (10 if k == "task" and task_steps else 6) and any(not torch.equal(a, b) for a, b in zip(before[k], t.net.parameters()))
     assert (tmp_path / "checkpoint.pt").exists() and (tmp_path / "datasets" / "D_motion").exists()
     assert (tmp_path / "metrics.csv").read_text().count("\n") == 3  # header + 2 iterations
+
+
+def test_the_final_fit_only_trains(tmp_path):
+    domain = make_domain("pick2d", n_objects=1, horizons=HORIZONS)
+    domain.sample_problem = NearProblems(domain)
+    rt = InlineRuntime(domain, TampExpert(domain, FastDownwardPlanner(timeout_s=20)), tmp_path, feedback="full", train_steps=3, batch_size=16,
+                       p_new=1.0, rollout_max_steps=20, final_fit_s=60.0)
+    planned = rt.run(max_iterations=1, progress=False)  # no wall budget: no final fit
+    assert planned["plans_done"] == 1 and planned["rollouts"] == 1 and planned["fit_only"] == 0
+    steps = {k: t.steps for k, t in rt.trainers.items()}
+    # a wall budget whose last 60 s start before now: every further iteration is in the final fit
+    fitted = rt.run(budget_s=rt.elapsed_s + 1.0, progress=False)
+    for key in ("plans_done", "plans_failed", "rollouts", "D_motion", "D_task", "D_neg", "Q_task"):
+        assert fitted[key] == planned[key], key  # no planning, no rollout, no new rows
+    assert fitted["iteration"] > planned["iteration"] and fitted["fit_only"] == 1
+    for k, t in rt.trainers.items():
+        assert t.steps >= steps[k] + 3 * (fitted["iteration"] - planned["iteration"]), k
+    rows = list(csv.DictReader(open(tmp_path / "metrics.csv")))
+    assert [r["fit_only"] for r in rows] == ["0"] + ["1"] * (fitted["iteration"] - 1)
 
 
 def test_steps_after_the_post_conditions_hold_are_labelled_with_the_next_action():

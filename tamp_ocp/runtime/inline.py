@@ -3,6 +3,10 @@
 One iteration = TaskPlanner.step → MotionPlanner.step → (feedback task/full, every ``rollout_every`` iterations:
 StructuredRollout.step) → each PolicyTrainer takes ``train_steps`` gradient steps (the task trainer
 ``task_train_steps`` when given) → planners and rollouts receive copies of the weights (as Ray would broadcast them).
+With ``final_fit_s`` the last seconds of a wall budget only train: no planning and no rollouts, every trainer
+on the whole data the run gathered (``fit_only`` in the metrics). Not in the report: a 2-object pick2d task net
+retrained offline on a run's final data (90k steps) did better than the one trained online as the data came
+(0.395 against 0.265 success, 200 held-out problems, at 80af633).
 Every ``checkpoint_every_s`` the datasets are saved, then ``checkpoint.pt`` is written atomically; a killed
 run resumes from it with ``resume=RUN_DIR`` and loses no dataset row written before that checkpoint.
 Metrics go to ``metrics.csv`` and TensorBoard (``tb/``).
@@ -36,9 +40,10 @@ class InlineRuntime:
                  snapshot_every_s: float | None = None, temperature: float = 1.0, eta: float = 0.5, rollout_max_steps: int = 300,
                  random_task_feedback: bool = False, task_mix: dict[str, float] | None = None, rollout_every: int = 1,
                  negative_weight: float = 1.0, recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice",
-                 task_train_steps: int | None = None, keep_goals: bool = False):
+                 task_train_steps: int | None = None, keep_goals: bool = False, final_fit_s: float = 0.0):
         """``hidden``: {'task' | 'motion' | 'flat': hidden widths}; a network left out gets Appendix A's sizes.
-        ``task_train_steps``: gradient steps of the task trainer per iteration (None: ``train_steps``, as every trainer)."""
+        ``task_train_steps``: gradient steps of the task trainer per iteration (None: ``train_steps``, as every trainer).
+        ``final_fit_s``: the last seconds of a wall budget train only (0: none; no effect without a wall budget)."""
         hidden = hidden or {}
         self.domain, self.out_dir = domain, Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
@@ -46,6 +51,9 @@ class InlineRuntime:
         if rollout_every < 1:
             raise ValueError(f"rollout_every={rollout_every}: structured rollouts run every N ≥ 1 iterations")
         self.rollout_every = rollout_every
+        if final_fit_s < 0:
+            raise ValueError(f"final_fit_s={final_fit_s}: give the training-only seconds at the end of the budget, ≥ 0")
+        self.final_fit_s, self.fit_only = float(final_fit_s), False
         if task_train_steps is not None and task_train_steps < 1:
             raise ValueError(f"task_train_steps={task_train_steps}: give N ≥ 1 gradient steps per iteration, or None for train_steps")
         self.spec = PolicySpec(**domain.policy_spec())
@@ -133,7 +141,7 @@ class InlineRuntime:
                "problems_abandoned": s.problems_abandoned,
                "refine_s_per_step": s.time_per_supervised_step, "Q_task": len(self.q_task),
                "rollouts": self.rollouts.episodes if self.rollouts else 0, "rollout_successes": self.rollouts.successes if self.rollouts else 0,
-               "refused_pushes": self.rollouts.refused_pushes if self.rollouts else 0}
+               "refused_pushes": self.rollouts.refused_pushes if self.rollouts else 0, "fit_only": int(self.fit_only)}
         row.update({f"loss_{k}": t.last_loss for k, t in self.trainers.items()})
         return row
 
@@ -148,13 +156,16 @@ class InlineRuntime:
                 self.elapsed_s = time.perf_counter() - start
                 if (budget_s is not None and self.elapsed_s >= budget_s) or (max_iterations is not None and self.iteration >= max_iterations):
                     break
-                self.task_planner.step()
-                self.motion_planner.step()
-                if self.rollouts is not None and len(self.d_motion) and len(self.d_task) and self.iteration % self.rollout_every == 0:
-                    self.rollouts.step()
+                self.fit_only = fit_only(self.elapsed_s, budget_s, self.final_fit_s)
+                if not self.fit_only:
+                    self.task_planner.step()
+                    self.motion_planner.step()
+                    if self.rollouts is not None and len(self.d_motion) and len(self.d_task) and self.iteration % self.rollout_every == 0:
+                        self.rollouts.step()
                 for k, t in self.trainers.items():
                     t.step(self.steps_per_iteration[k])
-                self._broadcast()
+                if not self.fit_only:  # nothing runs the copies while the trainers only train
+                    self._broadcast()
                 self.iteration += 1
                 row = self.metrics()
                 self.metrics_log.write(row)
@@ -172,6 +183,12 @@ class InlineRuntime:
         if self.rollouts is not None:
             self.rollouts.shutdown()
         return self.metrics()
+
+
+def fit_only(elapsed_s: float, budget_s: float | None, final_fit_s: float) -> bool:
+    """Whether a run ``elapsed_s`` into a wall budget of ``budget_s`` is in its last ``final_fit_s`` seconds, where
+    the trainers only train (never without a wall budget)."""
+    return budget_s is not None and final_fit_s > 0 and elapsed_s >= budget_s - final_fit_s
 
 
 def check_resumable(run_dir, saved_spec: dict, spec: dict) -> None:

@@ -23,7 +23,7 @@ import torch
 
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.io import atomic_write_bytes
-from tamp_ocp.runtime.inline import CHECKPOINT, check_resumable
+from tamp_ocp.runtime.inline import CHECKPOINT, check_resumable, fit_only
 from tamp_ocp.runtime.metrics import MetricsLog
 
 
@@ -216,10 +216,16 @@ class RayRuntime:
                  round_s: float = 10.0, batch_size: int = 128, train_steps: int = 20, deviation_weight: float = 0.1,
                  separate_motion_nets: bool = False, p_new: float = 0.5, rollout_workers: int = 1, temperature: float = 1.0,
                  eta: float = 0.5, rollout_max_steps: int = 300, random_task_feedback: bool = False, negative_weight: float = 1.0,
-                 recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice", keep_goals: bool = False):
+                 recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice", keep_goals: bool = False,
+                 final_fit_s: float = 0.0):
         """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy.
-        ``hidden``: {'task' | 'motion' | 'flat': hidden widths} (Appendix A's sizes for a network left out)."""
+        ``hidden``: {'task' | 'motion' | 'flat': hidden widths} (Appendix A's sizes for a network left out).
+        ``final_fit_s``: the last seconds of a wall budget, rounds run the trainers alone (as the inline runtime)."""
         hidden = hidden or {}
+        if final_fit_s < 0:
+            raise ValueError(f"final_fit_s={final_fit_s}: give the training-only seconds at the end of the budget, ≥ 0")
+        self.final_fit_s = float(final_fit_s)
+        self._worker_stats: tuple[list, list] = ([], [])  # the planners' and rollout workers' last reports
         if not ray.is_initialized():
             # Ray starts its workers at niceness 15: on a machine that also runs anything else the actors, which
             # are the whole job here, would starve (a worker import took 180 s instead of 16 s beside 5 busy jobs)
@@ -268,13 +274,15 @@ class RayRuntime:
         stats = {}
         while (budget_s is None or time.perf_counter() - start < budget_s) and (max_iterations is None or self.iteration < max_iterations):
             r = self.round_s if budget_s is None else min(self.round_s, budget_s - (time.perf_counter() - start))
-            planners = self.task_planners + self.motion_planners
-            calls = [a.run_for.remote(r) for a in planners + self.rollout_workers]
+            fitting = fit_only(time.perf_counter() - start, budget_s, self.final_fit_s)
+            planners = [] if fitting else self.task_planners + self.motion_planners
+            workers = [] if fitting else self.rollout_workers
+            calls = [a.run_for.remote(r) for a in planners + workers]
             calls += [t.run_for.remote(r, self.train_steps) for t in self.trainers.values()]
             results = ray.get(calls)
             motion = results[len(self.task_planners):len(planners)]
-            rollouts = results[len(planners):len(planners) + len(self.rollout_workers)]
-            if self.use_policy or self.rollout_workers:
+            rollouts = results[len(planners):len(planners) + len(workers)]
+            if not fitting and (self.use_policy or self.rollout_workers):
                 motion_ref = ray.put(ray.get(self.trainers["motion"].weights.remote()))  # once into the object store
                 if self.use_policy:
                     ray.get([m.set_motion_weights.remote(motion_ref) for m in self.motion_planners])
@@ -283,12 +291,15 @@ class RayRuntime:
                     ray.get([w.set_weights.remote(task_ref, motion_ref) for w in self.rollout_workers])
             self.iteration += 1
             self.elapsed_s = time.perf_counter() - start
+            if not fitting:  # the workers' counts are cumulative: a training-only round shows their last ones
+                self._worker_stats = motion, rollouts
+            motion, rollouts = self._worker_stats
             steps = sum(m["supervised_steps"] for m in motion)
             stats = {"round": self.iteration, "elapsed_s": round(self.elapsed_s, 2), "supervised_steps": steps,
                      "supervision_steps_per_s": steps / self.elapsed_s, "plans_done": sum(m["plans_done"] for m in motion),
                      "D_motion": ray.get(self.datasets.size.remote("D_motion")), "D_task": ray.get(self.datasets.size.remote("D_task")),
                      **{k: sum(w[k] for w in rollouts) for k in ("rollouts", "rollout_successes", "refused_pushes") if rollouts},
-                     **{f"steps_{k}": v["steps"] for k, v in zip(self.trainers, results[-len(self.trainers):])}}
+                     **{f"steps_{k}": v["steps"] for k, v in zip(self.trainers, results[-len(self.trainers):])}, "fit_only": int(fitting)}
             self.metrics_log.write(stats)
             if progress:
                 print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in stats.items()), flush=True)
