@@ -52,13 +52,18 @@ class NearProblems:
         return Pick2DProblem(np.array([x, -2.2, np.pi / 2]), np.array([[x, 0.2]]), np.array([t]), seed=int(seed))
 
 
-@pytest.mark.parametrize("feedback", ["none", "motion", "full"])
-def test_one_inline_iteration_writes_datasets_and_trains(feedback, tmp_path):
+def near_runtime(out_dir, **kwargs) -> InlineRuntime:
+    """A tiny inline runtime on :class:`NearProblems` (1 object, horizons ≤ 10)."""
     domain = make_domain("pick2d", n_objects=1, horizons=HORIZONS)
     domain.sample_problem = NearProblems(domain)
+    return InlineRuntime(domain, TampExpert(domain, FastDownwardPlanner(timeout_s=20)), out_dir, train_steps=3, batch_size=16, p_new=1.0,
+                         rollout_max_steps=20, **kwargs)
+
+
+@pytest.mark.parametrize("feedback", ["none", "motion", "full"])
+def test_one_inline_iteration_writes_datasets_and_trains(feedback, tmp_path):
     task_steps = 5 if feedback == "none" else None  # the task trainer's own count, on one of the three
-    rt = InlineRuntime(domain, TampExpert(domain, FastDownwardPlanner(timeout_s=20)), tmp_path, feedback=feedback, train_steps=3, batch_size=16,
-                       p_new=1.0, rollout_max_steps=20, task_train_steps=task_steps)
+    rt = near_runtime(tmp_path, feedback=feedback, task_train_steps=task_steps)
     before = {k: [p.detach().clone() for p in t.net.parameters()] for k, t in rt.trainers.items()}
     metrics = rt.run(max_iterations=2, progress=False)
     assert metrics["plans_done"] == 2 and metrics["D_motion"] > 0 and metrics["D_task"] >= metrics["D_motion"]
@@ -74,10 +79,7 @@ def test_one_inline_iteration_writes_datasets_and_trains(feedback, tmp_path):
 
 
 def test_the_final_fit_only_trains(tmp_path):
-    domain = make_domain("pick2d", n_objects=1, horizons=HORIZONS)
-    domain.sample_problem = NearProblems(domain)
-    rt = InlineRuntime(domain, TampExpert(domain, FastDownwardPlanner(timeout_s=20)), tmp_path, feedback="full", train_steps=3, batch_size=16,
-                       p_new=1.0, rollout_max_steps=20, final_fit_s=60.0)
+    rt = near_runtime(tmp_path, feedback="full", final_fit_s=60.0)
     planned = rt.run(max_iterations=1, progress=False)  # no wall budget: no final fit
     assert planned["plans_done"] == 1 and planned["rollouts"] == 1 and planned["fit_only"] == 0
     steps = {k: t.steps for k, t in rt.trainers.items()}
@@ -90,6 +92,15 @@ def test_the_final_fit_only_trains(tmp_path):
         assert t.steps >= steps[k] + 3 * (fitted["iteration"] - planned["iteration"]), k
     rows = list(csv.DictReader(open(tmp_path / "metrics.csv")))
     assert [r["fit_only"] for r in rows] == ["0"] + ["1"] * (fitted["iteration"] - 1)
+
+
+def test_a_resumed_run_keeps_its_rollout_counts(tmp_path):
+    rt = near_runtime(tmp_path, feedback="full")
+    before = rt.run(max_iterations=1, progress=False)
+    resumed = near_runtime(tmp_path, feedback="full")
+    resumed.resume(tmp_path)
+    after = resumed.metrics()
+    assert before["rollouts"] == 1 and all(after[k] == before[k] for k in ("rollouts", "rollout_successes", "refused_pushes", "plans_done"))
 
 
 def test_steps_after_the_post_conditions_hold_are_labelled_with_the_next_action():

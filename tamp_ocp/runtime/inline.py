@@ -31,6 +31,7 @@ from tamp_ocp.runtime.metrics import MetricsLog
 from tamp_ocp.workers import MotionPlanner, PolicyTrainer, PriorityQueue, ProblemSampler, TaskPlanner
 
 CHECKPOINT = "checkpoint.pt"
+ROLLOUT_COUNTS = ("episodes", "successes", "refused_pushes")  # StructuredRollout's counters, kept across a resume
 
 
 class InlineRuntime:
@@ -105,6 +106,8 @@ class InlineRuntime:
                  "spec": asdict(self.spec), "stats": asdict(self.motion_planner.stats),
                  "trainers": {k: t.state() for k, t in self.trainers.items()},
                  "q_task": self.q_task.entries(), "sampler_rng": self.sampler.rng.bit_generator.state}
+        if self.rollouts is not None:
+            state["rollout_counts"] = {k: getattr(self.rollouts, k) for k in ROLLOUT_COUNTS}
         buf = io.BytesIO()
         torch.save(state, buf)
         return atomic_write_bytes(self.out_dir / CHECKPOINT, buf.getvalue())
@@ -128,6 +131,9 @@ class InlineRuntime:
             t.load_state(state["trainers"][k])
         for key, value in state["stats"].items():
             setattr(self.motion_planner.stats, key, value)
+        if self.rollouts is not None:  # a checkpoint from before these counts were saved resumes them from 0
+            for key, value in state.get("rollout_counts", {}).items():
+                setattr(self.rollouts, key, value)
         self.q_task.restore(state["q_task"])
         self.sampler.rng.bit_generator.state = state["sampler_rng"]
         self.iteration, self.elapsed_s = state["iteration"], state["elapsed_s"]
