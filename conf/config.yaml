@@ -21,7 +21,7 @@ budget:
 train:
   steps_per_iteration: 40   # gradient steps per trainer per iteration
   task_steps_per_iteration: null   # inline: the task trainer's own count (null: steps_per_iteration); under Ray every
-                                   # trainer trains for the whole round
+                                   # trainer trains for the whole round (2 objects, 60 min: 46.0 % with 120, 65.0 % with null)
   batch_size: 128
   p_new: 0.5                # probability of a new problem rather than one from Q_task
   deviation_weight: 0.1     # weight of ||tau - tau_hat||_A^2 when feedback uses the motion policy
@@ -40,8 +40,8 @@ train:
   keep_goals: false         # structured rollouts also reject a proposal that would undo a goal atom that holds (e.g.
                             # grasping an object on its own target); not in the report (2 objects, 45 min: 50.0 % with it,
                             # 51.5 % without)
-  final_fit_minutes: 0.0    # the last N minutes of budget.minutes only train (no planning, no rollouts): every network
-                            # on the whole data gathered; not in the report
+  final_fit_minutes: 0.0    # the last N minutes of budget.minutes only train (no planning, no rollouts); not in the report
+                            # (2 objects, 60 min: 59.0 % with 10, 41.0 % with 20, 65.0 % with 0; +9 min after the hour: 80.0 %)
   snapshot_every_s: null    # also keep the policy weights every N s (snapshots/), for bench accel
 resume: null        # RUN_DIR of a killed run to continue
 checkpoint: null    # mode=eval: a run directory or its checkpoint.pt

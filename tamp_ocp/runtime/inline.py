@@ -4,9 +4,9 @@ One iteration = TaskPlanner.step → MotionPlanner.step → (feedback task/full,
 StructuredRollout.step) → each PolicyTrainer takes ``train_steps`` gradient steps (the task trainer
 ``task_train_steps`` when given) → planners and rollouts receive copies of the weights (as Ray would broadcast them).
 With ``final_fit_s`` the last seconds of a wall budget only train: no planning and no rollouts, every trainer
-on the whole data the run gathered (``fit_only`` in the metrics). Not in the report: a 2-object pick2d task net
-retrained offline on a run's final data (90k steps) did better than the one trained online as the data came
-(0.395 against 0.265 success, 200 held-out problems, at 80af633).
+on the whole data the run gathered (``fit_only`` in the metrics). Not in the report. On 2-object pick2d a finished
+60-min run gained from 9 more minutes of it (65.0 → 80.0 % success), but inside the same hour the data it costs
+weighs more (59.0 % with the last 10 min fitting): the README has the figures.
 Every ``checkpoint_every_s`` the datasets are saved, then ``checkpoint.pt`` is written atomically; a killed
 run resumes from it with ``resume=RUN_DIR`` and loses no dataset row written before that checkpoint.
 Metrics go to ``metrics.csv`` and TensorBoard (``tb/``).
