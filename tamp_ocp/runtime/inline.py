@@ -52,9 +52,7 @@ class InlineRuntime:
         if rollout_every < 1:
             raise ValueError(f"rollout_every={rollout_every}: structured rollouts run every N ≥ 1 iterations")
         self.rollout_every = rollout_every
-        if final_fit_s < 0:
-            raise ValueError(f"final_fit_s={final_fit_s}: give the training-only seconds at the end of the budget, ≥ 0")
-        self.final_fit_s, self.fit_only = float(final_fit_s), False
+        self.final_fit_s, self.fit_only = checked_final_fit(final_fit_s), False
         if task_train_steps is not None and task_train_steps < 1:
             raise ValueError(f"task_train_steps={task_train_steps}: give N ≥ 1 gradient steps per iteration, or None for train_steps")
         self.spec = PolicySpec(**domain.policy_spec())
@@ -189,6 +187,13 @@ class InlineRuntime:
         if self.rollouts is not None:
             self.rollouts.shutdown()
         return self.metrics()
+
+
+def checked_final_fit(final_fit_s: float) -> float:
+    """``final_fit_s`` as seconds, or ValueError naming it when negative (both runtimes take it)."""
+    if final_fit_s < 0:
+        raise ValueError(f"final_fit_s={final_fit_s}: give the training-only seconds at the end of the budget, ≥ 0")
+    return float(final_fit_s)
 
 
 def fit_only(elapsed_s: float, budget_s: float | None, final_fit_s: float) -> bool:

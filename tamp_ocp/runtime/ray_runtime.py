@@ -23,7 +23,7 @@ import torch
 
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.io import atomic_write_bytes
-from tamp_ocp.runtime.inline import CHECKPOINT, check_resumable, fit_only
+from tamp_ocp.runtime.inline import CHECKPOINT, check_resumable, checked_final_fit, fit_only
 from tamp_ocp.runtime.metrics import MetricsLog
 
 
@@ -222,9 +222,7 @@ class RayRuntime:
         ``hidden``: {'task' | 'motion' | 'flat': hidden widths} (Appendix A's sizes for a network left out).
         ``final_fit_s``: the last seconds of a wall budget, rounds run the trainers alone (as the inline runtime)."""
         hidden = hidden or {}
-        if final_fit_s < 0:
-            raise ValueError(f"final_fit_s={final_fit_s}: give the training-only seconds at the end of the budget, ≥ 0")
-        self.final_fit_s = float(final_fit_s)
+        self.final_fit_s = checked_final_fit(final_fit_s)
         self._worker_stats: tuple[list, list] = ([], [])  # the planners' and rollout workers' last reports
         if not ray.is_initialized():
             # Ray starts its workers at niceness 15: on a machine that also runs anything else the actors, which
