@@ -4,4 +4,5 @@ num_cpus: null      # local cluster size (null: every core)
 task_workers: 1
 motion_workers: 1
 rollout_workers: 1  # structured rollouts (feedback=task|full)
-round_s: 10         # seconds between weight broadcasts / checkpoints
+round_s: 10         # seconds between weight broadcasts (checkpoints: train.checkpoint_every_s)
+plans_ahead: 2      # plans per motion worker kept waiting in Q_motion (the task planners pause beyond)

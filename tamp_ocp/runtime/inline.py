@@ -57,7 +57,7 @@ class InlineRuntime:
             raise ValueError(f"task_train_steps={task_train_steps}: give N ≥ 1 gradient steps per iteration, or None for train_steps")
         self.spec = PolicySpec(**domain.policy_spec())
         self.q_task, self.q_motion = PriorityQueue("Q_task"), PriorityQueue("Q_motion")
-        self.d_task = Dataset("D_task", mix=task_mix or {"optimal": 1.0, "rollout": 1.0}, seed=seed)
+        self.d_task = Dataset("D_task", mix=task_mix or TASK_MIX, seed=seed)
         self.d_motion, self.d_neg = Dataset("D_motion", seed=seed + 1), Dataset("D_neg", mix={"negative": 1.0}, seed=seed + 2)
         self.sampler = ProblemSampler(domain, self.q_task, p_new=p_new, seed=seed)
         self.task_planner = TaskPlanner(domain, expert.planner, self.sampler, self.q_motion)
@@ -187,6 +187,9 @@ class InlineRuntime:
         if self.rollouts is not None:
             self.rollouts.shutdown()
         return self.metrics()
+
+
+TASK_MIX = {"optimal": 1.0, "rollout": 1.0}  # D_task's default sampling weights: planner and structured-rollout labels
 
 
 def checked_final_fit(final_fit_s: float) -> float:

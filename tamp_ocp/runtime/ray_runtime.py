@@ -6,8 +6,12 @@ The actors run the same worker classes as the inline runtime (task planners, mot
 rollouts when the feedback includes the task loop, one trainer per network); they see the queue and dataset
 actors through small proxies with the same methods (push/pop/len, extend/sample/len). The driver runs rounds
 of ``round_s`` seconds: every actor works for the round, then the trainers' weights are put in the object store
-once and sent to every motion planner and rollout worker, and the datasets and a checkpoint are saved.
-Rollout workers start once both networks have been trained for a round.
+once and sent to every motion planner and rollout worker; every ``checkpoint_every_s`` (and at the end) the datasets
+and a checkpoint are saved. Rollout workers start once both networks have been trained for a round.
+
+The task planners keep at most ``plans_ahead`` plans per motion planner waiting in Q_motion: planning is far cheaper
+than refinement, and a planner left running would fill Q_motion with stale plans of new problems (and stop the run
+with QueueFull after 10 000) while the states the rollouts push to Q_task wait behind them.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ import torch
 
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.io import atomic_write_bytes
-from tamp_ocp.runtime.inline import CHECKPOINT, check_resumable, checked_final_fit, fit_only
+from tamp_ocp.runtime.inline import CHECKPOINT, TASK_MIX, check_resumable, checked_final_fit, fit_only
 from tamp_ocp.runtime.metrics import MetricsLog
 
 
@@ -50,10 +54,10 @@ class _QueueActor:
 
 
 class _DatasetActor:
-    def __init__(self, seed: int):
+    def __init__(self, seed: int, task_mix: dict | None = None):
         from tamp_ocp.data import Dataset
 
-        self.sets = {"D_task": Dataset("D_task", seed=seed), "D_motion": Dataset("D_motion", seed=seed + 1),
+        self.sets = {"D_task": Dataset("D_task", mix=task_mix or TASK_MIX, seed=seed), "D_motion": Dataset("D_motion", seed=seed + 1),
                      "D_neg": Dataset("D_neg", mix={"negative": 1.0}, seed=seed + 2)}
 
     def extend(self, name, rows, source="optimal"):
@@ -108,12 +112,13 @@ class RemoteDataset:
 class _PlannerActor:
     """A TaskPlanner or a MotionPlanner (``kind``) inside an actor."""
 
-    def __init__(self, kind: str, make_expert, p_new: float, queues: dict, datasets, seed: int, use_policy: bool, deviation_weight: float):
+    def __init__(self, kind: str, make_expert, p_new: float, queues: dict, datasets, seed: int, use_policy: bool, deviation_weight: float,
+                 plans_ahead: int = 2):
         torch.set_num_threads(1)
         from tamp_ocp.workers import MotionPlanner, ProblemSampler, TaskPlanner
 
         domain, expert = make_expert()
-        self.domain, self.kind = domain, kind
+        self.domain, self.kind, self.plans_ahead = domain, kind, plans_ahead
         q_task, q_motion = RemoteQueue(queues["Q_task"]), RemoteQueue(queues["Q_motion"])
         if kind == "task":
             self.worker = TaskPlanner(domain, expert.planner, ProblemSampler(domain, q_task, p_new, seed), q_motion)
@@ -130,7 +135,9 @@ class _PlannerActor:
     def run_for(self, seconds: float) -> dict:
         end = time.perf_counter() + seconds
         while time.perf_counter() < end:
-            if not self.worker.step() and self.kind == "motion" and len(self.worker.q_motion) == 0:
+            if self.kind == "task" and len(self.worker.q_motion) >= self.plans_ahead:
+                time.sleep(0.05)  # enough plans wait for the motion planners
+            elif not self.worker.step() and self.kind == "motion" and len(self.worker.q_motion) == 0:
                 time.sleep(0.05)  # nothing to refine yet
         return asdict(self.worker.stats) if self.kind == "motion" else {"plans": self.worker.plans}
 
@@ -217,10 +224,14 @@ class RayRuntime:
                  separate_motion_nets: bool = False, p_new: float = 0.5, rollout_workers: int = 1, temperature: float = 1.0,
                  eta: float = 0.5, rollout_max_steps: int = 300, random_task_feedback: bool = False, negative_weight: float = 1.0,
                  recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice", keep_goals: bool = False,
-                 final_fit_s: float = 0.0):
+                 final_fit_s: float = 0.0, task_mix: dict | None = None, checkpoint_every_s: float = 60.0, plans_ahead: int = 2):
         """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy.
         ``hidden``: {'task' | 'motion' | 'flat': hidden widths} (Appendix A's sizes for a network left out).
-        ``final_fit_s``: the last seconds of a wall budget, rounds run the trainers alone (as the inline runtime)."""
+        ``final_fit_s``: the last seconds of a wall budget, rounds run the trainers alone (as the inline runtime).
+        ``task_mix``: D_task's sampling weights per source (planner vs structured rollouts), as the inline runtime.
+        ``plans_ahead``: plans per motion planner the task planners keep waiting in Q_motion (≥ 1)."""
+        if plans_ahead < 1:
+            raise ConfigError("runtime.plans_ahead", plans_ahead, "an integer ≥ 1", hint="the motion planners need a plan waiting")
         hidden = hidden or {}
         self.final_fit_s = checked_final_fit(final_fit_s)
         self._worker_stats: tuple[list, list] = ([], [])  # the planners' and rollout workers' last reports
@@ -240,14 +251,16 @@ class RayRuntime:
         self.out_dir = Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.domain, self.policy, self.feedback, self.round_s, self.train_steps = domain, policy, feedback, round_s, train_steps
+        self.checkpoint_every_s = checkpoint_every_s
         spec = domain.policy_spec()
         self.spec = spec
         Q = ray.remote(num_cpus=0)(_QueueActor)
         self.queues = {"Q_task": Q.remote("Q_task", 10_000), "Q_motion": Q.remote("Q_motion", 10_000)}
-        self.datasets = ray.remote(num_cpus=0)(_DatasetActor).remote(seed)
+        self.datasets = ray.remote(num_cpus=0)(_DatasetActor).remote(seed, task_mix)
         use_policy = feedback in ("motion", "full") and policy == "hierarchical"
         P = ray.remote(num_cpus=1)(_PlannerActor)
-        self.task_planners = [P.remote("task", make_expert, p_new, self.queues, self.datasets, seed + i, False, deviation_weight) for i in range(task_workers)]
+        self.task_planners = [P.remote("task", make_expert, p_new, self.queues, self.datasets, seed + i, False, deviation_weight,
+                                       plans_ahead * motion_workers) for i in range(task_workers)]
         self.motion_planners = [P.remote("motion", make_expert, p_new, self.queues, self.datasets, seed + 100 + i, use_policy, deviation_weight)
                                 for i in range(motion_workers)]
         T = ray.remote(num_cpus=0)(_TrainerActor)  # trainers share the CPUs with the planners
@@ -268,16 +281,19 @@ class RayRuntime:
         ``max_iterations`` rounds."""
         if budget_s is None and max_iterations is None:
             raise ValueError("give a wall budget (budget.minutes) or a number of rounds (budget.iterations)")
-        start = time.perf_counter() - self.elapsed_s
+        start, last_ckpt = time.perf_counter() - self.elapsed_s, time.perf_counter()
         stats = {}
         while (budget_s is None or time.perf_counter() - start < budget_s) and (max_iterations is None or self.iteration < max_iterations):
             r = self.round_s if budget_s is None else min(self.round_s, budget_s - (time.perf_counter() - start))
             fitting = fit_only(time.perf_counter() - start, budget_s, self.final_fit_s)
             planners = [] if fitting else self.task_planners + self.motion_planners
             workers = [] if fitting else self.rollout_workers
-            calls = [a.run_for.remote(r) for a in planners + workers]
-            calls += [t.run_for.remote(r, self.train_steps) for t in self.trainers.values()]
-            results = ray.get(calls)
+            working = [a.run_for.remote(r) for a in planners + workers]
+            trained = ray.get([t.run_for.remote(r, self.train_steps) for t in self.trainers.values()])
+            # a planner or rollout ends its round after its current plan or episode: train until the last one does
+            while working and len(ray.wait(working, num_returns=len(working), timeout=0)[0]) < len(working):
+                trained = ray.get([t.run_for.remote(1.0, self.train_steps) for t in self.trainers.values()])
+            results = ray.get(working) + trained
             motion = results[len(self.task_planners):len(planners)]
             rollouts = results[len(planners):len(planners) + len(workers)]
             if not fitting and (self.use_policy or self.rollout_workers):
@@ -295,13 +311,17 @@ class RayRuntime:
             steps = sum(m["supervised_steps"] for m in motion)
             stats = {"round": self.iteration, "elapsed_s": round(self.elapsed_s, 2), "supervised_steps": steps,
                      "supervision_steps_per_s": steps / self.elapsed_s, "plans_done": sum(m["plans_done"] for m in motion),
-                     "D_motion": ray.get(self.datasets.size.remote("D_motion")), "D_task": ray.get(self.datasets.size.remote("D_task")),
+                     "refine_s_per_step": sum(m["refinement_time_s"] for m in motion) / max(steps, 1),
+                     **{name: ray.get(self.datasets.size.remote(name)) for name in ("D_motion", "D_task", "D_neg")},
                      **{k: sum(w[k] for w in rollouts) for k in ("rollouts", "rollout_successes", "refused_pushes") if rollouts},
                      **{f"steps_{k}": v["steps"] for k, v in zip(self.trainers, results[-len(self.trainers):])}, "fit_only": int(fitting)}
             self.metrics_log.write(stats)
             if progress:
                 print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in stats.items()), flush=True)
-            self.checkpoint()
+            if time.perf_counter() - last_ckpt >= self.checkpoint_every_s:
+                self.checkpoint()
+                last_ckpt = time.perf_counter()
+        self.checkpoint()
         self.metrics_log.close()
         return stats
 
