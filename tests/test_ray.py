@@ -61,3 +61,15 @@ def test_ray_final_fit_rounds_only_train(tmp_path):
     for row in rows[phases.index(1):]:  # no planner or rollout ran: the datasets and the planners' counts stay
         assert all(row[k] == planned[k] for k in ("supervised_steps", "plans_done", "D_motion", "D_task", "rollouts")), (row, planned)
     assert int(rows[-1]["steps_task"]) > int(planned["steps_task"]) and int(rows[-1]["steps_motion"]) > int(planned["steps_motion"])
+
+
+def test_the_dataset_actor_samples_the_rollout_labels_of_d_task_as_the_inline_runtime():
+    from tensordict import TensorDict
+
+    from tamp_ocp.runtime.ray_runtime import _DatasetActor  # the actor's class, called in this process
+
+    sets = _DatasetActor(seed=0)
+    for source, label in (("optimal", 0), ("rollout", 1)):
+        sets.extend("D_task", TensorDict({"label": torch.full((40,), label)}, batch_size=[40]), source)
+    share = (sets.sample("D_task", 2000)["label"] == 1).float().mean().item()
+    assert abs(share - 0.5) < 0.05  # the default mix weighs planner and rollout labels 1 : 1

@@ -139,3 +139,17 @@ def test_a_problem_the_expert_cannot_refine_is_abandoned_after_two_failures():
     q_task.push(retry, retry.priority)
     assert planner.step() and not motion.step()
     assert len(q_task) == 0 and motion.stats.plans_failed == 2 and motion.stats.problems_abandoned == 1
+
+
+def test_the_task_planner_waits_while_plans_ahead_plans_wait_in_q_motion():
+    from tamp_ocp.workers import ProblemSampler, TaskPlanner
+
+    domain = make_domain("pick2d", n_objects=1, horizons=HORIZONS)
+    q_task, q_motion = PriorityQueue("Q_task"), PriorityQueue("Q_motion")
+    planner = TaskPlanner(domain, FastDownwardPlanner(timeout_s=20), ProblemSampler(domain, q_task, p_new=1.0), q_motion, plans_ahead=2)
+    assert planner.step() and planner.step()
+    assert not planner.step() and len(q_motion) == 2 and planner.plans == 2  # two plans wait: nothing planned
+    q_motion.pop()  # a motion planner takes one
+    assert planner.step() and len(q_motion) == 2 and planner.plans == 3
+    with pytest.raises(ValueError, match="plans_ahead=0"):
+        TaskPlanner(domain, FastDownwardPlanner(), ProblemSampler(domain, q_task), q_motion, plans_ahead=0)

@@ -9,9 +9,9 @@ of ``round_s`` seconds: every actor works for the round, then the trainers' weig
 once and sent to every motion planner and rollout worker; every ``checkpoint_every_s`` (and at the end) the datasets
 and a checkpoint are saved. Rollout workers start once both networks have been trained for a round.
 
-The task planners keep at most ``plans_ahead`` plans per motion planner waiting in Q_motion: planning is far cheaper
-than refinement, and a planner left running would fill Q_motion with stale plans of new problems (and stop the run
-with QueueFull after 10 000) while the states the rollouts push to Q_task wait behind them.
+The task planners keep at most ``plans_ahead`` plans per motion planner waiting in Q_motion (``TaskPlanner``):
+planning is far cheaper than refinement, and a planner left running would fill Q_motion with stale plans of new
+problems (and stop the run with QueueFull after 10 000) while the states the rollouts push to Q_task wait behind them.
 """
 
 from __future__ import annotations
@@ -118,10 +118,10 @@ class _PlannerActor:
         from tamp_ocp.workers import MotionPlanner, ProblemSampler, TaskPlanner
 
         domain, expert = make_expert()
-        self.domain, self.kind, self.plans_ahead = domain, kind, plans_ahead
+        self.domain, self.kind = domain, kind
         q_task, q_motion = RemoteQueue(queues["Q_task"]), RemoteQueue(queues["Q_motion"])
         if kind == "task":
-            self.worker = TaskPlanner(domain, expert.planner, ProblemSampler(domain, q_task, p_new, seed), q_motion)
+            self.worker = TaskPlanner(domain, expert.planner, ProblemSampler(domain, q_task, p_new, seed), q_motion, plans_ahead)
         else:
             self.worker = MotionPlanner(domain, expert, q_motion, q_task, RemoteDataset(datasets, "D_motion"), RemoteDataset(datasets, "D_task"),
                                         use_policy=use_policy, deviation_weight=deviation_weight)
@@ -135,10 +135,8 @@ class _PlannerActor:
     def run_for(self, seconds: float) -> dict:
         end = time.perf_counter() + seconds
         while time.perf_counter() < end:
-            if self.kind == "task" and len(self.worker.q_motion) >= self.plans_ahead:
-                time.sleep(0.05)  # enough plans wait for the motion planners
-            elif not self.worker.step() and self.kind == "motion" and len(self.worker.q_motion) == 0:
-                time.sleep(0.05)  # nothing to refine yet
+            if not self.worker.step() and (self.kind == "task" or len(self.worker.q_motion) == 0):
+                time.sleep(0.05)  # enough plans wait for the motion planners, or none to refine yet
         return asdict(self.worker.stats) if self.kind == "motion" else {"plans": self.worker.plans}
 
 

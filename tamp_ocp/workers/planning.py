@@ -51,14 +51,22 @@ class ProblemSampler:
 
 
 class TaskPlanner:
-    """Algorithm 2: pop a problem, plan from the symbolic state of x and Θ, push (problem, plan) to Q_motion."""
+    """Algorithm 2: pop a problem, plan from the symbolic state of x and Θ, push (problem, plan) to Q_motion.
 
-    def __init__(self, domain, planner, sampler: ProblemSampler, q_motion: PriorityQueue):
-        self.domain, self.planner, self.sampler, self.q_motion = domain, planner, sampler, q_motion
+    ``plans_ahead``: while Q_motion holds that many plans, :meth:`step` waits (plans nothing, returns False). A task
+    planner running beside slower motion planners would otherwise fill Q_motion with stale plans of new problems
+    while the states pushed to Q_task wait behind them (None: no limit)."""
+
+    def __init__(self, domain, planner, sampler: ProblemSampler, q_motion: PriorityQueue, plans_ahead: int | None = None):
+        if plans_ahead is not None and plans_ahead < 1:
+            raise ValueError(f"plans_ahead={plans_ahead}: the motion planners need at least one plan waiting (or None: no limit)")
+        self.domain, self.planner, self.sampler, self.q_motion, self.plans_ahead = domain, planner, sampler, q_motion, plans_ahead
         self.sim = domain.make_sim()
         self.plans = self.failures = 0
 
     def step(self) -> bool:
+        if self.plans_ahead is not None and len(self.q_motion) >= self.plans_ahead:
+            return False
         item = self.sampler.next()
         state = self.domain.reset(self.sim, item.problem)
         try:
