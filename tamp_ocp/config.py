@@ -77,7 +77,8 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
                   rollout_max_steps=int(t.get("rollout_max_steps", 300)), random_task_feedback=bool(cfg["feedback"].get("random", False)),
                   negative_weight=float(t.get("negative_weight", 1.0)), recovery_pushes=int(t.get("recovery_pushes", 0)), hidden=hidden,
                   negative_blame=str(t.get("negative_blame", "choice")), keep_goals=bool(t.get("keep_goals", False)),
-                  final_fit_s=60.0 * final_fit_min, task_mix=t.get("task_mix"), checkpoint_every_s=float(t["checkpoint_every_s"]))
+                  final_fit_s=60.0 * final_fit_min, task_mix=t.get("task_mix"), checkpoint_every_s=float(t["checkpoint_every_s"]),
+                  snapshot_every_s=t.get("snapshot_every_s"))
     if cfg["runtime"]["name"] == "ray":
         from tamp_ocp.runtime.ray_runtime import RayRuntime
 
@@ -87,5 +88,5 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
                           round_s=float(r["round_s"]), rollout_workers=int(r.get("rollout_workers", 1)),
                           plans_ahead=int(r.get("plans_ahead", 2)), **common)
     torch.set_num_threads(int(cfg["runtime"].get("torch_threads", 1)))
-    return InlineRuntime(domain, expert, out_dir, snapshot_every_s=t.get("snapshot_every_s"), rollout_every=int(t.get("rollout_every", 1)),
+    return InlineRuntime(domain, expert, out_dir, rollout_every=int(t.get("rollout_every", 1)),
                          task_train_steps=None if t.get("task_steps_per_iteration") is None else int(t["task_steps_per_iteration"]), **common)

@@ -22,10 +22,16 @@ def ray_train(run_dir, *extra):
 
 
 def test_ray_rounds_supervise_roll_out_train_checkpoint_and_resume(tmp_path):
-    r = ray_train(tmp_path, "budget.iterations=2")
+    r = ray_train(tmp_path, "budget.iterations=2", "train.snapshot_every_s=1")
     assert r.returncode == 0, r.stderr[-3000:]
     state = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
     assert state["iteration"] == 2 and set(state["trainers"]) == {"task", "motion"}
+    snapshots = sorted((tmp_path / "snapshots").glob("*.pt"))  # one per round (each longer than 1 s)
+    assert [p.name for p in snapshots] == ["policy_it000001.pt", "policy_it000002.pt"]
+    last = torch.load(snapshots[-1], weights_only=False)  # nothing trained between it and the final checkpoint
+    for kind in ("task", "motion"):
+        saved = state["trainers"][kind]["net"]
+        assert all(torch.equal(saved[k], v) for k, v in last["trainers"][kind]["net"].items())
     rows = list(csv.DictReader(open(tmp_path / "metrics.csv")))
     assert [int(row["round"]) for row in rows] == [1, 2]
     assert int(rows[0]["supervised_steps"]) > 0 and int(rows[0]["rollouts"]) == 0  # no weights yet in round 1
@@ -73,3 +79,22 @@ def test_the_dataset_actor_samples_the_rollout_labels_of_d_task_as_the_inline_ru
         sets.extend("D_task", TensorDict({"label": torch.full((40,), label)}, batch_size=[40]), source)
     share = (sets.sample("D_task", 2000)["label"] == 1).float().mean().item()
     assert abs(share - 0.5) < 0.05  # the default mix weighs planner and rollout labels 1 : 1
+
+
+def test_prefetched_batches_are_drawn_from_every_source():
+    # a trainer's k batches come from one draw of k·n rows, which the dataset returns ordered by source
+    import ray
+    from tensordict import TensorDict
+
+    from tamp_ocp.runtime.ray_runtime import RemoteDataset, _DatasetActor
+
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+    try:
+        actor = ray.remote(num_cpus=0)(_DatasetActor).remote(0)
+        for source, label in (("optimal", 0), ("rollout", 1)):
+            RemoteDataset(actor, "D_task").extend(TensorDict({"label": torch.full((40,), label)}, batch_size=[40]), source)
+        d = RemoteDataset(actor, "D_task", prefetch=8)
+        shares = [(d.sample(64)["label"] == 1).float().mean().item() for _ in range(8)]
+        assert all(0.25 < s < 0.75 for s in shares), shares
+    finally:
+        ray.shutdown()

@@ -111,12 +111,8 @@ class InlineRuntime:
         return atomic_write_bytes(self.out_dir / CHECKPOINT, buf.getvalue())
 
     def snapshot(self) -> Path:
-        """Policy weights alone at this point of training: ``snapshots/policy_it<iteration>.pt``."""
-        state = {"iteration": self.iteration, "elapsed_s": self.elapsed_s, "policy": self.policy, "spec": asdict(self.spec),
-                 "trainers": {k: {"net": t.net.state_dict()} for k, t in self.trainers.items()}}
-        buf = io.BytesIO()
-        torch.save(state, buf)
-        return atomic_write_bytes(self.out_dir / "snapshots" / f"policy_it{self.iteration:06d}.pt", buf.getvalue())
+        return write_snapshot(self.out_dir, self.iteration, self.elapsed_s, self.policy, asdict(self.spec),
+                              {k: t.net.state_dict() for k, t in self.trainers.items()})
 
     def resume(self, run_dir: str | Path) -> None:
         run_dir = Path(run_dir)
@@ -187,6 +183,16 @@ class InlineRuntime:
         if self.rollouts is not None:
             self.rollouts.shutdown()
         return self.metrics()
+
+
+def write_snapshot(out_dir, iteration: int, elapsed_s: float, policy: str, spec: dict, nets: dict) -> Path:
+    """Policy weights alone at this point of training (``nets``: trainer kind → state dict), atomically at
+    ``snapshots/policy_it<iteration>.pt``; ``bench accel`` and ``mode=eval`` read it as a checkpoint."""
+    state = {"iteration": iteration, "elapsed_s": elapsed_s, "policy": policy, "spec": spec,
+             "trainers": {k: {"net": net} for k, net in nets.items()}}
+    buf = io.BytesIO()
+    torch.save(state, buf)
+    return atomic_write_bytes(Path(out_dir) / "snapshots" / f"policy_it{iteration:06d}.pt", buf.getvalue())
 
 
 TASK_MIX = {"optimal": 1.0, "rollout": 1.0}  # D_task's default sampling weights: planner and structured-rollout labels

@@ -27,7 +27,7 @@ import torch
 
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.io import atomic_write_bytes
-from tamp_ocp.runtime.inline import CHECKPOINT, TASK_MIX, check_resumable, checked_final_fit, fit_only
+from tamp_ocp.runtime.inline import CHECKPOINT, TASK_MIX, check_resumable, checked_final_fit, fit_only, write_snapshot
 from tamp_ocp.runtime.metrics import MetricsLog
 
 
@@ -96,14 +96,25 @@ class RemoteQueue:
 
 
 class RemoteDataset:
-    def __init__(self, handle, name: str):
-        self.h, self.name = handle, name
+    """A dataset actor's set seen through the Dataset interface. With ``prefetch=k`` a sample of n rows comes from
+    one draw of k·n rows fetched at once (one call to the actor for k batches instead of k): a trainer's batches
+    then see rows up to k steps late, and the actor, which every trainer and planner calls, is not the bottleneck."""
+
+    def __init__(self, handle, name: str, prefetch: int = 1):
+        self.h, self.name, self.prefetch = handle, name, prefetch
+        self._drawn, self._next = None, 0
 
     def extend(self, rows, source="optimal"):
         ray.get(self.h.extend.remote(self.name, rows, source))
 
     def sample(self, n):
-        return ray.get(self.h.sample.remote(self.name, n))
+        if self.prefetch <= 1:
+            return ray.get(self.h.sample.remote(self.name, n))
+        if self._drawn is None or self._next + n > self._drawn.batch_size[0]:
+            drawn = ray.get(self.h.sample.remote(self.name, n * self.prefetch))
+            self._drawn, self._next = drawn[torch.randperm(drawn.batch_size[0])], 0  # a draw comes ordered by source
+        self._next += n
+        return self._drawn[self._next - n:self._next]
 
     def __len__(self):
         return ray.get(self.h.size.remote(self.name))
@@ -191,8 +202,8 @@ class _TrainerActor:
         from tamp_ocp.workers import PolicyTrainer
 
         source = {"task": "D_task", "motion": "D_motion", "flat": "D_motion"}[kind]
-        negatives = RemoteDataset(datasets, "D_neg") if kind == "task" else None
-        self.trainer = PolicyTrainer(kind, PolicySpec(**spec), RemoteDataset(datasets, source), negatives, batch_size=batch_size,
+        negatives = RemoteDataset(datasets, "D_neg", prefetch=16) if kind == "task" else None
+        self.trainer = PolicyTrainer(kind, PolicySpec(**spec), RemoteDataset(datasets, source, prefetch=16), negatives, batch_size=batch_size,
                                      separate=separate, seed=seed, negative_weight=negative_weight, hidden=hidden,
                                      negative_blame=negative_blame)
 
@@ -222,12 +233,14 @@ class RayRuntime:
                  separate_motion_nets: bool = False, p_new: float = 0.5, rollout_workers: int = 1, temperature: float = 1.0,
                  eta: float = 0.5, rollout_max_steps: int = 300, random_task_feedback: bool = False, negative_weight: float = 1.0,
                  recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice", keep_goals: bool = False,
-                 final_fit_s: float = 0.0, task_mix: dict | None = None, checkpoint_every_s: float = 60.0, plans_ahead: int = 2):
+                 final_fit_s: float = 0.0, task_mix: dict | None = None, checkpoint_every_s: float = 60.0, plans_ahead: int = 2,
+                 snapshot_every_s: float | None = None):
         """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy.
         ``hidden``: {'task' | 'motion' | 'flat': hidden widths} (Appendix A's sizes for a network left out).
         ``final_fit_s``: the last seconds of a wall budget, rounds run the trainers alone (as the inline runtime).
         ``task_mix``: D_task's sampling weights per source (planner vs structured rollouts), as the inline runtime.
-        ``plans_ahead``: plans per motion planner the task planners keep waiting in Q_motion (≥ 1)."""
+        ``plans_ahead``: plans per motion planner the task planners keep waiting in Q_motion (≥ 1).
+        ``snapshot_every_s``: also keep the policy weights every N s (``snapshots/``, for ``bench accel``)."""
         if plans_ahead < 1:
             raise ConfigError("runtime.plans_ahead", plans_ahead, "an integer ≥ 1", hint="the motion planners need a plan waiting")
         hidden = hidden or {}
@@ -249,7 +262,7 @@ class RayRuntime:
         self.out_dir = Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.domain, self.policy, self.feedback, self.round_s, self.train_steps = domain, policy, feedback, round_s, train_steps
-        self.checkpoint_every_s = checkpoint_every_s
+        self.checkpoint_every_s, self.snapshot_every_s = checkpoint_every_s, snapshot_every_s
         spec = domain.policy_spec()
         self.spec = spec
         Q = ray.remote(num_cpus=0)(_QueueActor)
@@ -280,6 +293,7 @@ class RayRuntime:
         if budget_s is None and max_iterations is None:
             raise ValueError("give a wall budget (budget.minutes) or a number of rounds (budget.iterations)")
         start, last_ckpt = time.perf_counter() - self.elapsed_s, time.perf_counter()
+        last_snapshot = last_ckpt
         stats = {}
         while (budget_s is None or time.perf_counter() - start < budget_s) and (max_iterations is None or self.iteration < max_iterations):
             r = self.round_s if budget_s is None else min(self.round_s, budget_s - (time.perf_counter() - start))
@@ -316,6 +330,10 @@ class RayRuntime:
             self.metrics_log.write(stats)
             if progress:
                 print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in stats.items()), flush=True)
+            if self.snapshot_every_s and time.perf_counter() - last_snapshot >= self.snapshot_every_s:
+                write_snapshot(self.out_dir, self.iteration, self.elapsed_s, self.policy, self.spec,
+                               {k: ray.get(t.weights.remote()) for k, t in self.trainers.items()})
+                last_snapshot = time.perf_counter()
             if time.perf_counter() - last_ckpt >= self.checkpoint_every_s:
                 self.checkpoint()
                 last_ckpt = time.perf_counter()
