@@ -325,6 +325,7 @@ class RayRuntime:
                      "supervision_steps_per_s": steps / self.elapsed_s, "plans_done": sum(m["plans_done"] for m in motion),
                      "refine_s_per_step": sum(m["refinement_time_s"] for m in motion) / max(steps, 1),
                      **{name: ray.get(self.datasets.size.remote(name)) for name in ("D_motion", "D_task", "D_neg")},
+                     **{name: ray.get(q.size.remote()) for name, q in self.queues.items()},
                      **{k: sum(w[k] for w in rollouts) for k in ("rollouts", "rollout_successes", "refused_pushes") if rollouts},
                      **{f"steps_{k}": v["steps"] for k, v in zip(self.trainers, results[-len(self.trainers):])}, "fit_only": int(fitting)}
             self.metrics_log.write(stats)
