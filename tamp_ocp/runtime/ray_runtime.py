@@ -9,9 +9,10 @@ of ``round_s`` seconds: every actor works for the round, then the trainers' weig
 once and sent to every motion planner and rollout worker; every ``checkpoint_every_s`` (and at the end) the datasets
 and a checkpoint are saved. Rollout workers start once both networks have been trained for a round.
 
-The task planners keep at most ``plans_ahead`` plans per motion planner waiting in Q_motion (``TaskPlanner``):
-planning is far cheaper than refinement, and a planner left running would fill Q_motion with stale plans of new
-problems (and stop the run with QueueFull after 10 000) while the states the rollouts push to Q_task wait behind them.
+The task planners keep at most ``plans_ahead`` plans per motion planner waiting in Q_motion (``TaskPlanner``): one
+left running plans about twice as fast as a motion planner refines (2 objects: 31 plans against 17 refined in 100 s),
+Q_motion grows without end, and as it serves the highest priority first the plans of new problems (priority 0)
+wait for ever behind those of failed refinements and rollout states: ``p_new`` would not reach the motion planners.
 """
 
 from __future__ import annotations

@@ -54,8 +54,8 @@ class TaskPlanner:
     """Algorithm 2: pop a problem, plan from the symbolic state of x and Θ, push (problem, plan) to Q_motion.
 
     ``plans_ahead``: while Q_motion holds that many plans, :meth:`step` waits (plans nothing, returns False). A task
-    planner running beside slower motion planners would otherwise fill Q_motion with stale plans of new problems
-    while the states pushed to Q_task wait behind them (None: no limit)."""
+    planner running beside slower motion planners would otherwise fill Q_motion faster than they empty it, and
+    the plans of lower priority (new problems) would wait there for ever (None: no limit)."""
 
     def __init__(self, domain, planner, sampler: ProblemSampler, q_motion: PriorityQueue, plans_ahead: int | None = None):
         if plans_ahead is not None and plans_ahead < 1:
