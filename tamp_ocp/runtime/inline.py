@@ -32,6 +32,7 @@ from tamp_ocp.workers import MotionPlanner, PolicyTrainer, PriorityQueue, Proble
 
 CHECKPOINT = "checkpoint.pt"
 ROLLOUT_COUNTS = ("episodes", "successes", "refused_pushes")  # StructuredRollout's counters, kept across a resume
+TASK_MIX = {"optimal": 1.0, "rollout": 1.0}  # D_task's default sampling weights: planner and structured-rollout labels
 
 
 class InlineRuntime:
@@ -193,9 +194,6 @@ def write_snapshot(out_dir, iteration: int, elapsed_s: float, policy: str, spec:
     buf = io.BytesIO()
     torch.save(state, buf)
     return atomic_write_bytes(Path(out_dir) / "snapshots" / f"policy_it{iteration:06d}.pt", buf.getvalue())
-
-
-TASK_MIX = {"optimal": 1.0, "rollout": 1.0}  # D_task's default sampling weights: planner and structured-rollout labels
 
 
 def checked_final_fit(final_fit_s: float) -> float:
