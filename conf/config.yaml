@@ -40,6 +40,9 @@ train:
   keep_goals: false         # structured rollouts also reject a proposal that would undo a goal atom that holds (e.g.
                             # grasping an object on its own target); not in the report (2 objects, 45 min: 50.0 % with it,
                             # 51.5 % without)
+  relabel_detours: true     # a goal-reaching structured rollout labels the steps of a detour (e.g. grasping an object on its
+                            # own target, placing it back) with the action it took when it was back where the detour began;
+                            # not in the report (its rollout rows taught such loops: 6.6 % of them after a 60-min 2-object run)
   final_fit_minutes: 0.0    # the last N minutes of budget.minutes only train (no planning, no rollouts); not in the report
                             # (2 objects, 60 min: 59.0 % with 10, 41.0 % with 20, 65.0 % with 0; +9 min after the hour: 80.0 %)
   snapshot_every_s: null    # also keep the policy weights every N s (snapshots/), for bench accel

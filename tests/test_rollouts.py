@@ -8,7 +8,7 @@ from tamp_ocp.domains import make_domain
 from tamp_ocp.envs import DomainEnv
 from tamp_ocp.policy import PolicySpec, TaskPolicyNet
 from tamp_ocp.workers import PriorityQueue, StructuredRollout, structured_step
-from tamp_ocp.workers.rollouts import recovery_indices, relabel_redundant
+from tamp_ocp.workers.rollouts import recovery_indices, relabel_detours, relabel_redundant
 
 GRASP, TRANSFER = (0, 0, 0), (1, 0, 3)
 
@@ -44,6 +44,26 @@ def test_redundant_steps_are_labelled_with_the_action_followed_next():
     redundant = [False, False, True, True, False, True]
     assert relabel_redundant(labels, redundant) == [GRASP, TRANSFER, PLACE, PLACE, PLACE, PLACE]
     assert relabel_redundant([GRASP, GRASP], [True, True]) == [GRASP, GRASP]
+
+
+def test_a_detour_is_labelled_with_the_action_taken_when_the_episode_was_back_where_it_began():
+    """2 objects, obj0 already placed (state s): the episode grasps obj0 again, places it back (s again), then
+    grasps obj1 and finishes. The grasp of obj0 gets grasp obj1 on every step (those in s and those nearing obj0),
+    except its redundant last step, already holding: relabel_redundant gives it place, as the episode placed from
+    there; the place inside the detour keeps its label (placing a held object back is right); an episode without
+    a detour is unchanged."""
+    GRASP1, PLACE0 = (0, 1, 0), (2, 0, 3)
+    s, nearing, held, releasing, s1 = "s", "fingers at obj0", "holding obj0", "released obj0", "holding obj1"
+    labels = [PLACE0, GRASP, GRASP, GRASP, PLACE0, PLACE0, GRASP1, GRASP1, GRASP1]
+    states = [releasing, s, nearing, held, held, releasing, s, nearing, s1]
+    redundant = [False, False, False, True, False, False, False, False, False]
+    relabelled = relabel_detours(labels, states)
+    assert relabelled == [PLACE0, GRASP1, GRASP1, GRASP1, PLACE0, PLACE0, GRASP1, GRASP1, GRASP1]
+    assert relabel_redundant(relabelled, redundant) == [PLACE0, GRASP1, GRASP1, PLACE0, PLACE0, PLACE0, GRASP1, GRASP1, GRASP1]
+    straight = [GRASP, GRASP, TRANSFER, TRANSFER, PLACE0]
+    assert relabel_detours(straight, ["s0", "s0", "s1", "s1", "s2"]) == straight
+    # twice round the loop: every action started in s before the last one gets that one
+    assert relabel_detours([GRASP, PLACE0, GRASP, PLACE0, GRASP1], [s, held, s, held, s]) == [GRASP1, PLACE0, GRASP1, PLACE0, GRASP1]
 
 
 def test_valid_continuation_changes_nothing():

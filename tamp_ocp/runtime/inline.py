@@ -42,7 +42,8 @@ class InlineRuntime:
                  snapshot_every_s: float | None = None, temperature: float = 1.0, eta: float = 0.5, rollout_max_steps: int = 300,
                  random_task_feedback: bool = False, task_mix: dict[str, float] | None = None, rollout_every: int = 1,
                  negative_weight: float = 1.0, recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice",
-                 task_train_steps: int | None = None, keep_goals: bool = False, final_fit_s: float = 0.0):
+                 task_train_steps: int | None = None, keep_goals: bool = False, final_fit_s: float = 0.0,
+                 relabel_detours: bool = False):
         """``hidden``: {'task' | 'motion' | 'flat': hidden widths}; a network left out gets Appendix A's sizes.
         ``task_train_steps``: gradient steps of the task trainer per iteration (None: ``train_steps``, as every trainer).
         ``final_fit_s``: the last seconds of a wall budget train only (0: none; no effect without a wall budget)."""
@@ -84,7 +85,7 @@ class InlineRuntime:
             self.rollouts = StructuredRollout(domain, DomainEnv(domain, max_steps=rollout_max_steps, seed=seed + 7), self._rollout_task_net, motion,
                                               self.q_task, self.d_task, self.d_neg, temperature, eta, rollout_max_steps,
                                               random_feedback=random_task_feedback, recovery_pushes=recovery_pushes, seed=seed,
-                                              keep_goals=keep_goals)
+                                              keep_goals=keep_goals, relabel_detours=relabel_detours)
         self.iteration, self.elapsed_s = 0, 0.0
         self.snapshot_every_s = snapshot_every_s
         self.metrics_log = MetricsLog(self.out_dir)

@@ -157,7 +157,8 @@ class _RolloutActor:
     pushing to the Q_task actor and writing D_task / D_neg through the dataset actor."""
 
     def __init__(self, make_expert, spec: dict, queues: dict, datasets, seed: int, temperature: float, eta: float,
-                 max_steps: int, random_feedback: bool, recovery_pushes: int = 0, keep_goals: bool = False):
+                 max_steps: int, random_feedback: bool, recovery_pushes: int = 0, keep_goals: bool = False,
+                 relabel_detours: bool = False):
         torch.set_num_threads(1)
         from tamp_ocp.policy import PolicySpec
 
@@ -165,7 +166,7 @@ class _RolloutActor:
         self.spec, self.seed, self.max_steps = PolicySpec(**spec), seed, max_steps
         self.sinks = (RemoteQueue(queues["Q_task"]), RemoteDataset(datasets, "D_task"), RemoteDataset(datasets, "D_neg"))
         self.temperature, self.eta, self.random_feedback, self.recovery_pushes = temperature, eta, random_feedback, recovery_pushes
-        self.keep_goals = keep_goals
+        self.keep_goals, self.relabel_detours = keep_goals, relabel_detours
         self.worker = None  # built with the first weights
 
     def set_weights(self, task_weights, motion_weights):
@@ -179,7 +180,8 @@ class _RolloutActor:
             env = DomainEnv(self.domain, max_steps=self.max_steps, seed=self.seed + 7)
             self.worker = StructuredRollout(self.domain, env, self.task_net, motion_controls(self.spec, self.motion_net), *self.sinks,
                                             self.temperature, self.eta, self.max_steps, random_feedback=self.random_feedback,
-                                            recovery_pushes=self.recovery_pushes, seed=self.seed, keep_goals=self.keep_goals)
+                                            recovery_pushes=self.recovery_pushes, seed=self.seed, keep_goals=self.keep_goals,
+                                            relabel_detours=self.relabel_detours)
         else:  # the first call built the networks from these weights
             self.task_net.load_state_dict(task_weights)
             self.motion_net.load_state_dict(motion_weights)
@@ -235,7 +237,7 @@ class RayRuntime:
                  eta: float = 0.5, rollout_max_steps: int = 300, random_task_feedback: bool = False, negative_weight: float = 1.0,
                  recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice", keep_goals: bool = False,
                  final_fit_s: float = 0.0, task_mix: dict | None = None, checkpoint_every_s: float = 60.0, plans_ahead: int = 2,
-                 snapshot_every_s: float | None = None):
+                 snapshot_every_s: float | None = None, relabel_detours: bool = False):
         """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy.
         ``hidden``: {'task' | 'motion' | 'flat': hidden widths} (Appendix A's sizes for a network left out).
         ``final_fit_s``: the last seconds of a wall budget, rounds run the trainers alone (as the inline runtime).
@@ -284,7 +286,8 @@ class RayRuntime:
         if rollout_workers:
             R = ray.remote(num_cpus=1)(_RolloutActor)
             self.rollout_workers = [R.remote(make_expert, spec, self.queues, self.datasets, seed + 200 + i, temperature, eta,
-                                             rollout_max_steps, random_task_feedback, recovery_pushes, keep_goals) for i in range(rollout_workers)]
+                                             rollout_max_steps, random_task_feedback, recovery_pushes, keep_goals, relabel_detours)
+                                    for i in range(rollout_workers)]
         self.iteration, self.elapsed_s = 0, 0.0
         self.metrics_log = MetricsLog(self.out_dir, step_key="round")
 

@@ -17,7 +17,12 @@ only ever see valid switches there (not in the report; such loops were in 5 of 1
 Then u = π_motion(x | a). An episode that reaches the goal labels D_task (source ``rollout``), each step with the
 action followed, except redundant steps: those get the action followed next, as the planner's rows label the steps
 at which an action's post-conditions already held (:func:`~tamp_ocp.workers.planning.task_rows`); labelled with
-the finished action, they contradicted their own negatives. One that does not reach the goal pushes x_prev, the
+the finished action, they contradicted their own negatives. With ``relabel_detours`` (not in the report) every
+action started in a symbolic state that the episode later starts an action in again is labelled with that later
+choice (:func:`relabel_detours`): a goal-reaching episode that grasped an object lying on its own target, placed
+it back and then moved on taught the loop as an optimal step (6.6 % of the rollout rows of D_task after a 60-min
+2-object pick2d run on Ray, against 0.04 % of the planner's rows; such loops were 11 of the first 15 failures of
+its checkpoint on held-out problems). One that does not reach the goal pushes x_prev, the
 state of its last action transition (the report's §1.3: π_motion failed to execute, so query from the last step
 where both policies were trusted; its Algorithm 4 listing pushes the final x instead, which hands the planner the
 policy's wreckage, e.g. an object shoved beside a finger). With ``recovery_pushes`` = k it also pushes k states
@@ -82,6 +87,23 @@ def relabel_redundant(labels: list, redundant: list) -> list:
             following = labels[t + 1]
         if redundant[t] and following is not None:
             out[t] = following
+    return out
+
+
+def relabel_detours(labels: list, states: list) -> list:
+    """Labels of a goal-reaching episode's steps (one action tuple per step) with every action that started in a
+    symbolic state (``states``: one hashable per step) the episode later starts an action in again relabelled, all
+    its steps, with the last action started in that state: the actions in between were a detour that ended where
+    it began, and that last choice is the one that led on to the goal. An action starts where the label changes
+    (and at step 0). The steps of a relabelled action at which its own post-conditions already held are for
+    :func:`relabel_redundant`, applied after this."""
+    starts = [t for t in range(len(labels)) if t == 0 or labels[t] != labels[t - 1]]
+    last = {states[t]: (t, labels[t]) for t in starts}  # later starts overwrite earlier ones
+    out = list(labels)
+    for t, end in zip(starts, starts[1:] + [len(labels)]):
+        later, label = last[states[t]]
+        if later > t:
+            out[t:end] = [label] * (end - t)
     return out
 
 
@@ -176,7 +198,7 @@ class StructuredRollout:
 
     def __init__(self, domain, env, task_net, motion_policy, q_task: PriorityQueue, d_task, d_neg, temperature: float = 1.0,
                  eta: float = 0.5, max_steps: int = 300, random_feedback: bool = False, max_pushes: int = 4, recovery_pushes: int = 0,
-                 seed: int = 0, keep_goals: bool = False):
+                 seed: int = 0, keep_goals: bool = False, relabel_detours: bool = False):
         from torchrl.collectors import Collector
 
         self.domain, self.env, self.q_task, self.d_task, self.d_neg = domain, env, q_task, d_task, d_neg
@@ -186,7 +208,7 @@ class StructuredRollout:
         env.max_steps = max_steps
         self.collector = Collector(env, self.policy, frames_per_batch=max_steps, total_frames=-1, reset_at_each_iter=True)
         self._iterator = iter(self.collector)
-        self.max_pushes, self.recovery_pushes = max_pushes, recovery_pushes
+        self.max_pushes, self.recovery_pushes, self.relabel_detours = max_pushes, recovery_pushes, relabel_detours
         self.episodes = self.successes = self.refused_pushes = 0
         self.last_episode = None
 
@@ -207,7 +229,10 @@ class StructuredRollout:
         goal = episode["goal"][0]
         success = bool(episode["next", "terminated"][-1])
         self.episodes += 1
-        labels = relabel_redundant(self.policy.log["labels"][:end], self.policy.log["redundant"][:end])
+        labels = self.policy.log["labels"][:end]
+        if self.relabel_detours and success:
+            labels = relabel_detours(labels, [tuple(row) for row in episode["symbolic"].tolist()])
+        labels = relabel_redundant(labels, self.policy.log["redundant"][:end])
         pushes = self.policy.log["push"]
         if len(pushes) > self.max_pushes:  # keep an even spread over the episode
             pushes = [pushes[int(i)] for i in np.linspace(0, len(pushes) - 1, self.max_pushes)]
