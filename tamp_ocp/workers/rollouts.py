@@ -22,7 +22,8 @@ action started in a symbolic state that the episode later starts an action in ag
 choice (:func:`relabel_detours`): a goal-reaching episode that grasped an object lying on its own target, placed
 it back and then moved on taught the loop as an optimal step (6.6 % of the rollout rows of D_task after a 60-min
 2-object pick2d run on Ray, against 0.04 % of the planner's rows; such loops were 11 of the first 15 failures of
-its checkpoint on held-out problems). One that does not reach the goal pushes x_prev, the
+its checkpoint on held-out problems; with it 0.00 %, but held-out success did not rise: README). One that does
+not reach the goal pushes x_prev, the
 state of its last action transition (the report's §1.3: π_motion failed to execute, so query from the last step
 where both policies were trusted; its Algorithm 4 listing pushes the final x instead, which hands the planner the
 policy's wreckage, e.g. an object shoved beside a finger). With ``recovery_pushes`` = k it also pushes k states
