@@ -40,10 +40,11 @@ train:
   keep_goals: false         # structured rollouts also reject a proposal that would undo a goal atom that holds (e.g.
                             # grasping an object on its own target); not in the report (2 objects, 45 min: 50.0 % with it,
                             # 51.5 % without)
-  relabel_detours: true     # a goal-reaching structured rollout labels the steps of a detour (e.g. grasping an object on its
+  relabel_detours: false    # a goal-reaching structured rollout labels the steps of a detour (e.g. grasping an object on its
                             # own target, placing it back) with the action it took when it was back where the detour began;
                             # not in the report (its rollout rows taught such loops: 5.3–6.6 % of them after 60-min 2-object
-                            # runs, 0.00 % with it; held-out success, Ray, 60 min: 67.5 % with it, 70.0 % without)
+                            # runs, 0.00 % with it; held-out success, Ray, 2 objects, one run each, at 15/30/45/60 min:
+                            # 34.5/46.5/52.5/67.5 % with it, 37.5/57.0/66.5/70.0 % without)
   final_fit_minutes: 0.0    # the last N minutes of budget.minutes only train (no planning, no rollouts); not in the report
                             # (2 objects, 60 min: 59.0 % with 10, 41.0 % with 20, 65.0 % with 0; +9 min after the hour: 80.0 %)
   snapshot_every_s: null    # also keep the policy weights every N s (snapshots/), for bench accel
