@@ -19,13 +19,10 @@ action followed, except redundant steps: those get the action followed next, as 
 at which an action's post-conditions already held (:func:`~tamp_ocp.workers.planning.task_rows`); labelled with
 the finished action, they contradicted their own negatives. With ``relabel_detours`` (not in the report) every
 action started in a symbolic state that the episode later starts an action in again is labelled with that later
-choice (:func:`relabel_detours`): a goal-reaching episode that grasped an object lying on its own target, placed
-it back and then moved on taught the loop as an optimal step (6.6 % of the rollout rows of D_task after a 60-min
-2-object pick2d run on Ray, against 0.04 % of the planner's rows; such loops were 11 of the first 15 failures of
-its checkpoint on held-out problems; with it 0.00 %, but held-out success did not rise: README). One that does
-not reach the goal pushes x_prev, the
-state of its last action transition (the report's §1.3: π_motion failed to execute, so query from the last step
-where both policies were trusted; its Algorithm 4 listing pushes the final x instead, which hands the planner the
+choice (:func:`relabel_detours`): labelled as followed, a goal-reaching episode that grasped an object lying on its
+own target, placed it back and then moved on teaches that loop (the figures, and why it is off: README). One that
+does not reach the goal pushes x_prev, the state of its last action transition (the report's §1.3: π_motion
+failed to execute, so query from the last step where both policies were trusted; its Algorithm 4 listing pushes the final x instead, which hands the planner the
 policy's wreckage, e.g. an object shoved beside a finger). With ``recovery_pushes`` = k it also pushes k states
 evenly spaced inside that failed last action, after x_prev: states π_motion led itself into before the wreckage,
 from which the planner's solutions teach it to recover (DAgger-like; not in the report, 0 turns it off).
