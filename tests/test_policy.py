@@ -347,6 +347,32 @@ def test_trainer_blames_the_culprit_heads_when_asked():
         PolicyTrainer("task", SPEC, d_task, d_neg, negative_blame="heads")
 
 
+def test_trainer_steps_at_its_learning_rate_and_keeps_it_on_resume():
+    """Adam's first step moves every weight with a gradient by about lr (|m̂ / √v̂| = 1): the rate given is the
+    rate used; a trainer built with another rate that loads the first one's state (a resume) steps at its own."""
+    from tamp_ocp.data import Dataset
+    from tamp_ocp.workers import LEARNING_RATE, PolicyTrainer
+
+    d_task = Dataset("D_task")
+    d_task.extend(TensorDict({"observation": batch(4), "action": torch.tensor([0, 1, 2, 0]), "object": torch.tensor([1, 0, 1, 0]),
+                              "target": torch.tensor([3, 5, 7, 1])}, batch_size=[4]))
+
+    def largest_move(trainer) -> float:
+        before = [p.detach().clone() for p in trainer.net.parameters()]
+        trainer.step(1)
+        return max(float((p.detach() - b).abs().max()) for p, b in zip(trainer.net.parameters(), before))
+
+    assert PolicyTrainer("task", SPEC, d_task).lr == LEARNING_RATE == 2e-4  # Appendix A
+    first = PolicyTrainer("task", SPEC, d_task, batch_size=4, lr=1e-3, weight_decay=0.0)
+    assert largest_move(first) == pytest.approx(1e-3, rel=1e-3)
+    resumed = PolicyTrainer("task", SPEC, d_task, batch_size=4, lr=3e-4, weight_decay=0.0)
+    resumed.load_state(first.state())
+    assert [g["lr"] for g in resumed.optimizer.param_groups] == [3e-4]
+    assert largest_move(resumed) <= 3e-4 * 1.01
+    with pytest.raises(ValueError, match="learning rate must be > 0"):
+        PolicyTrainer("task", SPEC, d_task, lr=0.0)
+
+
 def test_spec_differences_name_what_a_checkpoint_was_trained_without():
     """A checkpoint saved before obs_fine_scale existed differs from today's pick2d spec in that field alone; the
     inline runtime's resume check names it, with the fix."""

@@ -2,3 +2,5 @@ name: hierarchical
 separate_motion_nets: null    # null: the domain's choice (Appendix A): one network conditioned on the action for pick2d, one per action for robosuite
 task_hidden: [96, 96]         # Appendix A, 2d pick-place: task policy 2 × 96
 motion_hidden: [64, 64]       # stage 2: 2 × 64
+task_lr: null                 # Adam learning rate; null: Appendix A's 2e-4
+motion_lr: null

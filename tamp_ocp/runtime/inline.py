@@ -28,7 +28,7 @@ from tamp_ocp.io import atomic_write_bytes
 from tamp_ocp.errors import CheckpointMismatch
 from tamp_ocp.policy import PolicySpec, motion_controls, net_from_weights, spec_differences
 from tamp_ocp.runtime.metrics import MetricsLog
-from tamp_ocp.workers import MotionPlanner, PolicyTrainer, PriorityQueue, ProblemSampler, TaskPlanner
+from tamp_ocp.workers import LEARNING_RATE, MotionPlanner, PolicyTrainer, PriorityQueue, ProblemSampler, TaskPlanner
 
 CHECKPOINT = "checkpoint.pt"
 ROLLOUT_COUNTS = ("episodes", "successes", "refused_pushes")  # StructuredRollout's counters, kept across a resume
@@ -43,11 +43,12 @@ class InlineRuntime:
                  random_task_feedback: bool = False, task_mix: dict[str, float] | None = None, rollout_every: int = 1,
                  negative_weight: float = 1.0, recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice",
                  task_train_steps: int | None = None, keep_goals: bool = False, final_fit_s: float = 0.0,
-                 relabel_detours: bool = False):
+                 relabel_detours: bool = False, lr: dict | None = None):
         """``hidden``: {'task' | 'motion' | 'flat': hidden widths}; a network left out gets Appendix A's sizes.
+        ``lr``: {'task' | 'motion' | 'flat': Adam learning rate}; a network left out gets Appendix A's 2e-4.
         ``task_train_steps``: gradient steps of the task trainer per iteration (None: ``train_steps``, as every trainer).
         ``final_fit_s``: the last seconds of a wall budget train only (0: none; no effect without a wall budget)."""
-        hidden = hidden or {}
+        hidden, lr = hidden or {}, lr or {}
         self.domain, self.out_dir = domain, Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.policy, self.feedback, self.checkpoint_every_s = policy, feedback, checkpoint_every_s
@@ -65,11 +66,13 @@ class InlineRuntime:
         self.task_planner = TaskPlanner(domain, expert.planner, self.sampler, self.q_motion)
         if policy == "hierarchical":
             self.trainers = {"task": PolicyTrainer("task", self.spec, self.d_task, self.d_neg, batch_size=batch_size, seed=seed,
-                                                   negative_weight=negative_weight, negative_blame=negative_blame, hidden=hidden.get("task")),
+                                                   negative_weight=negative_weight, negative_blame=negative_blame, hidden=hidden.get("task"),
+                                                   lr=lr.get("task", LEARNING_RATE)),
                              "motion": PolicyTrainer("motion", self.spec, self.d_motion, batch_size=batch_size, separate=separate_motion_nets, seed=seed,
-                                                     hidden=hidden.get("motion"))}
+                                                     hidden=hidden.get("motion"), lr=lr.get("motion", LEARNING_RATE))}
         else:
-            self.trainers = {"flat": PolicyTrainer("flat", self.spec, self.d_motion, batch_size=batch_size, seed=seed, hidden=hidden.get("flat"))}
+            self.trainers = {"flat": PolicyTrainer("flat", self.spec, self.d_motion, batch_size=batch_size, seed=seed, hidden=hidden.get("flat"),
+                                                   lr=lr.get("flat", LEARNING_RATE))}
         self.steps_per_iteration = {k: task_train_steps if k == "task" and task_train_steps else train_steps for k in self.trainers}
         use_policy = feedback in ("motion", "full") and policy == "hierarchical"
         self.motion_planner = MotionPlanner(domain, expert, self.q_motion, self.q_task, self.d_motion, self.d_task,

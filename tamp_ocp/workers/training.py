@@ -9,6 +9,9 @@ from tamp_ocp.policy import (AffineSelection, FlatPolicyNet, MotionPolicyNet, Po
                              negative_loss, task_loss)
 
 
+LEARNING_RATE = 2e-4  # Appendix A, every network
+
+
 class PolicyTrainer:
     """``kind``: 'task' (D_task, plus D_neg negatives), 'motion' (D_motion) or 'flat' (D_motion).
 
@@ -16,11 +19,13 @@ class PolicyTrainer:
     ``negative_blame`` lowers the whole rejected choice ('choice') or only the heads it is blamed on ('culprit',
     :func:`tamp_ocp.policy.culprit_heads`; 2-object pick2d, one 60-min run each: 11.5 % against 20.0 %)."""
 
-    def __init__(self, kind: str, spec: PolicySpec, dataset, negatives=None, lr: float = 2e-4, weight_decay: float = 1e-4,
+    def __init__(self, kind: str, spec: PolicySpec, dataset, negatives=None, lr: float = LEARNING_RATE, weight_decay: float = 1e-4,
                  batch_size: int = 128, hidden=None, separate: bool = False, seed: int = 0, negative_weight: float = 1.0,
                  negative_blame: str = "choice"):
         if negative_blame not in ("choice", "culprit"):
             raise ValueError(f"negative_blame={negative_blame!r}: 'choice' (the whole rejected choice) or 'culprit' (culprit_heads)")
+        if not lr > 0:
+            raise ValueError(f"lr={lr}: the Adam learning rate must be > 0 (Appendix A: {LEARNING_RATE})")
         self.negative_blame = negative_blame
         torch.manual_seed(seed)
         self.kind, self.spec, self.dataset, self.negatives, self.batch_size = kind, spec, dataset, negatives, batch_size
@@ -34,7 +39,8 @@ class PolicyTrainer:
             self.net = FlatPolicyNet(spec, hidden or (96, 96))
         else:
             raise ValueError(kind)
-        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=lr, weight_decay=weight_decay)
+        self.lr = float(lr)
+        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=self.lr, weight_decay=weight_decay)
         self.version = 0
         self.steps = 0
         self.last_loss = float("nan")
@@ -80,6 +86,8 @@ class PolicyTrainer:
     def load_state(self, state: dict) -> None:
         self.net.load_state_dict(state["net"])
         self.optimizer.load_state_dict(state["optimizer"])
+        for group in self.optimizer.param_groups:  # the saved groups carry the old run's rate: the one configured now wins
+            group["lr"] = self.lr
         self.version, self.steps = state["version"], state["steps"]
 
     def weights(self) -> dict:
