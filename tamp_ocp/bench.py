@@ -16,6 +16,12 @@ policy of each ``--checkpoints`` file (rollout + deviation cost) vs cold, side b
 ``feedback=full policy=flat``), then the policy alone on ``--problems`` held-out problems (seeds from
 ``eval.seed_offset``), once per ``--objects`` count; the run directories stay under ``--run-dir``.
 
+``refit``: a run's task net refitted offline: for each ``--lrs`` rate, a fresh task net (``--hidden`` widths, else
+the run's) trained for ``--steps`` on the run's saved D_task and D_neg (its ``task_mix``, ``negative_weight`` and
+batch size), then the policy alone, with the run's own motion net, on ``--problems`` of the run's held-out
+problems: what the task net's training makes of the data the run gathered, without gathering it again.
+``--save DIR`` also writes each refitted policy as ``DIR/refit_lr<lr>.pt``, a checkpoint ``mode=eval`` reads.
+
 ``ocp``: the OCPs met while solving the problems, each solved cold (the domain's initial guess) and
 warm-started from its solution perturbed by ``--noise`` (m, rad), side by side in one run: iterations and the
 wall-time ratio cold / warm.
@@ -217,6 +223,62 @@ def bench_learn(args) -> dict:
     return {"benchmark": "learn", "domain": args.domain, "minutes": args.minutes, "runs": runs}
 
 
+def bench_refit(args) -> dict:
+    """Fresh task nets trained offline on a run's saved D_task / D_neg at each ``--lrs`` rate, each evaluated with
+    the run's motion net on the run's held-out problems (one JSON)."""
+    from pathlib import Path
+
+    import torch
+    from omegaconf import OmegaConf
+
+    from tamp_ocp.data import Dataset
+    from tamp_ocp.policy import PolicySpec, hierarchical_policy, net_from_weights
+    from tamp_ocp.runtime import CHECKPOINT, evaluate
+    from tamp_ocp.runtime.inline import TASK_MIX, write_policy_file
+    from tamp_ocp.workers import PolicyTrainer
+
+    run = Path(args.run or "")
+    if not (run / CHECKPOINT).is_file() or not (run / ".hydra" / "config.yaml").is_file():
+        raise SystemExit(f"error: --run {str(run)!r} is not a run directory (it needs {CHECKPOINT} and .hydra/config.yaml, as run.py "
+                         "mode=train writes them)")
+    cfg = OmegaConf.to_container(OmegaConf.load(run / ".hydra" / "config.yaml"), resolve=True)
+    state = torch.load(run / CHECKPOINT, weights_only=False)
+    if state["policy"] != "hierarchical":
+        raise SystemExit(f"error: {run} trained a {state['policy']} policy; refit needs a hierarchical one (a task net)")
+    torch.set_num_threads(1)
+    spec = PolicySpec(**state["spec"])
+    train = cfg["train"]
+    d_task = Dataset("D_task", mix=train.get("task_mix") or TASK_MIX).load(run / "datasets")
+    d_neg = Dataset("D_neg", mix={"negative": 1.0}).load(run / "datasets")
+    motion = net_from_weights(spec, "motion", state["trainers"]["motion"]["net"])
+    domain_cfg = dict(cfg["domain"])
+    domain = make_domain(domain_cfg.pop("name"), **domain_cfg)
+    offset = int(cfg["eval"]["seed_offset"])
+    problems = [domain.sample_problem(offset + i) for i in range(args.problems)]
+    hidden = tuple(args.hidden) if args.hidden else tuple(int(w) for w in cfg["policy"]["task_hidden"])
+    fits = []
+    with Progress() as progress:
+        for lr in args.lrs:
+            trainer = PolicyTrainer("task", spec, d_task, d_neg, lr=lr, batch_size=int(train["batch_size"]), hidden=hidden, seed=args.seed,
+                                    negative_weight=float(train.get("negative_weight", 1.0)), negative_blame=str(train.get("negative_blame", "choice")))
+            bar = progress.add_task(f"lr {lr:g}: {args.steps} steps", total=args.steps)
+            t0 = time.perf_counter()
+            while trainer.steps < args.steps:
+                trainer.step(min(1000, args.steps - trainer.steps))
+                progress.update(bar, completed=trainer.steps)
+            train_s = time.perf_counter() - t0
+            result = evaluate(domain, hierarchical_policy(spec, trainer.net, motion), problems, max_steps=int(cfg["eval"]["max_steps"]))
+            result["failed_seeds"] = [offset + i for i in result.pop("failed")]
+            fit = {"lr": lr, "hidden": list(hidden), "steps": args.steps, "final_loss": trainer.last_loss, "train_s": train_s, "eval": result}
+            if args.save:
+                fit["policy_file"] = str(write_policy_file(Path(args.save) / f"refit_lr{lr:g}.pt", "hierarchical", state["spec"],
+                                                           {"task": trainer.weights(), "motion": motion.state_dict()},
+                                                           refit={"run": str(run), "lr": lr, "steps": args.steps}))
+            fits.append(fit)
+            progress.console.print(f"lr {lr:g}, task net {hidden}: success {result['success_rate']:.1%} on {args.problems} held-out problems")
+    return {"benchmark": "refit", "run": str(run), "dataset_rows": {"D_task": d_task.sizes(), "D_neg": d_neg.sizes()}, "fits": fits}
+
+
 def bench_policy(args) -> dict:
     """Hierarchical policy step latency at batch 1 on the CPU (median and p90 over ``--problems`` × 100 calls)."""
     import torch
@@ -244,7 +306,7 @@ def bench_policy(args) -> dict:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m tamp_ocp.bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("which", choices=["tamp", "ocp", "accel", "policy", "learn"])
+    parser.add_argument("which", choices=["tamp", "ocp", "accel", "policy", "learn", "refit"])
     parser.add_argument("--checkpoints", nargs="*", default=[], help="accel: policy checkpoints (points of training)")
     parser.add_argument("--deviation-weight", type=float, default=0.1)
     parser.add_argument("--domain", default="pick2d")
@@ -258,10 +320,17 @@ def main(argv=None):
     parser.add_argument("--iterations", type=int, default=None, help="learn: or stop after this many iterations")
     parser.add_argument("--set", nargs="*", default=[], help="learn: Hydra overrides, e.g. feedback=full policy=hierarchical")
     parser.add_argument("--run-dir", default="out/bench_learn", help="learn: where the run directories go")
+    parser.add_argument("--run", default=None, help="refit: a run directory (run.py mode=train) whose datasets to refit on")
+    parser.add_argument("--steps", type=int, default=60000, help="refit: gradient steps per fit")
+    parser.add_argument("--lrs", type=float, nargs="+", default=[2e-4, 1e-3], help="refit: learning rates, one fit each")
+    parser.add_argument("--hidden", type=int, nargs="*", default=None, help="refit: task-net widths (default: the run's)")
+    parser.add_argument("--seed", type=int, default=0, help="refit: initialisation seed")
+    parser.add_argument("--save", default=None, help="refit: also write each refitted policy to DIR/refit_lr<lr>.pt (mode=eval reads it)")
     parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
-    result = {"tamp": bench_tamp, "ocp": bench_ocp, "accel": bench_accel, "policy": bench_policy, "learn": bench_learn}[args.which](args)
+    result = {"tamp": bench_tamp, "ocp": bench_ocp, "accel": bench_accel, "policy": bench_policy, "learn": bench_learn,
+              "refit": bench_refit}[args.which](args)
     result["wall_time_s"] = time.perf_counter() - t0
     out = args.out or f"bench_{args.which}.json"
     write_json(out, result)

@@ -23,3 +23,35 @@ def test_bench_learn_evaluates_the_trained_checkpoint_on_the_held_out_seeds(tmp_
         assert run["eval"][key] == independent[key], key
     # 15 steps cannot finish a pick and place: both held-out problems (eval.seed_offset onwards) are failures
     assert independent["success_rate"] == 0 and independent["failed_seeds"] == [1000000, 1000001]
+
+
+def test_bench_refit_trains_a_fresh_task_net_on_the_runs_datasets(tmp_path):
+    """bench refit on a tiny run.py run: its evaluation is the one ``run.py mode=eval`` gives on the policy file it
+    saves, which holds a new task net beside the run's own motion net; the rows it trained on are the run's."""
+    import torch
+
+    from tamp_ocp.data import Dataset
+
+    run_dir, small = tmp_path / "run", ["eval.max_steps=15"]
+    subprocess.run([sys.executable, "run.py", "mode=train", "budget.iterations=2", "train.steps_per_iteration=2", *small,
+                    f"hydra.run.dir={run_dir}"], cwd=ROOT, check=True, timeout=300, capture_output=True)
+    out = tmp_path / "refit.json"
+    subprocess.run([sys.executable, "-m", "tamp_ocp.bench", "refit", "--run", str(run_dir), "--steps", "30", "--lrs", "1e-3",
+                    "--problems", "2", "--save", str(tmp_path / "refit"), "--out", str(out)], cwd=ROOT, check=True, timeout=300,
+                   capture_output=True)
+    result = json.loads(out.read_text())
+    fit = result["fits"][0]
+    assert fit["lr"] == 1e-3 and fit["steps"] == 30 and fit["eval"]["problems"] == 2
+    assert result["dataset_rows"]["D_task"] == Dataset("D_task").load(run_dir / "datasets").sizes()
+    subprocess.run([sys.executable, "run.py", "mode=eval", f"checkpoint={fit['policy_file']}", "eval.problems=2", *small,
+                    f"hydra.run.dir={tmp_path / 'eval'}"], cwd=ROOT, check=True, timeout=300, capture_output=True)
+    independent = json.loads((tmp_path / "eval" / "eval.json").read_text())
+    for key in ("success_rate", "mean_object_target_distance", "mean_steps", "failed_seeds"):
+        assert fit["eval"][key] == independent[key], key
+    saved, trained = torch.load(fit["policy_file"], weights_only=False), torch.load(run_dir / "checkpoint.pt", weights_only=False)
+    for name, w in trained["trainers"]["motion"]["net"].items():
+        assert torch.equal(saved["trainers"]["motion"]["net"][name], w), name
+    assert not all(torch.equal(saved["trainers"]["task"]["net"][k], w) for k, w in trained["trainers"]["task"]["net"].items())
+    r = subprocess.run([sys.executable, "-m", "tamp_ocp.bench", "refit", "--run", str(tmp_path)], cwd=ROOT, capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode != 0 and "is not a run directory" in r.stderr

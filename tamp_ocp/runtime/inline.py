@@ -190,14 +190,19 @@ class InlineRuntime:
         return self.metrics()
 
 
-def write_snapshot(out_dir, iteration: int, elapsed_s: float, policy: str, spec: dict, nets: dict) -> Path:
-    """Policy weights alone at this point of training (``nets``: trainer kind → state dict), atomically at
-    ``snapshots/policy_it<iteration>.pt``; ``bench accel`` and ``mode=eval`` read it as a checkpoint."""
-    state = {"iteration": iteration, "elapsed_s": elapsed_s, "policy": policy, "spec": spec,
-             "trainers": {k: {"net": net} for k, net in nets.items()}}
+def write_policy_file(path, policy: str, spec: dict, nets: dict, **extra) -> Path:
+    """Policy weights alone (``nets``: trainer kind → state dict) and ``extra`` entries, atomically at ``path``;
+    ``mode=eval`` and ``bench accel`` read such a file as a checkpoint."""
+    state = {**extra, "policy": policy, "spec": spec, "trainers": {k: {"net": net} for k, net in nets.items()}}
     buf = io.BytesIO()
     torch.save(state, buf)
-    return atomic_write_bytes(Path(out_dir) / "snapshots" / f"policy_it{iteration:06d}.pt", buf.getvalue())
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def write_snapshot(out_dir, iteration: int, elapsed_s: float, policy: str, spec: dict, nets: dict) -> Path:
+    """The policy weights at this point of training, at ``snapshots/policy_it<iteration>.pt``."""
+    return write_policy_file(Path(out_dir) / "snapshots" / f"policy_it{iteration:06d}.pt", policy, spec, nets,
+                             iteration=iteration, elapsed_s=elapsed_s)
 
 
 def checked_final_fit(final_fit_s: float) -> float:
