@@ -60,7 +60,7 @@ def main(cfg: DictConfig) -> None:
         print(f"wrote {out_dir / 'checkpoint.pt'}, {out_dir / 'metrics.csv'} and {out_dir / 'datasets'}")
 
     else:
-        from tamp_ocp.runtime import CHECKPOINT, evaluate, policy_from_checkpoint
+        from tamp_ocp.runtime import CHECKPOINT, evaluate_held_out, policy_from_checkpoint
 
         path = Path(str(cfg.checkpoint or ""))
         path = path / CHECKPOINT if path.is_dir() else path
@@ -68,10 +68,8 @@ def main(cfg: DictConfig) -> None:
             print(f"error: {ConfigError('checkpoint', str(cfg.checkpoint), 'a run directory holding checkpoint.pt, or a .pt file')}", file=sys.stderr)
             sys.exit(2)
         policy = policy_from_checkpoint(torch.load(path, weights_only=False))
-        problems = [domain.sample_problem(int(cfg.eval.seed_offset) + i) for i in range(int(cfg.eval.problems))]
-        result = evaluate(domain, policy, problems, max_steps=int(cfg.eval.max_steps))
+        result = evaluate_held_out(domain, policy, int(cfg.eval.seed_offset), int(cfg.eval.problems), max_steps=int(cfg.eval.max_steps))
         result["checkpoint"] = str(path)
-        result["failed_seeds"] = [int(cfg.eval.seed_offset) + i for i in result.pop("failed")]  # to replay a failure
         write_json(out_dir / "eval.json", result)
         print(f"eval: success_rate={result['success_rate']:.3f} mean_distance={result['mean_object_target_distance']:.3f} "
               f"over {result['problems']} problems; wrote {out_dir / 'eval.json'}")

@@ -197,7 +197,7 @@ def bench_learn(args) -> dict:
     from hydra import compose, initialize_config_dir
 
     from tamp_ocp.config import build_expert, build_runtime
-    from tamp_ocp.runtime import CHECKPOINT, evaluate, policy_from_checkpoint
+    from tamp_ocp.runtime import CHECKPOINT, evaluate_held_out, policy_from_checkpoint
 
     conf_dir = Path(__file__).resolve().parents[1] / "conf"
     runs = []
@@ -214,9 +214,7 @@ def bench_learn(args) -> dict:
         if cfg.runtime.name == "ray":
             runtime.shutdown()
         policy = policy_from_checkpoint(torch.load(run_dir / CHECKPOINT, weights_only=False))
-        seeds = [int(cfg.eval.seed_offset) + i for i in range(args.problems)]
-        result = evaluate(domain, policy, [domain.sample_problem(s) for s in seeds], max_steps=int(cfg.eval.max_steps))
-        result["failed_seeds"] = [seeds[i] for i in result.pop("failed")]
+        result = evaluate_held_out(domain, policy, int(cfg.eval.seed_offset), args.problems, max_steps=int(cfg.eval.max_steps))
         runs.append({"n_objects": n, "overrides": overrides, "run_dir": str(run_dir), "train_wall_s": train_s, "train": final, "eval": result})
         print(f"{n} objects ({' '.join(args.set) or 'defaults'}): success {result['success_rate']:.1%} on {args.problems} held-out problems "
               f"after {train_s / 60:.1f} min, {final.get('iteration')} iterations")
@@ -231,9 +229,10 @@ def bench_refit(args) -> dict:
     import torch
     from omegaconf import OmegaConf
 
+    from tamp_ocp.config import build_domain
     from tamp_ocp.data import Dataset
     from tamp_ocp.policy import PolicySpec, hierarchical_policy, net_from_weights
-    from tamp_ocp.runtime import CHECKPOINT, evaluate
+    from tamp_ocp.runtime import CHECKPOINT, evaluate_held_out
     from tamp_ocp.runtime.inline import TASK_MIX, write_policy_file
     from tamp_ocp.workers import PolicyTrainer
 
@@ -251,10 +250,7 @@ def bench_refit(args) -> dict:
     d_task = Dataset("D_task", mix=train.get("task_mix") or TASK_MIX).load(run / "datasets")
     d_neg = Dataset("D_neg", mix={"negative": 1.0}).load(run / "datasets")
     motion = net_from_weights(spec, "motion", state["trainers"]["motion"]["net"])
-    domain_cfg = dict(cfg["domain"])
-    domain = make_domain(domain_cfg.pop("name"), **domain_cfg)
-    offset = int(cfg["eval"]["seed_offset"])
-    problems = [domain.sample_problem(offset + i) for i in range(args.problems)]
+    domain = build_domain(cfg)
     hidden = tuple(args.hidden) if args.hidden else tuple(int(w) for w in cfg["policy"]["task_hidden"])
     fits = []
     with Progress() as progress:
@@ -267,8 +263,8 @@ def bench_refit(args) -> dict:
                 trainer.step(min(1000, args.steps - trainer.steps))
                 progress.update(bar, completed=trainer.steps)
             train_s = time.perf_counter() - t0
-            result = evaluate(domain, hierarchical_policy(spec, trainer.net, motion), problems, max_steps=int(cfg["eval"]["max_steps"]))
-            result["failed_seeds"] = [offset + i for i in result.pop("failed")]
+            result = evaluate_held_out(domain, hierarchical_policy(spec, trainer.net, motion), int(cfg["eval"]["seed_offset"]), args.problems,
+                                       max_steps=int(cfg["eval"]["max_steps"]))
             fit = {"lr": lr, "hidden": list(hidden), "steps": args.steps, "final_loss": trainer.last_loss, "train_s": train_s, "eval": result}
             if args.save:
                 fit["policy_file"] = str(write_policy_file(Path(args.save) / f"refit_lr{lr:g}.pt", "hierarchical", state["spec"],

@@ -27,12 +27,16 @@ def _plain(cfg) -> dict:
         return dict(cfg)
 
 
+def build_domain(cfg: Any):
+    """The domain of a config's ``domain`` section (its ``name`` and the domain's keyword arguments)."""
+    d = dict(_plain(cfg)["domain"])
+    return make_domain(d.pop("name"), **d)
+
+
 def build_expert(cfg: Any):
     """(domain, expert) from a config with ``domain``, ``planner``, ``ocp`` and ``tamp`` sections."""
     cfg = _plain(cfg)
-    d = dict(cfg["domain"])
-    domain_name = d.pop("name")
-    domain = make_domain(domain_name, **d)
+    domain = build_domain(cfg)
     p = dict(cfg["planner"])
     planner = make_planner(p.pop("name"), **p)
     o = dict(cfg["ocp"])

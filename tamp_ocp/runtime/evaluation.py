@@ -37,3 +37,12 @@ def evaluate(domain, policy, problems, max_steps: int = 300) -> dict:
     return {"success_rate": float(np.mean(successes)), "mean_object_target_distance": float(np.mean(distances)),
             "mean_steps": float(np.mean(steps)), "problems": len(problems), "max_steps": max_steps,
             "failed": [i for i, ok in enumerate(successes) if not ok]}
+
+
+def evaluate_held_out(domain, policy, seed_offset: int, n_problems: int, max_steps: int = 300) -> dict:
+    """:func:`evaluate` on the problems of seeds ``seed_offset`` … ``seed_offset + n_problems − 1``, with the seeds
+    of the failures (``failed_seeds``, to replay one) in place of their indices."""
+    seeds = [int(seed_offset) + i for i in range(n_problems)]
+    result = evaluate(domain, policy, [domain.sample_problem(s) for s in seeds], max_steps=max_steps)
+    result["failed_seeds"] = [seeds[i] for i in result.pop("failed")]
+    return result

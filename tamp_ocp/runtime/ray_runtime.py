@@ -30,6 +30,7 @@ from tamp_ocp.errors import ConfigError
 from tamp_ocp.io import atomic_write_bytes
 from tamp_ocp.runtime.inline import CHECKPOINT, TASK_MIX, check_resumable, checked_final_fit, fit_only, write_snapshot
 from tamp_ocp.runtime.metrics import MetricsLog
+from tamp_ocp.workers import LEARNING_RATE
 
 
 class _QueueActor:
@@ -199,16 +200,16 @@ class _RolloutActor:
 
 class _TrainerActor:
     def __init__(self, kind: str, spec: dict, datasets, batch_size: int, seed: int, separate: bool, negative_weight: float,
-                 hidden: tuple[int, ...] | None = None, negative_blame: str = "choice", lr: float | None = None):
+                 hidden: tuple[int, ...] | None = None, negative_blame: str = "choice", lr: float = LEARNING_RATE):
         torch.set_num_threads(1)
         from tamp_ocp.policy import PolicySpec
-        from tamp_ocp.workers import LEARNING_RATE, PolicyTrainer
+        from tamp_ocp.workers import PolicyTrainer
 
         source = {"task": "D_task", "motion": "D_motion", "flat": "D_motion"}[kind]
         negatives = RemoteDataset(datasets, "D_neg", prefetch=16) if kind == "task" else None
         self.trainer = PolicyTrainer(kind, PolicySpec(**spec), RemoteDataset(datasets, source, prefetch=16), negatives, batch_size=batch_size,
                                      separate=separate, seed=seed, negative_weight=negative_weight, hidden=hidden,
-                                     negative_blame=negative_blame, lr=LEARNING_RATE if lr is None else lr)
+                                     negative_blame=negative_blame, lr=lr)
 
     def run_for(self, seconds: float, steps_per_call: int) -> dict:
         end = time.perf_counter() + seconds
@@ -240,7 +241,7 @@ class RayRuntime:
                  snapshot_every_s: float | None = None, relabel_detours: bool = False, lr: dict | None = None):
         """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy.
         ``hidden``: {'task' | 'motion' | 'flat': hidden widths} (Appendix A's sizes for a network left out).
-        ``lr``: {'task' | 'motion' | 'flat': Adam learning rate} (Appendix A's 2e-4 for a network left out or None).
+        ``lr``: {'task' | 'motion' | 'flat': Adam learning rate} (Appendix A's 2e-4 for a network left out).
         ``final_fit_s``: the last seconds of a wall budget, rounds run the trainers alone (as the inline runtime).
         ``task_mix``: D_task's sampling weights per source (planner vs structured rollouts), as the inline runtime.
         ``plans_ahead``: plans per motion planner the task planners keep waiting in Q_motion (≥ 1).
@@ -281,7 +282,7 @@ class RayRuntime:
         T = ray.remote(num_cpus=0)(_TrainerActor)  # trainers share the CPUs with the planners
         kinds = ("task", "motion") if policy == "hierarchical" else ("flat",)
         self.trainers = {k: T.remote(k, spec, self.datasets, batch_size, seed, separate_motion_nets, negative_weight, hidden.get(k), negative_blame,
-                                   lr.get(k)) for k in kinds}
+                                   lr.get(k, LEARNING_RATE)) for k in kinds}
         self.use_policy = use_policy
         self.rollout_workers = []
         if rollout_workers:
