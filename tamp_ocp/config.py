@@ -85,7 +85,7 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
                   rollout_max_steps=int(t.get("rollout_max_steps", 300)), random_task_feedback=bool(cfg["feedback"].get("random", False)),
                   negative_weight=float(t.get("negative_weight", 1.0)), recovery_pushes=int(t.get("recovery_pushes", 0)), hidden=hidden, lr=lr,
                   negative_blame=str(t.get("negative_blame", "choice")), keep_goals=bool(t.get("keep_goals", False)),
-                  relabel_detours=bool(t.get("relabel_detours", False)),
+                  relabel_detours=bool(t.get("relabel_detours", False)), planner_labels=bool(t.get("planner_labels", False)),
                   final_fit_s=60.0 * final_fit_min, task_mix=t.get("task_mix"), checkpoint_every_s=float(t["checkpoint_every_s"]),
                   snapshot_every_s=t.get("snapshot_every_s"))
     if cfg["runtime"]["name"] == "ray":

@@ -5,7 +5,7 @@ import pytest
 
 from tamp_ocp.domains import make_domain
 from tamp_ocp.domains.pick2d import Pick2DProblem, Pick2DSim, observation, observation_slices, sample_problem
-from tamp_ocp.domains.pick2d.symbolic import at, handempty, holding, occupied, over, retreated
+from tamp_ocp.domains.pick2d.symbolic import at, covers, handempty, holding, occupied, over, retreated
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.robot.kinematics import forward_kinematics, frame_placement
 
@@ -74,6 +74,23 @@ def test_at_over_occupied_on_states(sim1):
     for behind, clear in ((0.75, False), (1.15 + 0.3 + 0.05, False), (1.15 + 0.3 + 0.15, True), (0.75 + 1.0, True)):
         state = sim1.reset(np.array([t[0], t[1] - behind, np.pi / 2]), np.array([t]), np.array([3]))
         assert retreated(state, "obj0") == clear, behind
+
+
+def test_an_object_released_beside_its_target_can_be_planned_again():
+    """obj0 lies 1.2 radii beside its goal target: not at it, but covering it (so targ3 is occupied). Grasping obj0
+    frees targ3 (covers), so Fast Downward finds grasp, transfer and place back; before covers, targ3 stayed
+    occupied after the grasp and the problem was unsolvable."""
+    from tamp_ocp.task import make_planner, validate
+
+    domain = make_domain("pick2d", n_objects=1)
+    sim = domain.make_sim()
+    t = sim.layout.targets[3]
+    state = domain.reset(sim, Pick2DProblem(np.array([t[0], t[1] - 3.0, np.pi / 2]), np.array([t + [1.2 * sim.layout.object_radius, 0.0]]), np.array([3])))
+    assert not at(state, "obj0", "targ3") and covers(state, "obj0", "targ3") and occupied(state, "targ3")
+    problem = domain.task_problem(state)
+    plan = make_planner("fast_downward").plan(problem)
+    validate(problem, plan)
+    assert [str(a) for a in plan] == ["moveto_and_grasp(obj0)", "transfer(obj0, targ3)", "place_and_retreat(obj0, targ3)"]
 
 
 def test_sampler_spacing_targets_and_bad_counts():

@@ -1,7 +1,8 @@
 """runtime=ray: real actors for the task planner, a motion planner, a structured-rollout worker and both
 trainers, queue and dataset actors. Two rounds with full feedback fill D_motion, train, run structured rollouts
-(from the second round, once there are weights) and write metrics and a checkpoint the evaluator can load; a
-resumed run continues from that checkpoint with every saved row."""
+(from the second round, once there are weights; their steps labelled by the planner) and write metrics and a
+checkpoint the evaluator can load; a resumed run continues from that checkpoint with every saved row and the
+workers' counts."""
 
 import csv
 import subprocess
@@ -22,7 +23,7 @@ def ray_train(run_dir, *extra):
 
 
 def test_ray_rounds_supervise_roll_out_train_checkpoint_and_resume(tmp_path):
-    r = ray_train(tmp_path, "budget.iterations=2", "train.snapshot_every_s=1")
+    r = ray_train(tmp_path, "budget.iterations=2", "train.snapshot_every_s=1", "train.planner_labels=true")
     assert r.returncode == 0, r.stderr[-3000:]
     state = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
     assert state["iteration"] == 2 and set(state["trainers"]) == {"task", "motion"}
@@ -39,12 +40,19 @@ def test_ray_rounds_supervise_roll_out_train_checkpoint_and_resume(tmp_path):
     saved = {name: len(Dataset(name).load(tmp_path / "datasets")) for name in ("D_task", "D_motion", "D_neg")}
     assert saved["D_motion"] > 0 and saved["D_task"] > 0
     steps = state["trainers"]["motion"]["steps"]
+    counts = state["worker_counts"]  # the cumulative counts of round 2's metrics row, which a resumed run continues
+    assert counts["motion"]["supervised_steps"] == int(rows[1]["supervised_steps"]) and counts["rollouts"]["rollouts"] == int(rows[1]["rollouts"])
+    assert int(rows[0]["labelled_rows"]) == 0 < counts["rollouts"]["labelled_rows"] == int(rows[1]["labelled_rows"])  # every step of every episode
 
-    r = ray_train(tmp_path, f"resume={tmp_path}", "budget.iterations=3")
+    r = ray_train(tmp_path, f"resume={tmp_path}", "budget.iterations=3", "train.planner_labels=true")
     assert r.returncode == 0, r.stderr[-3000:]
     assert f"resumed from {tmp_path} at iteration 2" in r.stdout
     after = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
     assert after["iteration"] == 3 and after["trainers"]["motion"]["steps"] > steps
+    last = list(csv.DictReader(open(tmp_path / "metrics.csv")))[-1]
+    assert int(last["round"]) == 3
+    for kind, key in (("motion", "supervised_steps"), ("motion", "plans_done"), ("rollouts", "rollouts"), ("rollouts", "labelled_rows")):
+        assert after["worker_counts"][kind][key] == int(last[key]) >= counts[kind][key]
     for name, n in saved.items():
         assert len(Dataset(name).load(tmp_path / "datasets")) >= n
 

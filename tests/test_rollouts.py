@@ -164,3 +164,90 @@ def test_keep_goals_rejects_grasping_an_object_on_its_own_target():
         policy(td.clone().set("step", torch.tensor(1)))
         assert policy.current == followed
         assert [a for _, a, _ in policy.log["negatives"]] == ([grasp0] if keep_goals else [])
+
+
+def test_planner_labels_relabel_a_detour_and_keep_an_equally_short_choice():
+    """Fast Downward labels the visited states (train.planner_labels). obj0 lies on its goal targ3, obj1 is off
+    targ6, the fingers are clear: the episode grasps obj0 (a detour: 5 actions to the goal after it, against the
+    planner's 3 from here), then obj1 (as short as the planner's plan). The detour's steps get grasp(obj1), the rest
+    keep what was followed. With both objects off their targets either grasp begins a shortest plan: kept."""
+    from tamp_ocp.domains.pick2d import TARGETS, Pick2DProblem
+    from tamp_ocp.task import make_planner
+    from tamp_ocp.workers import PlannerLabeller
+
+    domain = make_domain("pick2d", n_objects=2)
+    planner = make_planner("fast_downward")  # lama-first, plans shortened, as conf/planner
+    grasp0, grasp1 = (0, 0, 0), (0, 1, 0)
+    goal = np.array([3, 6])
+    placed = Pick2DProblem(np.array([0.0, -5.0, 0.0]), np.array([TARGETS[3], [4.0, -6.0]]), goal)
+    env = DomainEnv(domain, problems=[placed])
+    td = env.reset()
+    labeller = PlannerLabeller(domain, planner, env.atoms, PolicySpec(**domain.policy_spec()).heads)
+    state = frozenset(a for a, v in zip(env.atoms, td["symbolic"].tolist()) if v)
+    goal_atoms = frozenset(a for a, g in zip(env.atoms, td["goal_atoms"].tolist()) if g)
+    assert labeller._plan(state, goal_atoms)[0] == 3  # grasp, transfer and place obj1
+    followed = [grasp0] * 3 + [grasp1] * 2
+    labels = labeller.label_episode(followed, td["symbolic"].expand(5, -1), td["goal_atoms"])
+    assert labels == [grasp1] * 5 and labeller.relabelled == 3 and labeller.rows == 5
+
+    both_off = Pick2DProblem(np.array([0.0, -5.0, 0.0]), np.array([[-4.0, -6.0], [4.0, -6.0]]), goal)
+    td = DomainEnv(domain, problems=[both_off]).reset()
+    for first in (grasp0, grasp1):
+        assert labeller.label_episode([first] * 4, td["symbolic"].expand(4, -1), td["goal_atoms"]) == [first] * 4
+
+
+def test_with_planner_labels_a_failed_episode_labels_d_task_with_the_planners_choices():
+    """1 object, a motion policy that stands still, a task policy that only ever proposes transfer(obj0, targ3)
+    (followed from the first step, where nothing is checked): the episode misses the goal, yet every step goes to
+    D_task, labelled grasp(obj0), the planner's only first action from a state with the hand empty."""
+    from tamp_ocp.task import make_planner
+    from tamp_ocp.workers import PlannerLabeller
+
+    domain = make_domain("pick2d", n_objects=1)
+    spec = PolicySpec(**domain.policy_spec())
+    torch.manual_seed(0)
+    q_task, d_task, d_neg = PriorityQueue("Q_task"), Dataset("D_task", mix={"rollout": 1.0}), Dataset("D_neg", mix={"negative": 1.0})
+    still = lambda obs, labels: torch.zeros(obs.shape[0], 4)  # noqa: E731
+    env = DomainEnv(domain, seed=3)
+    labeller = PlannerLabeller(domain, make_planner("fast_downward"), env.atoms, spec.heads)
+    worker = StructuredRollout(domain, env, TaskPolicyNet(spec), still, q_task, d_task, d_neg, temperature=2.0, max_steps=10, labeller=labeller)
+    worker.policy._propose = lambda obs, k: TRANSFER
+    try:
+        assert worker.step() is False
+    finally:
+        worker.shutdown()
+    assert worker.policy.log["labels"][:10] == [TRANSFER] * 10
+    assert len(d_task) == 10 and labeller.rows == 10 and labeller.relabelled == 10
+    rows = d_task.sample(32)
+    assert (rows["action"] == 0).all() and (rows["object"] == 0).all()
+
+
+def test_planner_labels_end_a_stalled_place():
+    """place_and_retreat(obj0, targ3) starts held over targ3 (agreed: the planner's plan begins with it), then the
+    object lies released beside the target with the fingers clear: the post-conditions never hold. The place keeps
+    its label while the state last changed at most 2 × 7 steps ago (stall_horizons × the schema's horizon), after
+    which the planner's choice from there, a grasp (of either object: both are off their targets), labels the rest."""
+    from tamp_ocp.domains.pick2d import TARGETS, Pick2DProblem
+    from tamp_ocp.task import Atom, make_planner
+    from tamp_ocp.workers import PlannerLabeller
+
+    domain = make_domain("pick2d", n_objects=2)
+    env = DomainEnv(domain, problems=[Pick2DProblem(np.array([0.0, -5.0, 0.0]), np.array([TARGETS[3], [4.0, -6.0]]), np.array([3, 6]))])
+    td = env.reset()
+    index = {a: i for i, a in enumerate(env.atoms)}
+
+    def with_atoms(**truth):
+        row = td["symbolic"].clone()
+        for name, value in truth.items():
+            predicate, *args = name.split("__")
+            row[index[Atom(predicate, tuple(args))]] = value
+        return row
+
+    held_over = with_atoms(holding__obj0=True, over__obj0__targ3=True, handempty=False, at__obj0__targ3=False, retreated__obj0=False,
+                           covers__obj0__targ3=False, occupied__targ3=False)
+    beside = with_atoms(at__obj0__targ3=False)  # hand empty, fingers clear, obj0 covering targ3 but not on it
+    place0 = (2, 0, 3)
+    labeller = PlannerLabeller(domain, make_planner("fast_downward"), env.atoms, PolicySpec(**domain.policy_spec()).heads)
+    labels = labeller.label_episode([place0] * 22, torch.stack([held_over] * 2 + [beside] * 20), td["goal_atoms"])
+    assert labels[:17] == [place0] * 17
+    assert all(a[0] == 0 for a in labels[17:])  # moveto_and_grasp

@@ -28,7 +28,7 @@ from tamp_ocp.io import atomic_write_bytes
 from tamp_ocp.errors import CheckpointMismatch
 from tamp_ocp.policy import PolicySpec, motion_controls, net_from_weights, spec_differences
 from tamp_ocp.runtime.metrics import MetricsLog
-from tamp_ocp.workers import LEARNING_RATE, MotionPlanner, PolicyTrainer, PriorityQueue, ProblemSampler, TaskPlanner
+from tamp_ocp.workers import LEARNING_RATE, MotionPlanner, PlannerLabeller, PolicyTrainer, PriorityQueue, ProblemSampler, TaskPlanner, label_counts
 
 CHECKPOINT = "checkpoint.pt"
 ROLLOUT_COUNTS = ("episodes", "successes", "refused_pushes")  # StructuredRollout's counters, kept across a resume
@@ -43,11 +43,12 @@ class InlineRuntime:
                  random_task_feedback: bool = False, task_mix: dict[str, float] | None = None, rollout_every: int = 1,
                  negative_weight: float = 1.0, recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice",
                  task_train_steps: int | None = None, keep_goals: bool = False, final_fit_s: float = 0.0,
-                 relabel_detours: bool = False, lr: dict | None = None):
+                 relabel_detours: bool = False, lr: dict | None = None, planner_labels: bool = False):
         """``hidden``: {'task' | 'motion' | 'flat': hidden widths}; a network left out gets Appendix A's sizes.
         ``lr``: {'task' | 'motion' | 'flat': Adam learning rate}; a network left out gets Appendix A's 2e-4.
         ``task_train_steps``: gradient steps of the task trainer per iteration (None: ``train_steps``, as every trainer).
-        ``final_fit_s``: the last seconds of a wall budget train only (0: none; no effect without a wall budget)."""
+        ``final_fit_s``: the last seconds of a wall budget train only (0: none; no effect without a wall budget).
+        ``planner_labels``: structured rollouts label D_task with the task planner's choices (:class:`PlannerLabeller`)."""
         hidden, lr = hidden or {}, lr or {}
         self.domain, self.out_dir = domain, Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
@@ -85,10 +86,12 @@ class InlineRuntime:
             self._rollout_task_net = copy.deepcopy(self.trainers["task"].net)
             self._rollout_motion_net = copy.deepcopy(self.trainers["motion"].net)
             motion = motion_controls(self.spec, self._rollout_motion_net)
-            self.rollouts = StructuredRollout(domain, DomainEnv(domain, max_steps=rollout_max_steps, seed=seed + 7), self._rollout_task_net, motion,
+            env = DomainEnv(domain, max_steps=rollout_max_steps, seed=seed + 7)
+            labeller = PlannerLabeller(domain, expert.planner, env.atoms, self.spec.heads) if planner_labels else None
+            self.rollouts = StructuredRollout(domain, env, self._rollout_task_net, motion,
                                               self.q_task, self.d_task, self.d_neg, temperature, eta, rollout_max_steps,
                                               random_feedback=random_task_feedback, recovery_pushes=recovery_pushes, seed=seed,
-                                              keep_goals=keep_goals, relabel_detours=relabel_detours)
+                                              keep_goals=keep_goals, relabel_detours=relabel_detours, labeller=labeller)
         self.iteration, self.elapsed_s = 0, 0.0
         self.snapshot_every_s = snapshot_every_s
         self.metrics_log = MetricsLog(self.out_dir)
@@ -139,6 +142,10 @@ class InlineRuntime:
         self._broadcast()
 
     # -- metrics ---------------------------------------------------------------------------------------
+    def _label_counts(self) -> dict:
+        labeller = self.rollouts.labeller if self.rollouts else None
+        return label_counts(labeller) if labeller else {}
+
     def metrics(self) -> dict:
         s = self.motion_planner.stats
         row = {"iteration": self.iteration, "elapsed_s": round(self.elapsed_s, 2), "D_task": len(self.d_task),
@@ -146,7 +153,7 @@ class InlineRuntime:
                "problems_abandoned": s.problems_abandoned,
                "refine_s_per_step": s.time_per_supervised_step, "Q_task": len(self.q_task),
                "rollouts": self.rollouts.episodes if self.rollouts else 0, "rollout_successes": self.rollouts.successes if self.rollouts else 0,
-               "refused_pushes": self.rollouts.refused_pushes if self.rollouts else 0, "fit_only": int(self.fit_only)}
+               "refused_pushes": self.rollouts.refused_pushes if self.rollouts else 0, **self._label_counts(), "fit_only": int(self.fit_only)}
         row.update({f"loss_{k}": t.last_loss for k, t in self.trainers.items()})
         return row
 

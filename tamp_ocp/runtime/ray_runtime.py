@@ -30,7 +30,7 @@ from tamp_ocp.errors import ConfigError
 from tamp_ocp.io import atomic_write_bytes
 from tamp_ocp.runtime.inline import CHECKPOINT, TASK_MIX, check_resumable, checked_final_fit, fit_only, write_snapshot
 from tamp_ocp.runtime.metrics import MetricsLog
-from tamp_ocp.workers import LEARNING_RATE
+from tamp_ocp.workers import LABEL_COUNTS, LEARNING_RATE, PlannerLabeller, label_counts
 
 
 class _QueueActor:
@@ -139,6 +139,11 @@ class _PlannerActor:
             self.worker = MotionPlanner(domain, expert, q_motion, q_task, RemoteDataset(datasets, "D_motion"), RemoteDataset(datasets, "D_task"),
                                         use_policy=use_policy, deviation_weight=deviation_weight)
 
+    def restore_counts(self, counts: dict) -> None:
+        """A resumed run's motion planner continues the saved cumulative counts (MotionStats fields)."""
+        for key, value in counts.items():
+            setattr(self.worker.stats, key, value)
+
     def set_motion_weights(self, weights):
         from tamp_ocp.policy import PolicySpec, motion_controls, net_from_weights
 
@@ -153,22 +158,40 @@ class _PlannerActor:
         return asdict(self.worker.stats) if self.kind == "motion" else {"plans": self.worker.plans}
 
 
+ROLLOUT_REPORT = ("rollouts", "rollout_successes", "refused_pushes")  # a rollout actor's counts (and LABEL_COUNTS with planner labels)
+
+
 class _RolloutActor:
     """A StructuredRollout worker (Algorithm 4) inside an actor: its own TorchRL env and copies of both networks,
     pushing to the Q_task actor and writing D_task / D_neg through the dataset actor."""
 
     def __init__(self, make_expert, spec: dict, queues: dict, datasets, seed: int, temperature: float, eta: float,
                  max_steps: int, random_feedback: bool, recovery_pushes: int = 0, keep_goals: bool = False,
-                 relabel_detours: bool = False):
+                 relabel_detours: bool = False, planner_labels: bool = False):
         torch.set_num_threads(1)
         from tamp_ocp.policy import PolicySpec
 
-        self.domain, _ = make_expert()
+        self.domain, expert = make_expert()
+        self.planner = expert.planner if planner_labels else None  # labels D_task with its choices (PlannerLabeller)
         self.spec, self.seed, self.max_steps = PolicySpec(**spec), seed, max_steps
         self.sinks = (RemoteQueue(queues["Q_task"]), RemoteDataset(datasets, "D_task"), RemoteDataset(datasets, "D_neg"))
         self.temperature, self.eta, self.random_feedback, self.recovery_pushes = temperature, eta, random_feedback, recovery_pushes
         self.keep_goals, self.relabel_detours = keep_goals, relabel_detours
         self.worker = None  # built with the first weights
+        self.counts = {}  # a resumed run's saved counts, set on the worker once it is built
+
+    def restore_counts(self, counts: dict) -> None:
+        self.counts = dict(counts)
+        if self.worker is not None:
+            self._apply_counts()
+
+    def _apply_counts(self) -> None:
+        w = self.worker
+        for key, attr in zip(ROLLOUT_REPORT, ("episodes", "successes", "refused_pushes")):
+            setattr(w, attr, self.counts.get(key, 0))
+        if w.labeller is not None:
+            for key, attr in zip(LABEL_COUNTS, ("rows", "relabelled", "plans", "planning_failures")):
+                setattr(w.labeller, attr, self.counts.get(key, 0))
 
     def set_weights(self, task_weights, motion_weights):
         from tamp_ocp.policy import motion_controls, net_from_weights
@@ -179,10 +202,12 @@ class _RolloutActor:
 
             self.task_net, self.motion_net = net_from_weights(self.spec, "task", task_weights), net_from_weights(self.spec, "motion", motion_weights)
             env = DomainEnv(self.domain, max_steps=self.max_steps, seed=self.seed + 7)
+            labeller = PlannerLabeller(self.domain, self.planner, env.atoms, self.spec.heads) if self.planner is not None else None
             self.worker = StructuredRollout(self.domain, env, self.task_net, motion_controls(self.spec, self.motion_net), *self.sinks,
                                             self.temperature, self.eta, self.max_steps, random_feedback=self.random_feedback,
                                             recovery_pushes=self.recovery_pushes, seed=self.seed, keep_goals=self.keep_goals,
-                                            relabel_detours=self.relabel_detours)
+                                            relabel_detours=self.relabel_detours, labeller=labeller)
+            self._apply_counts()
         else:  # the first call built the networks from these weights
             self.task_net.load_state_dict(task_weights)
             self.motion_net.load_state_dict(motion_weights)
@@ -194,8 +219,16 @@ class _RolloutActor:
                 time.sleep(0.2)  # no policy to roll out yet
                 continue
             self.worker.step()
+        return self.report()
+
+    def report(self) -> dict:
+        """The cumulative counts, the same keys in every round (metrics.csv's header is the first round's)."""
+        keys = ROLLOUT_REPORT + (LABEL_COUNTS if self.planner is not None else ())
         w = self.worker
-        return {"rollouts": w.episodes if w else 0, "rollout_successes": w.successes if w else 0, "refused_pushes": w.refused_pushes if w else 0}
+        if w is None:  # no weights yet (this run's first round, or a resumed run's)
+            return {k: self.counts.get(k, 0) for k in keys}
+        return {"rollouts": w.episodes, "rollout_successes": w.successes, "refused_pushes": w.refused_pushes,
+                **(label_counts(w.labeller) if w.labeller else {})}
 
 
 class _TrainerActor:
@@ -230,6 +263,12 @@ class _TrainerActor:
         self.trainer.load_state(state)
 
 
+def summed_counts(motion: list[dict], rollouts: list[dict]) -> dict:
+    """The planner and rollout actors' last reports, each kind summed over its actors (what a checkpoint keeps)."""
+    return {"motion": {k: sum(m[k] for m in motion) for k in motion[0]} if motion else {},
+            "rollouts": {k: sum(w[k] for w in rollouts) for k in rollouts[0]} if rollouts else {}}
+
+
 class RayRuntime:
     def __init__(self, make_expert, domain, out_dir, policy: str = "hierarchical", feedback: str = "none", seed: int = 0,
                  motion_workers: int = 1, task_workers: int = 1, address: str | None = None, num_cpus: int | None = None,
@@ -238,14 +277,15 @@ class RayRuntime:
                  eta: float = 0.5, rollout_max_steps: int = 300, random_task_feedback: bool = False, negative_weight: float = 1.0,
                  recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice", keep_goals: bool = False,
                  final_fit_s: float = 0.0, task_mix: dict | None = None, checkpoint_every_s: float = 60.0, plans_ahead: int = 2,
-                 snapshot_every_s: float | None = None, relabel_detours: bool = False, lr: dict | None = None):
+                 snapshot_every_s: float | None = None, relabel_detours: bool = False, lr: dict | None = None, planner_labels: bool = False):
         """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy.
         ``hidden``: {'task' | 'motion' | 'flat': hidden widths} (Appendix A's sizes for a network left out).
         ``lr``: {'task' | 'motion' | 'flat': Adam learning rate} (Appendix A's 2e-4 for a network left out).
         ``final_fit_s``: the last seconds of a wall budget, rounds run the trainers alone (as the inline runtime).
         ``task_mix``: D_task's sampling weights per source (planner vs structured rollouts), as the inline runtime.
         ``plans_ahead``: plans per motion planner the task planners keep waiting in Q_motion (≥ 1).
-        ``snapshot_every_s``: also keep the policy weights every N s (``snapshots/``, for ``bench accel``)."""
+        ``snapshot_every_s``: also keep the policy weights every N s (``snapshots/``, for ``bench accel``).
+        ``planner_labels``: the rollout actors label D_task with the task planner's choices (``PlannerLabeller``)."""
         if plans_ahead < 1:
             raise ConfigError("runtime.plans_ahead", plans_ahead, "an integer ≥ 1", hint="the motion planners need a plan waiting")
         hidden, lr = hidden or {}, lr or {}
@@ -288,7 +328,8 @@ class RayRuntime:
         if rollout_workers:
             R = ray.remote(num_cpus=1)(_RolloutActor)
             self.rollout_workers = [R.remote(make_expert, spec, self.queues, self.datasets, seed + 200 + i, temperature, eta,
-                                             rollout_max_steps, random_task_feedback, recovery_pushes, keep_goals, relabel_detours)
+                                             rollout_max_steps, random_task_feedback, recovery_pushes, keep_goals, relabel_detours,
+                                             planner_labels)
                                     for i in range(rollout_workers)]
         self.iteration, self.elapsed_s = 0, 0.0
         self.metrics_log = MetricsLog(self.out_dir, step_key="round")
@@ -332,7 +373,7 @@ class RayRuntime:
                      "refine_s_per_step": sum(m["refinement_time_s"] for m in motion) / max(steps, 1),
                      **{name: ray.get(self.datasets.size.remote(name)) for name in ("D_motion", "D_task", "D_neg")},
                      **{name: ray.get(q.size.remote()) for name, q in self.queues.items()},
-                     **{k: sum(w[k] for w in rollouts) for k in ("rollouts", "rollout_successes", "refused_pushes") if rollouts},
+                     **({k: sum(w[k] for w in rollouts) for k in rollouts[0]} if rollouts else {}),
                      **{f"steps_{k}": v["steps"] for k, v in zip(self.trainers, results[-len(self.trainers):])}, "fit_only": int(fitting)}
             self.metrics_log.write(stats)
             if progress:
@@ -352,7 +393,7 @@ class RayRuntime:
         ray.get(self.datasets.save.remote(str(self.out_dir / "datasets")))
         state = {"iteration": self.iteration, "elapsed_s": self.elapsed_s, "policy": self.policy, "feedback": self.feedback,
                  "spec": self.spec, "trainers": {k: ray.get(t.state.remote()) for k, t in self.trainers.items()},
-                 "q_task": ray.get(self.queues["Q_task"].entries.remote())}
+                 "q_task": ray.get(self.queues["Q_task"].entries.remote()), "worker_counts": summed_counts(*self._worker_stats)}
         buf = io.BytesIO()
         torch.save(state, buf)
         return atomic_write_bytes(self.out_dir / CHECKPOINT, buf.getvalue())
@@ -367,6 +408,14 @@ class RayRuntime:
         ray.get([t.load_state.remote(state["trainers"][k]) for k, t in self.trainers.items()])
         ray.get(self.queues["Q_task"].restore.remote(state.get("q_task", [])))
         self.iteration, self.elapsed_s = state["iteration"], state["elapsed_s"]
+        # the workers' counts are cumulative: the first of each kind continues the saved totals (a checkpoint from
+        # before they were saved resumes them from 0)
+        counts = state.get("worker_counts", {"motion": {}, "rollouts": {}})
+        if counts["motion"]:
+            ray.get(self.motion_planners[0].restore_counts.remote(counts["motion"]))
+        if counts["rollouts"] and self.rollout_workers:
+            ray.get(self.rollout_workers[0].restore_counts.remote(counts["rollouts"]))
+        self._worker_stats = ([counts["motion"]] if counts["motion"] else [], [counts["rollouts"]] if counts["rollouts"] and self.rollout_workers else [])
 
     def shutdown(self) -> None:
         ray.shutdown()

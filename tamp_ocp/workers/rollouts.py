@@ -26,7 +26,9 @@ failed to execute, so query from the last step where both policies were trusted;
 policy's wreckage, e.g. an object shoved beside a finger). With ``recovery_pushes`` = k it also pushes k states
 evenly spaced inside that failed last action, after x_prev: states π_motion led itself into before the wreckage,
 from which the planner's solutions teach it to recover (DAgger-like; not in the report, 0 turns it off).
-Pre/post-conditions are read from the env's ``symbolic`` key. This structure is enforced in training only, never
+With a ``labeller`` (``train.planner_labels``; not in the report) every episode, reaching the goal or not, labels
+D_task at all its steps with the task planner's choices (:mod:`tamp_ocp.workers.planner_labels`), instead of the
+relabelled actions followed above. Pre/post-conditions are read from the env's ``symbolic`` key. This structure is enforced in training only, never
 in evaluation. The same mistake on consecutive steps is pushed once, and at most ``max_pushes`` states per episode
 go to Q_task (a full Q_task refuses; refusals are counted).
 """
@@ -196,7 +198,10 @@ class StructuredRollout:
 
     def __init__(self, domain, env, task_net, motion_policy, q_task: PriorityQueue, d_task, d_neg, temperature: float = 1.0,
                  eta: float = 0.5, max_steps: int = 300, random_feedback: bool = False, max_pushes: int = 4, recovery_pushes: int = 0,
-                 seed: int = 0, keep_goals: bool = False, relabel_detours: bool = False):
+                 seed: int = 0, keep_goals: bool = False, relabel_detours: bool = False, labeller=None):
+        """``labeller``: a :class:`~tamp_ocp.workers.planner_labels.PlannerLabeller` (``train.planner_labels``): every
+        episode, goal-reaching or not, labels D_task with the planner's choices at its states instead of the actions
+        followed (``relabel_detours`` and the redundant-step relabelling then do not apply: it covers both)."""
         from torchrl.collectors import Collector
 
         self.domain, self.env, self.q_task, self.d_task, self.d_neg = domain, env, q_task, d_task, d_neg
@@ -206,7 +211,7 @@ class StructuredRollout:
         env.max_steps = max_steps
         self.collector = Collector(env, self.policy, frames_per_batch=max_steps, total_frames=-1, reset_at_each_iter=True)
         self._iterator = iter(self.collector)
-        self.max_pushes, self.recovery_pushes, self.relabel_detours = max_pushes, recovery_pushes, relabel_detours
+        self.max_pushes, self.recovery_pushes, self.relabel_detours, self.labeller = max_pushes, recovery_pushes, relabel_detours, labeller
         self.episodes = self.successes = self.refused_pushes = 0
         self.last_episode = None
 
@@ -228,9 +233,12 @@ class StructuredRollout:
         success = bool(episode["next", "terminated"][-1])
         self.episodes += 1
         labels = self.policy.log["labels"][:end]
-        if self.relabel_detours and success:
-            labels = relabel_detours(labels, [tuple(row) for row in episode["symbolic"].tolist()])
-        labels = relabel_redundant(labels, self.policy.log["redundant"][:end])
+        if self.labeller is not None:
+            labels = self.labeller.label_episode(labels, episode["symbolic"], episode["goal_atoms"][0])
+        else:
+            if self.relabel_detours and success:
+                labels = relabel_detours(labels, [tuple(row) for row in episode["symbolic"].tolist()])
+            labels = relabel_redundant(labels, self.policy.log["redundant"][:end])
         pushes = self.policy.log["push"]
         if len(pushes) > self.max_pushes:  # keep an even spread over the episode
             pushes = [pushes[int(i)] for i in np.linspace(0, len(pushes) - 1, self.max_pushes)]
@@ -249,11 +257,12 @@ class StructuredRollout:
                                          batch_size=[len(negs)]), "negative")
         if success:
             self.successes += 1
+        if success or self.labeller is not None:
             heads = self.policy.heads
             self.d_task.extend(TensorDict({"observation": episode["observation"],
                                            **{h: torch.tensor([a[i] for a in labels]) for i, h in enumerate(heads)}},
                                           batch_size=[end]), "rollout")
-        else:
+        if not success:
             self._push(self.policy.log["x_prev"][end - 1], goal)
             for t in recovery_indices(self.policy.log["x_prev_index"][end - 1], end, self.recovery_pushes):
                 self._push(episode["configuration"][t], goal)

@@ -61,11 +61,15 @@ def over(state: Pick2DState, o: str, t: str) -> bool:
     return bool(close and holding(state, o))
 
 
+def covers(state: Pick2DState, o: str, t: str) -> bool:
+    """o, not in the gripper, lies within two radii of t (on it, or beside it where it is in the way of a place)."""
+    close = np.linalg.norm(state.objects[obj_index(o)] - state.targets[targ_index(t)]) <= 2 * state.layout.object_radius
+    return bool(close and not in_gripper(state, o))
+
+
 def occupied(state: Pick2DState, t: str) -> bool:
-    """Some object that is not in the gripper lies within two radii of t."""
-    p = state.targets[targ_index(t)]
-    free = [i for i in range(state.n_objects) if not in_gripper(state, f"obj{i}")]
-    return bool(np.any(np.linalg.norm(state.objects[free] - p, axis=1) <= 2 * state.layout.object_radius))
+    """Some object covers t."""
+    return any(covers(state, f"obj{i}", t) for i in range(state.n_objects))
 
 
 def make_domain() -> SymbolicDomain:
@@ -75,6 +79,7 @@ def make_domain() -> SymbolicDomain:
         "holding": Predicate("holding", (("?o", O),), holding, doc="o between the closed fingers"),
         "over": Predicate("over", (("?o", O), ("?t", T)), over, doc="o held above t"),
         "at": Predicate("at", (("?o", O), ("?t", T)), at, doc="o released on t"),
+        "covers": Predicate("covers", (("?o", O), ("?t", T)), covers, doc="o lies on or beside t"),
         "occupied": Predicate("occupied", (("?t", T),), occupied, doc="some object covers t"),
         "retreated": Predicate("retreated", (("?o", O),), retreated, doc="the fingers are clear of o"),
         "obstructs": Predicate("obstructs", (("?b", O), ("?o", O)), discovered=True, doc="b is in the way of grasping o"),
@@ -85,7 +90,10 @@ def make_domain() -> SymbolicDomain:
             "moveto_and_grasp", (("?o", O),),
             pre=(lit("handempty"), neg("blocked", "?o")),
             post=(lit("holding", "?o"), neg("handempty"), neg("retreated", "?o")),
+            # grasping o frees the targets it covers; without covers, an object released beside its own target
+            # left the target occupied for ever and the problem unsolvable
             conditional=(ForallWhen("?t", T, Atom("at", ("?o", "?t")), (neg("at", "?o", "?t"), neg("occupied", "?t"))),
+                         ForallWhen("?t", T, Atom("covers", ("?o", "?t")), (neg("covers", "?o", "?t"), neg("occupied", "?t"))),
                          ForallWhen("?x", O, Atom("obstructs", ("?o", "?x")), (neg("obstructs", "?o", "?x"), neg("blocked", "?x")))),
             horizon=20, doc="drive to o, enter it between the open fingers, close them"),
         "transfer": ActionSchema(
@@ -100,7 +108,7 @@ def make_domain() -> SymbolicDomain:
             # retreated: until the fingers are clear the task policy keeps placing (Alg. 4 rejects an earlier
             # switch, and the planner's rows label the whole retreat place), so the next approach starts clear of the
             # object just placed instead of driving the fingers through it
-            post=(lit("at", "?o", "?t"), lit("occupied", "?t"), lit("handempty"), neg("holding", "?o"), neg("over", "?o", "?t"),
+            post=(lit("at", "?o", "?t"), lit("covers", "?o", "?t"), lit("occupied", "?t"), lit("handempty"), neg("holding", "?o"), neg("over", "?o", "?t"),
                   lit("retreated", "?o")),
             horizon=7, doc="open the fingers and back away"),
     }
