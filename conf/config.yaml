@@ -47,7 +47,8 @@ train:
                             # 34.5/46.5/52.5/67.5 % with it, 37.5/57.0/66.5/70.0 % without)
   planner_labels: false     # structured rollouts label every step of every episode (reaching the goal or not) with the task
                             # planner's choice at its symbolic state, where it does not agree with the action followed
-                            # (DAgger-like; not in the report; see tamp_ocp/workers/planner_labels.py)
+                            # (DAgger-like; not in the report; see tamp_ocp/workers/planner_labels.py; 2 objects, Ray,
+                            # 60 min, task_lr 1e-3, one run each: 75.5 % with it, 74.5 % without)
   final_fit_minutes: 0.0    # the last N minutes of budget.minutes only train (no planning, no rollouts); not in the report
                             # (2 objects, 60 min: 59.0 % with 10, 41.0 % with 20, 65.0 % with 0; +9 min after the hour: 80.0 %)
   snapshot_every_s: null    # also keep the policy weights every N s (snapshots/), for bench accel
