@@ -48,7 +48,7 @@ train:
   planner_labels: false     # structured rollouts label every step of every episode (reaching the goal or not) with the task
                             # planner's choice at its symbolic state, where it does not agree with the action followed
                             # (DAgger-like; not in the report; see tamp_ocp/workers/planner_labels.py; 2 objects, Ray,
-                            # 60 min, task_lr 1e-3, one run each: 75.5 % with it, 74.5 % without)
+                            # 60 min, task_lr 1e-3, one run each: 75.5 % with it, 74.5 % without; 79.5 % at 45 min)
   final_fit_minutes: 0.0    # the last N minutes of budget.minutes only train (no planning, no rollouts); not in the report
                             # (2 objects, 60 min: 59.0 % with 10, 41.0 % with 20, 65.0 % with 0; +9 min after the hour: 80.0 %)
   snapshot_every_s: null    # also keep the policy weights every N s (snapshots/), for bench accel
