@@ -28,9 +28,9 @@ import torch
 
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.io import atomic_write_bytes
-from tamp_ocp.runtime.inline import CHECKPOINT, TASK_MIX, check_resumable, checked_final_fit, fit_only, write_snapshot
+from tamp_ocp.runtime.inline import CHECKPOINT, ROLLOUT_COUNTS, TASK_MIX, check_resumable, checked_final_fit, fit_only, write_snapshot
 from tamp_ocp.runtime.metrics import MetricsLog
-from tamp_ocp.workers import LABEL_COUNTS, LEARNING_RATE, PlannerLabeller, label_counts
+from tamp_ocp.workers import LABEL_COUNTS, LEARNING_RATE, PlannerLabeller
 
 
 class _QueueActor:
@@ -158,7 +158,8 @@ class _PlannerActor:
         return asdict(self.worker.stats) if self.kind == "motion" else {"plans": self.worker.plans}
 
 
-ROLLOUT_REPORT = ("rollouts", "rollout_successes", "refused_pushes")  # a rollout actor's counts (and LABEL_COUNTS with planner labels)
+# a rollout actor's metrics columns → StructuredRollout's counters (and LABEL_COUNTS' with planner labels)
+ROLLOUT_REPORT = dict(zip(("rollouts", "rollout_successes", "refused_pushes"), ROLLOUT_COUNTS))
 
 
 class _RolloutActor:
@@ -185,13 +186,15 @@ class _RolloutActor:
         if self.worker is not None:
             self._apply_counts()
 
-    def _apply_counts(self) -> None:
+    def _counters(self):
+        """(object, {metrics column: its counter attribute}) pairs of the worker built."""
         w = self.worker
-        for key, attr in zip(ROLLOUT_REPORT, ("episodes", "successes", "refused_pushes")):
-            setattr(w, attr, self.counts.get(key, 0))
-        if w.labeller is not None:
-            for key, attr in zip(LABEL_COUNTS, ("rows", "relabelled", "plans", "planning_failures")):
-                setattr(w.labeller, attr, self.counts.get(key, 0))
+        return [(w, ROLLOUT_REPORT)] + ([(w.labeller, LABEL_COUNTS)] if w.labeller is not None else [])
+
+    def _apply_counts(self) -> None:
+        for obj, columns in self._counters():
+            for key, attr in columns.items():
+                setattr(obj, attr, self.counts.get(key, 0))
 
     def set_weights(self, task_weights, motion_weights):
         from tamp_ocp.policy import motion_controls, net_from_weights
@@ -223,12 +226,10 @@ class _RolloutActor:
 
     def report(self) -> dict:
         """The cumulative counts, the same keys in every round (metrics.csv's header is the first round's)."""
-        keys = ROLLOUT_REPORT + (LABEL_COUNTS if self.planner is not None else ())
-        w = self.worker
-        if w is None:  # no weights yet (this run's first round, or a resumed run's)
+        if self.worker is None:  # no weights yet (this run's first round, or a resumed run's)
+            keys = [*ROLLOUT_REPORT, *(LABEL_COUNTS if self.planner is not None else ())]
             return {k: self.counts.get(k, 0) for k in keys}
-        return {"rollouts": w.episodes, "rollout_successes": w.successes, "refused_pushes": w.refused_pushes,
-                **(label_counts(w.labeller) if w.labeller else {})}
+        return {key: getattr(obj, attr) for obj, columns in self._counters() for key, attr in columns.items()}
 
 
 class _TrainerActor:
@@ -366,14 +367,15 @@ class RayRuntime:
             self.elapsed_s = time.perf_counter() - start
             if not fitting:  # the workers' counts are cumulative: a training-only round shows their last ones
                 self._worker_stats = motion, rollouts
-            motion, rollouts = self._worker_stats
-            steps = sum(m["supervised_steps"] for m in motion)
+            totals = summed_counts(*self._worker_stats)
+            motion = totals["motion"]
+            steps = motion.get("supervised_steps", 0)
             stats = {"round": self.iteration, "elapsed_s": round(self.elapsed_s, 2), "supervised_steps": steps,
-                     "supervision_steps_per_s": steps / self.elapsed_s, "plans_done": sum(m["plans_done"] for m in motion),
-                     "refine_s_per_step": sum(m["refinement_time_s"] for m in motion) / max(steps, 1),
+                     "supervision_steps_per_s": steps / self.elapsed_s, "plans_done": motion.get("plans_done", 0),
+                     "refine_s_per_step": motion.get("refinement_time_s", 0.0) / max(steps, 1),
                      **{name: ray.get(self.datasets.size.remote(name)) for name in ("D_motion", "D_task", "D_neg")},
                      **{name: ray.get(q.size.remote()) for name, q in self.queues.items()},
-                     **({k: sum(w[k] for w in rollouts) for k in rollouts[0]} if rollouts else {}),
+                     **totals["rollouts"],
                      **{f"steps_{k}": v["steps"] for k, v in zip(self.trainers, results[-len(self.trainers):])}, "fit_only": int(fitting)}
             self.metrics_log.write(stats)
             if progress:

@@ -40,6 +40,7 @@ class PlannerLabeller:
         self.objects = domain.symbol_objects()
         self.cache_size = cache_size
         self._plans: OrderedDict = OrderedDict()  # (state, goal) → (plan length, first action labels) or None
+        self._good: OrderedDict = OrderedDict()  # (labels, state, goal) → good(); asked at every step of a segment
         self.plans = self.planning_failures = self.relabelled = self.rows = 0
 
     # -- the planner's view ------------------------------------------------------------------------------
@@ -85,8 +86,14 @@ class PlannerLabeller:
 
     def good(self, labels: tuple, state: frozenset, goal: frozenset) -> bool:
         """Whether the action ``labels`` can start at ``state`` and begins a plan no longer than the planner's."""
-        if not self._literals_hold(labels, "pre", state):
-            return False
+        key = (labels, state, goal)
+        if key not in self._good:
+            self._good[key] = self._literals_hold(labels, "pre", state) and self._shortest_start(labels, state, goal)
+            if len(self._good) > self.cache_size:
+                self._good.popitem(last=False)
+        return self._good[key]
+
+    def _shortest_start(self, labels: tuple, state: frozenset, goal: frozenset) -> bool:
         best = self._plan(state, goal)
         successor = apply(Problem(self.domain.symbolic, self.objects, state, ()), self._ground(labels), state)
         after = self._plan(successor, goal)
@@ -117,10 +124,11 @@ class PlannerLabeller:
         return out
 
 
-LABEL_COUNTS = ("labelled_rows", "relabelled_rows", "label_plans", "label_plans_failed")  # the metrics columns of a labeller
+# a labeller's metrics columns → its counters: rows labelled, rows whose label differs from the action followed,
+# planner calls and those that found no plan (their steps keep the action followed)
+LABEL_COUNTS = {"labelled_rows": "rows", "relabelled_rows": "relabelled", "label_plans": "plans", "label_plans_failed": "planning_failures"}
 
 
 def label_counts(labeller: PlannerLabeller) -> dict:
-    """Rows labelled, rows whose label differs from the action followed, planner calls and those that found no plan
-    (their steps keep the action followed): the LABEL_COUNTS columns."""
-    return dict(zip(LABEL_COUNTS, (labeller.rows, labeller.relabelled, labeller.plans, labeller.planning_failures)))
+    """The LABEL_COUNTS columns of ``labeller``."""
+    return {column: getattr(labeller, attr) for column, attr in LABEL_COUNTS.items()}
