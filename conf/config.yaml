@@ -52,6 +52,8 @@ train:
   final_fit_minutes: 0.0    # the last N minutes of budget.minutes only train (no planning, no rollouts); not in the report
                             # (2 objects, 60 min: 59.0 % with 10, 41.0 % with 20, 65.0 % with 0; +9 min after the hour: 80.0 %)
   snapshot_every_s: null    # also keep the policy weights every N s (snapshots/), for bench accel
+  ema_decay: null           # every trainer publishes (to the workers, checkpoints, snapshots) a moving average of its weights,
+                            # w̄ ← d·w̄ + (1 − d)·w after each step (e.g. 0.999); null: the last iterate; not in the report
 resume: null        # RUN_DIR of a killed run to continue
 checkpoint: null    # mode=eval: a run directory or its checkpoint.pt
 eval:

@@ -21,6 +21,8 @@ the run's) trained for ``--steps`` on the run's saved D_task and D_neg (its ``ta
 batch size), then the policy alone, with the run's own motion net, on ``--problems`` of the run's held-out
 problems: what the task net's training makes of the data the run gathered, without gathering it again.
 ``--save DIR`` also writes each refitted policy as ``DIR/refit_lr<lr>.pt``, a checkpoint ``mode=eval`` reads.
+``--ema DECAY`` also keeps a moving average of the weights during each fit and evaluates it beside the last
+iterate, on the same problems (``eval_averaged``; the saved policy is then the average).
 
 ``ocp``: the OCPs met while solving the problems, each solved cold (the domain's initial guess) and
 warm-started from its solution perturbed by ``--noise`` (m, rad), side by side in one run: iterations and the
@@ -234,7 +236,7 @@ def bench_refit(args) -> dict:
     from tamp_ocp.policy import PolicySpec, hierarchical_policy, net_from_weights
     from tamp_ocp.runtime import CHECKPOINT, evaluate_held_out
     from tamp_ocp.runtime.inline import TASK_MIX, write_policy_file
-    from tamp_ocp.workers import PolicyTrainer
+    from tamp_ocp.workers import PolicyTrainer, published_weights
 
     run = Path(args.run or "")
     if not (run / CHECKPOINT).is_file() or not (run / ".hydra" / "config.yaml").is_file():
@@ -249,23 +251,27 @@ def bench_refit(args) -> dict:
     train = cfg["train"]
     d_task = Dataset("D_task", mix=train.get("task_mix") or TASK_MIX).load(run / "datasets")
     d_neg = Dataset("D_neg", mix={"negative": 1.0}).load(run / "datasets")
-    motion = net_from_weights(spec, "motion", state["trainers"]["motion"]["net"])
+    motion = net_from_weights(spec, "motion", published_weights(state["trainers"]["motion"]))
     domain = build_domain(cfg)
     hidden = tuple(args.hidden) if args.hidden else tuple(int(w) for w in cfg["policy"]["task_hidden"])
     fits = []
     with Progress() as progress:
         for lr in args.lrs:
             trainer = PolicyTrainer("task", spec, d_task, d_neg, lr=lr, batch_size=int(train["batch_size"]), hidden=hidden, seed=args.seed,
-                                    negative_weight=float(train.get("negative_weight", 1.0)), negative_blame=str(train.get("negative_blame", "choice")))
+                                    negative_weight=float(train.get("negative_weight", 1.0)), negative_blame=str(train.get("negative_blame", "choice")), ema_decay=args.ema)
             bar = progress.add_task(f"lr {lr:g}: {args.steps} steps", total=args.steps)
             t0 = time.perf_counter()
             while trainer.steps < args.steps:
                 trainer.step(min(1000, args.steps - trainer.steps))
                 progress.update(bar, completed=trainer.steps)
             train_s = time.perf_counter() - t0
-            result = evaluate_held_out(domain, hierarchical_policy(spec, trainer.net, motion), int(cfg["eval"]["seed_offset"]), args.problems,
-                                       max_steps=int(cfg["eval"]["max_steps"]))
+            evaluate = lambda net: evaluate_held_out(domain, hierarchical_policy(spec, net, motion), int(cfg["eval"]["seed_offset"]),  # noqa: E731
+                                                     args.problems, max_steps=int(cfg["eval"]["max_steps"]))
+            result = evaluate(trainer.net)
             fit = {"lr": lr, "hidden": list(hidden), "steps": args.steps, "final_loss": trainer.last_loss, "train_s": train_s, "eval": result}
+            if args.ema is not None:
+                fit["ema_decay"], fit["eval_averaged"] = args.ema, evaluate(trainer.policy_net)
+                progress.console.print(f"lr {lr:g}, moving average ({args.ema:g}): success {fit['eval_averaged']['success_rate']:.1%}")
             if args.save:
                 fit["policy_file"] = str(write_policy_file(Path(args.save) / f"refit_lr{lr:g}.pt", "hierarchical", state["spec"],
                                                            {"task": trainer.weights(), "motion": motion.state_dict()},
@@ -321,6 +327,7 @@ def main(argv=None):
     parser.add_argument("--lrs", type=float, nargs="+", default=[2e-4, 1e-3], help="refit: learning rates, one fit each")
     parser.add_argument("--hidden", type=int, nargs="*", default=None, help="refit: task-net widths (default: the run's)")
     parser.add_argument("--seed", type=int, default=0, help="refit: initialisation seed")
+    parser.add_argument("--ema", type=float, default=None, help="refit: also keep a moving average of the weights with this decay, evaluated beside the last iterate")
     parser.add_argument("--save", default=None, help="refit: also write each refitted policy to DIR/refit_lr<lr>.pt (mode=eval reads it)")
     parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)

@@ -388,3 +388,45 @@ def test_spec_differences_name_what_a_checkpoint_was_trained_without():
     assert spec_differences(old, current) == ["obs_fine_scale"]
     with pytest.raises(CheckpointMismatch, match="obs_fine_scale differ.*fix: resume it with the code it was trained with"):
         check_resumable("RUN", old, current)
+
+
+def test_trainer_publishes_the_moving_average_of_its_weights():
+    """With ema_decay the published weights are w̄_1 = w_1, w̄_k = d·w̄_{k-1} + (1 − d)·w_k over the raw weights
+    after each step (recomputed here by hand); a checkpoint's policy reads the average, a resumed trainer continues
+    it, and a run checkpoint written without one starts it from the trained weights."""
+    from tamp_ocp.data import Dataset
+    from tamp_ocp.runtime.evaluation import policy_from_checkpoint
+    from tamp_ocp.workers import PolicyTrainer, published_weights
+
+    d_task = Dataset("D_task")
+    d_task.extend(TensorDict({"observation": batch(4), "action": torch.tensor([0, 1, 2, 0]), "object": torch.tensor([1, 0, 1, 0]),
+                              "target": torch.tensor([3, 5, 7, 1])}, batch_size=[4]))
+    decay = 0.9
+    trainer = PolicyTrainer("task", SPEC, d_task, batch_size=4, lr=1e-2, ema_decay=decay)
+    expected = None
+    for _ in range(5):
+        trainer.step(1)
+        raw = {k: v.detach().clone() for k, v in trainer.net.state_dict().items()}
+        expected = raw if expected is None else {k: decay * expected[k] + (1 - decay) * raw[k] for k in raw}
+    published = trainer.weights()
+    assert all(torch.allclose(published[k], expected[k], atol=1e-6) for k in expected)
+    assert not all(torch.allclose(published[k], raw[k]) for k in raw)  # the average lags the last iterate
+
+    state = trainer.state()
+    assert all(torch.equal(published_weights(state)[k], published[k]) for k in published)
+    checkpoint = {"policy": "hierarchical", "spec": SPEC.__dict__, "trainers": {"task": state, "motion": {"net": MotionPolicyNet(SPEC).state_dict()}}}
+    with torch.no_grad():
+        logits = policy_from_checkpoint(checkpoint)(TensorDict({"observation": batch(3)}, batch_size=[3]))["plan", "action_logits"]
+        average_net, raw_net = net_from_weights(SPEC, "task", expected), net_from_weights(SPEC, "task", raw)
+        assert torch.allclose(logits, average_net(batch(3))[0], atol=1e-5) and not torch.allclose(logits, raw_net(batch(3))[0], atol=1e-5)
+    resumed = PolicyTrainer("task", SPEC, d_task, batch_size=4, lr=1e-2, ema_decay=decay)
+    resumed.load_state(state)
+    resumed.step(1)
+    raw = resumed.net.state_dict()
+    assert all(torch.allclose(resumed.weights()[k], decay * expected[k] + (1 - decay) * raw[k], atol=1e-6) for k in raw)
+
+    from_plain = PolicyTrainer("task", SPEC, d_task, batch_size=4, ema_decay=decay)
+    from_plain.load_state(PolicyTrainer("task", SPEC, d_task, batch_size=4).state())
+    assert all(torch.equal(from_plain.weights()[k], v) for k, v in from_plain.net.state_dict().items())
+    with pytest.raises(ValueError, match="decay must be in"):
+        PolicyTrainer("task", SPEC, d_task, ema_decay=1.0)

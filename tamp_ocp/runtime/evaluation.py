@@ -7,20 +7,22 @@ import torch
 
 from tamp_ocp.envs import DomainEnv
 from tamp_ocp.policy import PolicySpec, flat_policy, hierarchical_policy, motion_controls, net_from_weights
+from tamp_ocp.workers import published_weights
 
 
 def policy_from_checkpoint(state: dict):
     spec = PolicySpec(**state["spec"])
     tr = state["trainers"]
     if state["policy"] == "hierarchical":
-        return hierarchical_policy(spec, net_from_weights(spec, "task", tr["task"]["net"]), net_from_weights(spec, "motion", tr["motion"]["net"]))
-    return flat_policy(net_from_weights(spec, "flat", tr["flat"]["net"]))
+        return hierarchical_policy(spec, net_from_weights(spec, "task", published_weights(tr["task"])),
+                                   net_from_weights(spec, "motion", published_weights(tr["motion"])))
+    return flat_policy(net_from_weights(spec, "flat", published_weights(tr["flat"])))
 
 
 def motion_policy_from_checkpoint(state: dict):
     """Callable (obs (B, d), labels) → controls, for the motion planner's policy rollouts."""
     spec = PolicySpec(**state["spec"])
-    return motion_controls(spec, net_from_weights(spec, "motion", state["trainers"]["motion"]["net"]))
+    return motion_controls(spec, net_from_weights(spec, "motion", published_weights(state["trainers"]["motion"])))
 
 
 def evaluate(domain, policy, problems, max_steps: int = 300) -> dict:

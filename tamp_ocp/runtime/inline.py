@@ -43,12 +43,13 @@ class InlineRuntime:
                  random_task_feedback: bool = False, task_mix: dict[str, float] | None = None, rollout_every: int = 1,
                  negative_weight: float = 1.0, recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice",
                  task_train_steps: int | None = None, keep_goals: bool = False, final_fit_s: float = 0.0,
-                 relabel_detours: bool = False, lr: dict | None = None, planner_labels: bool = False):
+                 relabel_detours: bool = False, lr: dict | None = None, planner_labels: bool = False, ema_decay: float | None = None):
         """``hidden``: {'task' | 'motion' | 'flat': hidden widths}; a network left out gets Appendix A's sizes.
         ``lr``: {'task' | 'motion' | 'flat': Adam learning rate}; a network left out gets Appendix A's 2e-4.
         ``task_train_steps``: gradient steps of the task trainer per iteration (None: ``train_steps``, as every trainer).
         ``final_fit_s``: the last seconds of a wall budget train only (0: none; no effect without a wall budget).
-        ``planner_labels``: structured rollouts label D_task with the task planner's choices (:class:`PlannerLabeller`)."""
+        ``planner_labels``: structured rollouts label D_task with the task planner's choices (:class:`PlannerLabeller`).
+        ``ema_decay``: every trainer publishes a moving average of its weights (None: the last iterate; :class:`PolicyTrainer`)."""
         hidden, lr = hidden or {}, lr or {}
         self.domain, self.out_dir = domain, Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
@@ -68,12 +69,12 @@ class InlineRuntime:
         if policy == "hierarchical":
             self.trainers = {"task": PolicyTrainer("task", self.spec, self.d_task, self.d_neg, batch_size=batch_size, seed=seed,
                                                    negative_weight=negative_weight, negative_blame=negative_blame, hidden=hidden.get("task"),
-                                                   lr=lr.get("task", LEARNING_RATE)),
+                                                   lr=lr.get("task", LEARNING_RATE), ema_decay=ema_decay),
                              "motion": PolicyTrainer("motion", self.spec, self.d_motion, batch_size=batch_size, separate=separate_motion_nets, seed=seed,
-                                                     hidden=hidden.get("motion"), lr=lr.get("motion", LEARNING_RATE))}
+                                                     hidden=hidden.get("motion"), lr=lr.get("motion", LEARNING_RATE), ema_decay=ema_decay)}
         else:
             self.trainers = {"flat": PolicyTrainer("flat", self.spec, self.d_motion, batch_size=batch_size, seed=seed, hidden=hidden.get("flat"),
-                                                   lr=lr.get("flat", LEARNING_RATE))}
+                                                   lr=lr.get("flat", LEARNING_RATE), ema_decay=ema_decay)}
         self.steps_per_iteration = {k: task_train_steps if k == "task" and task_train_steps else train_steps for k in self.trainers}
         use_policy = feedback in ("motion", "full") and policy == "hierarchical"
         self.motion_planner = MotionPlanner(domain, expert, self.q_motion, self.q_task, self.d_motion, self.d_task,
@@ -120,7 +121,7 @@ class InlineRuntime:
 
     def snapshot(self) -> Path:
         return write_snapshot(self.out_dir, self.iteration, self.elapsed_s, self.policy, asdict(self.spec),
-                              {k: t.net.state_dict() for k, t in self.trainers.items()})
+                              {k: t.weights() for k, t in self.trainers.items()})
 
     def resume(self, run_dir: str | Path) -> None:
         run_dir = Path(run_dir)

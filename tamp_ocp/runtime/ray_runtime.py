@@ -234,7 +234,8 @@ class _RolloutActor:
 
 class _TrainerActor:
     def __init__(self, kind: str, spec: dict, datasets, batch_size: int, seed: int, separate: bool, negative_weight: float,
-                 hidden: tuple[int, ...] | None = None, negative_blame: str = "choice", lr: float = LEARNING_RATE):
+                 hidden: tuple[int, ...] | None = None, negative_blame: str = "choice", lr: float = LEARNING_RATE,
+                 ema_decay: float | None = None):
         torch.set_num_threads(1)
         from tamp_ocp.policy import PolicySpec
         from tamp_ocp.workers import PolicyTrainer
@@ -243,7 +244,7 @@ class _TrainerActor:
         negatives = RemoteDataset(datasets, "D_neg", prefetch=16) if kind == "task" else None
         self.trainer = PolicyTrainer(kind, PolicySpec(**spec), RemoteDataset(datasets, source, prefetch=16), negatives, batch_size=batch_size,
                                      separate=separate, seed=seed, negative_weight=negative_weight, hidden=hidden,
-                                     negative_blame=negative_blame, lr=lr)
+                                     negative_blame=negative_blame, lr=lr, ema_decay=ema_decay)
 
     def run_for(self, seconds: float, steps_per_call: int) -> dict:
         end = time.perf_counter() + seconds
@@ -278,7 +279,8 @@ class RayRuntime:
                  eta: float = 0.5, rollout_max_steps: int = 300, random_task_feedback: bool = False, negative_weight: float = 1.0,
                  recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice", keep_goals: bool = False,
                  final_fit_s: float = 0.0, task_mix: dict | None = None, checkpoint_every_s: float = 60.0, plans_ahead: int = 2,
-                 snapshot_every_s: float | None = None, relabel_detours: bool = False, lr: dict | None = None, planner_labels: bool = False):
+                 snapshot_every_s: float | None = None, relabel_detours: bool = False, lr: dict | None = None, planner_labels: bool = False,
+                 ema_decay: float | None = None):
         """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy.
         ``hidden``: {'task' | 'motion' | 'flat': hidden widths} (Appendix A's sizes for a network left out).
         ``lr``: {'task' | 'motion' | 'flat': Adam learning rate} (Appendix A's 2e-4 for a network left out).
@@ -286,7 +288,8 @@ class RayRuntime:
         ``task_mix``: D_task's sampling weights per source (planner vs structured rollouts), as the inline runtime.
         ``plans_ahead``: plans per motion planner the task planners keep waiting in Q_motion (≥ 1).
         ``snapshot_every_s``: also keep the policy weights every N s (``snapshots/``, for ``bench accel``).
-        ``planner_labels``: the rollout actors label D_task with the task planner's choices (``PlannerLabeller``)."""
+        ``planner_labels``: the rollout actors label D_task with the task planner's choices (``PlannerLabeller``).
+        ``ema_decay``: the trainers publish a moving average of their weights (None: the last iterate; ``PolicyTrainer``)."""
         if plans_ahead < 1:
             raise ConfigError("runtime.plans_ahead", plans_ahead, "an integer ≥ 1", hint="the motion planners need a plan waiting")
         hidden, lr = hidden or {}, lr or {}
@@ -323,7 +326,7 @@ class RayRuntime:
         T = ray.remote(num_cpus=0)(_TrainerActor)  # trainers share the CPUs with the planners
         kinds = ("task", "motion") if policy == "hierarchical" else ("flat",)
         self.trainers = {k: T.remote(k, spec, self.datasets, batch_size, seed, separate_motion_nets, negative_weight, hidden.get(k), negative_blame,
-                                   lr.get(k, LEARNING_RATE)) for k in kinds}
+                                   lr.get(k, LEARNING_RATE), ema_decay) for k in kinds}
         self.use_policy = use_policy
         self.rollout_workers = []
         if rollout_workers:

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import torch
+from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
 from tamp_ocp.policy import (AffineSelection, FlatPolicyNet, MotionPolicyNet, PolicySpec, TaskPolicyNet, motion_controls, motion_loss,
                              negative_loss, task_loss)
@@ -17,11 +18,16 @@ class PolicyTrainer:
 
     ``negative_weight`` scales the D_neg term of the task loss against the cross-entropy on D_task;
     ``negative_blame`` lowers the whole rejected choice ('choice') or only the heads it is blamed on ('culprit',
-    :func:`tamp_ocp.policy.culprit_heads`; 2-object pick2d, one 60-min run each: 11.5 % against 20.0 %)."""
+    :func:`tamp_ocp.policy.culprit_heads`; 2-object pick2d, one 60-min run each: 11.5 % against 20.0 %).
+
+    ``ema_decay`` (in [0, 1), None: off) keeps an exponential moving average of the weights (Polyak averaging,
+    ``torch.optim.swa_utils``): after every step ``w̄ ← d·w̄ + (1 − d)·w``. The average is what :meth:`weights`
+    publishes and a checkpoint's policy reads (:func:`published_weights`); the optimiser keeps stepping the raw
+    weights. Not in the report: constant-rate Adam leaves the last iterate wherever the minibatch noise put it."""
 
     def __init__(self, kind: str, spec: PolicySpec, dataset, negatives=None, lr: float = LEARNING_RATE, weight_decay: float = 1e-4,
                  batch_size: int = 128, hidden=None, separate: bool = False, seed: int = 0, negative_weight: float = 1.0,
-                 negative_blame: str = "choice"):
+                 negative_blame: str = "choice", ema_decay: float | None = None):
         if negative_blame not in ("choice", "culprit"):
             raise ValueError(f"negative_blame={negative_blame!r}: 'choice' (the whole rejected choice) or 'culprit' (culprit_heads)")
         if not lr > 0:
@@ -41,6 +47,10 @@ class PolicyTrainer:
             raise ValueError(kind)
         self.lr = float(lr)
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=self.lr, weight_decay=weight_decay)
+        if ema_decay is not None and not 0.0 <= ema_decay < 1.0:
+            raise ValueError(f"ema_decay={ema_decay}: the average's decay must be in [0, 1) (e.g. 0.999), or None for no average")
+        self.ema_decay = ema_decay
+        self.averaged = None if ema_decay is None else AveragedModel(self.net, multi_avg_fn=get_ema_multi_avg_fn(ema_decay), use_buffers=True)
         self.version = 0
         self.steps = 0
         self.last_loss = float("nan")
@@ -74,25 +84,47 @@ class PolicyTrainer:
             loss = self.loss(batch)
             loss.backward()
             self.optimizer.step()
+            if self.averaged is not None:
+                self.averaged.update_parameters(self.net)
             self.steps += 1
             self.last_loss = float(loss.detach())
         self.version += 1
         return self.last_loss
 
+    @property
+    def policy_net(self) -> torch.nn.Module:
+        """The network the trainer publishes: the moving average with ``ema_decay``, else the trained one."""
+        return self.net if self.averaged is None else self.averaged.module
+
     def state(self) -> dict:
-        """Weights, optimiser state and counters, for a checkpoint."""
-        return {"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict(), "version": self.version, "steps": self.steps}
+        """Weights, optimiser state and counters, for a checkpoint ("averaged": the moving average's weights)."""
+        state = {"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict(), "version": self.version, "steps": self.steps}
+        if self.averaged is not None:
+            state["averaged"] = self.averaged.module.state_dict()
+            state["n_averaged"] = int(self.averaged.n_averaged)
+        return state
 
     def load_state(self, state: dict) -> None:
         self.net.load_state_dict(state["net"])
+        if self.averaged is not None:
+            # a checkpoint written without an average starts one from its weights
+            self.averaged.module.load_state_dict(state.get("averaged", state["net"]))
+            self.averaged.n_averaged.fill_(int(state.get("n_averaged", 1)))
         self.optimizer.load_state_dict(state["optimizer"])
         for group in self.optimizer.param_groups:  # the saved groups carry the old run's rate: the one configured now wins
             group["lr"] = self.lr
         self.version, self.steps = state["version"], state["steps"]
 
     def weights(self) -> dict:
-        return {k: v.detach().clone() for k, v in self.net.state_dict().items()}
+        """The published weights (:attr:`policy_net`), detached copies."""
+        return {k: v.detach().clone() for k, v in self.policy_net.state_dict().items()}
 
     def motion_policy(self):
         """Callable (obs (B, d), labels) → controls for the motion planner's rollouts (motion kind only)."""
-        return motion_controls(self.spec, self.net)
+        return motion_controls(self.spec, self.policy_net)
+
+
+def published_weights(trainer_state: dict) -> dict:
+    """The policy weights in a :meth:`PolicyTrainer.state` (a checkpoint's ``trainers[kind]``): the moving average
+    where the trainer kept one, else the trained weights."""
+    return trainer_state.get("averaged", trainer_state["net"])
