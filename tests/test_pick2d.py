@@ -191,3 +191,20 @@ def test_grasp_from_a_start_with_the_object_between_the_fingers():
     after = sim.state()
     assert holding(after, "obj0") and not domain.failed_post(action, after)
     assert np.linalg.norm(after.objects[0] - state.objects[0]) < 0.1  # slid in, not pushed away
+
+
+def test_over_needs_the_robot_still(sim1):
+    """Held at the grip site over targ3: over while the robot is still, not while it moves at 2 m/s (a release
+    then lets the object slide off the target)."""
+    import dataclasses
+
+    from tamp_ocp.domains.pick2d.symbolic import SETTLED_SPEED
+
+    t = sim1.layout.targets[3]
+    sim1.reset(np.array([t[0], t[1] - 0.75, np.pi / 2]), np.array([t]), np.array([3]))
+    for _ in range(4):
+        sim1.step(np.array([0.0, 0.0, 0.0, 1.0]))
+    state = sim1.state()
+    assert holding(state, "obj0") and np.linalg.norm(state.robot_velocity[:2]) <= SETTLED_SPEED
+    assert over(state, "obj0", "targ3")
+    assert not over(dataclasses.replace(state, robot_velocity=np.array([0.0, 2.0, 0.0])), "obj0", "targ3")

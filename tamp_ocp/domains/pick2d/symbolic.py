@@ -55,10 +55,19 @@ def at(state: Pick2DState, o: str, t: str) -> bool:
     return bool(close and not in_gripper(state, o))
 
 
+# m/s: the planar speed below which the robot counts as still for a release. The planner's transfers end with
+# still knots (place starts at 0.04–0.09 m/s on seeds 7–9); released at speed, an object slides on: a learnt
+# transfer that reached targ3 at about 4 m/s and placed at once left it 0.39 m away (beyond the success radius),
+# and such near misses ended most of a 2-object policy's failures
+SETTLED_SPEED = 0.5
+
+
 def over(state: Pick2DState, o: str, t: str) -> bool:
-    """Held with its centre within half a radius of the target (margin for the release)."""
+    """Held, still (planar speed ≤ SETTLED_SPEED), with its centre within half a radius of the target (margin
+    for the release): where opening the fingers leaves o on t."""
     close = np.linalg.norm(state.objects[obj_index(o)] - state.targets[targ_index(t)]) <= 0.5 * state.layout.object_radius
-    return bool(close and holding(state, o))
+    still = np.linalg.norm(state.robot_velocity[:2]) <= SETTLED_SPEED
+    return bool(close and still and holding(state, o))
 
 
 def covers(state: Pick2DState, o: str, t: str) -> bool:
@@ -77,7 +86,7 @@ def make_domain() -> SymbolicDomain:
     predicates = {
         "handempty": Predicate("handempty", (), handempty, doc="no object is held"),
         "holding": Predicate("holding", (("?o", O),), holding, doc="o between the closed fingers"),
-        "over": Predicate("over", (("?o", O), ("?t", T)), over, doc="o held above t"),
+        "over": Predicate("over", (("?o", O), ("?t", T)), over, doc="o held still above t"),
         "at": Predicate("at", (("?o", O), ("?t", T)), at, doc="o released on t"),
         "covers": Predicate("covers", (("?o", O), ("?t", T)), covers, doc="o lies on or beside t"),
         "occupied": Predicate("occupied", (("?t", T),), occupied, doc="some object covers t"),
