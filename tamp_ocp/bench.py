@@ -258,7 +258,8 @@ def bench_refit(args) -> dict:
     with Progress() as progress:
         for lr in args.lrs:
             trainer = PolicyTrainer("task", spec, d_task, d_neg, lr=lr, batch_size=int(train["batch_size"]), hidden=hidden, seed=args.seed,
-                                    negative_weight=float(train.get("negative_weight", 1.0)), negative_blame=str(train.get("negative_blame", "choice")), ema_decay=args.ema)
+                                    negative_weight=float(train.get("negative_weight", 1.0)), negative_blame=str(train.get("negative_blame", "choice")),
+                                    ema_decay=args.ema)
             bar = progress.add_task(f"lr {lr:g}: {args.steps} steps", total=args.steps)
             t0 = time.perf_counter()
             while trainer.steps < args.steps:

@@ -94,6 +94,22 @@ def test_the_final_fit_only_trains(tmp_path):
     assert [r["fit_only"] for r in rows] == ["0"] + ["1"] * (fitted["iteration"] - 1)
 
 
+def test_the_inline_runtime_publishes_the_moving_average(tmp_path):
+    """With ema_decay the rollout worker runs, and the checkpoint's policy holds, each trainer's average, which
+    has followed every gradient step and differs from the raw weights the checkpoint keeps for a resume."""
+    from tamp_ocp.workers import published_weights
+
+    rt = near_runtime(tmp_path, feedback="full", ema_decay=0.5)
+    rt.run(max_iterations=2, progress=False)
+    state = torch.load(rt.checkpoint(), weights_only=False)["trainers"]
+    for kind, trainer in rt.trainers.items():
+        assert state[kind]["n_averaged"] == trainer.steps == 6
+        average = published_weights(state[kind])
+        assert any(not torch.equal(average[n], w) for n, w in state[kind]["net"].items())
+        rollout_net = {"task": rt._rollout_task_net, "motion": rt._rollout_motion_net}[kind]
+        assert all(torch.equal(average[n], w) for n, w in rollout_net.state_dict().items())
+
+
 def test_a_resumed_run_keeps_its_rollout_counts(tmp_path):
     rt = near_runtime(tmp_path, feedback="full")
     before = rt.run(max_iterations=1, progress=False)

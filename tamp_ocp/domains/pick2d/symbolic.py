@@ -57,8 +57,8 @@ def at(state: Pick2DState, o: str, t: str) -> bool:
 
 # m/s: the planar speed below which the robot counts as still for a release. The planner's transfers end with
 # still knots (place starts at 0.04–0.09 m/s on seeds 7–9); released at speed, an object slides on: a learnt
-# transfer that reached targ3 at about 4 m/s and placed at once left it 0.39 m away (beyond the success radius),
-# and such near misses ended most of a 2-object policy's failures
+# transfer that reached targ3 at about 4 m/s and placed at once left it 0.39 m away (beyond the success radius).
+# Near misses (an object 0.3–0.6 m from its target) ended 24 of a 2-object policy's 49 failures on 200 problems
 SETTLED_SPEED = 0.5
 
 
