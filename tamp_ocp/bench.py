@@ -21,6 +21,8 @@ the run's) trained for ``--steps`` on the run's saved D_task and D_neg (its ``ta
 batch size), then the policy alone, with the run's own motion net, on ``--problems`` of the run's held-out
 problems: what the task net's training makes of the data the run gathered, without gathering it again.
 ``--save DIR`` also writes each refitted policy as ``DIR/refit_lr<lr>.pt``, a checkpoint ``mode=eval`` reads.
+``--set KEY=VALUE`` changes dotted keys of the run's config for the refit, where they change only what the task
+net reads (e.g. ``domain.predicate_inputs=true``: the same data, the predicates' tests as inputs).
 ``--ema DECAY`` also keeps a moving average of the weights during each fit and evaluates it beside the last
 iterate, on the same problems (``eval_averaged``; the saved policy is then the average).
 
@@ -223,6 +225,9 @@ def bench_learn(args) -> dict:
     return {"benchmark": "learn", "domain": args.domain, "minutes": args.minutes, "runs": runs}
 
 
+REFIT_TASK_INPUTS = ("obs_fine_scale", "obs_tests")  # PolicySpec fields only the task net reads
+
+
 def bench_refit(args) -> dict:
     """Fresh task nets trained offline on a run's saved D_task / D_neg at each ``--lrs`` rate, each evaluated with
     the run's motion net on the run's held-out problems (one JSON)."""
@@ -233,7 +238,7 @@ def bench_refit(args) -> dict:
 
     from tamp_ocp.config import build_domain
     from tamp_ocp.data import Dataset
-    from tamp_ocp.policy import PolicySpec, hierarchical_policy, net_from_weights
+    from tamp_ocp.policy import PolicySpec, hierarchical_policy, net_from_weights, spec_differences
     from tamp_ocp.runtime import CHECKPOINT, evaluate_held_out
     from tamp_ocp.runtime.inline import TASK_MIX, write_policy_file
     from tamp_ocp.workers import PolicyTrainer, published_weights
@@ -242,17 +247,24 @@ def bench_refit(args) -> dict:
     if not (run / CHECKPOINT).is_file() or not (run / ".hydra" / "config.yaml").is_file():
         raise SystemExit(f"error: --run {str(run)!r} is not a run directory (it needs {CHECKPOINT} and .hydra/config.yaml, as run.py "
                          "mode=train writes them)")
-    cfg = OmegaConf.to_container(OmegaConf.load(run / ".hydra" / "config.yaml"), resolve=True)
+    cfg = OmegaConf.merge(OmegaConf.load(run / ".hydra" / "config.yaml"), OmegaConf.from_dotlist(list(args.set)))
+    cfg = OmegaConf.to_container(cfg, resolve=True)
     state = torch.load(run / CHECKPOINT, weights_only=False)
     if state["policy"] != "hierarchical":
         raise SystemExit(f"error: {run} trained a {state['policy']} policy; refit needs a hierarchical one (a task net)")
     torch.set_num_threads(1)
-    spec = PolicySpec(**state["spec"])
+    domain = build_domain(cfg)
+    # the task net's inputs may change (e.g. --set domain.predicate_inputs=true); what the motion net reads may not
+    spec_dict = state["spec"] if not args.set else domain.policy_spec()
+    spec = PolicySpec(**spec_dict)
+    other = [f for f in spec_differences(state["spec"], spec_dict) if f not in REFIT_TASK_INPUTS]
+    if other:
+        raise SystemExit(f"error: --set {' '.join(args.set)} changes the policy spec's {other}; refit keeps the run's motion net, so it may "
+                         f"only change the task net's inputs {REFIT_TASK_INPUTS}")
     train = cfg["train"]
     d_task = Dataset("D_task", mix=train.get("task_mix") or TASK_MIX).load(run / "datasets")
     d_neg = Dataset("D_neg", mix={"negative": 1.0}).load(run / "datasets")
     motion = net_from_weights(spec, "motion", published_weights(state["trainers"]["motion"]))
-    domain = build_domain(cfg)
     hidden = tuple(args.hidden) if args.hidden else tuple(int(w) for w in cfg["policy"]["task_hidden"])
     fits = []
     with Progress() as progress:
@@ -274,7 +286,7 @@ def bench_refit(args) -> dict:
                 fit["ema_decay"], fit["eval_averaged"] = args.ema, evaluate(trainer.policy_net)
                 progress.console.print(f"lr {lr:g}, moving average ({args.ema:g}): success {fit['eval_averaged']['success_rate']:.1%}")
             if args.save:
-                fit["policy_file"] = str(write_policy_file(Path(args.save) / f"refit_lr{lr:g}.pt", "hierarchical", state["spec"],
+                fit["policy_file"] = str(write_policy_file(Path(args.save) / f"refit_lr{lr:g}.pt", "hierarchical", spec_dict,
                                                            {"task": trainer.weights(), "motion": motion.state_dict()},
                                                            refit={"run": str(run), "lr": lr, "steps": args.steps}))
             fits.append(fit)
@@ -321,7 +333,8 @@ def main(argv=None):
     parser.add_argument("--noise", type=float, default=0.2)
     parser.add_argument("--minutes", type=float, default=60.0, help="learn: wall-clock training budget per run")
     parser.add_argument("--iterations", type=int, default=None, help="learn: or stop after this many iterations")
-    parser.add_argument("--set", nargs="*", default=[], help="learn: Hydra overrides, e.g. feedback=full policy=hierarchical")
+    parser.add_argument("--set", nargs="*", default=[], help="learn: Hydra overrides, e.g. feedback=full policy=hierarchical; "
+                        "refit: dotted keys of the run's config that change the task net's inputs, e.g. domain.predicate_inputs=true")
     parser.add_argument("--run-dir", default="out/bench_learn", help="learn: where the run directories go")
     parser.add_argument("--run", default=None, help="refit: a run directory (run.py mode=train) whose datasets to refit on")
     parser.add_argument("--steps", type=int, default=60000, help="refit: gradient steps per fit")

@@ -37,8 +37,8 @@ def test_bench_refit_trains_a_fresh_task_net_on_the_runs_datasets(tmp_path):
                     f"hydra.run.dir={run_dir}"], cwd=ROOT, check=True, timeout=300, capture_output=True)
     out = tmp_path / "refit.json"
     subprocess.run([sys.executable, "-m", "tamp_ocp.bench", "refit", "--run", str(run_dir), "--steps", "30", "--lrs", "1e-3",
-                    "--problems", "2", "--save", str(tmp_path / "refit"), "--out", str(out)], cwd=ROOT, check=True, timeout=300,
-                   capture_output=True)
+                    "--problems", "2", "--save", str(tmp_path / "refit"), "--out", str(out), "--set", "domain.predicate_inputs=true"],
+                   cwd=ROOT, check=True, timeout=300, capture_output=True)
     result = json.loads(out.read_text())
     fit = result["fits"][0]
     assert fit["lr"] == 1e-3 and fit["steps"] == 30 and fit["eval"]["problems"] == 2
@@ -52,6 +52,12 @@ def test_bench_refit_trains_a_fresh_task_net_on_the_runs_datasets(tmp_path):
     for name, w in trained["trainers"]["motion"]["net"].items():
         assert torch.equal(saved["trainers"]["motion"]["net"][name], w), name
     assert not all(torch.equal(saved["trainers"]["task"]["net"][k], w) for k, w in trained["trainers"]["task"]["net"].items())
+    # --set gave the refitted task net the predicates' tests as inputs (the run's own had none): 14 per object, 2 more
+    assert len(saved["spec"]["obs_tests"]) == 16 and not trained["spec"]["obs_tests"]
+    assert saved["trainers"]["task"]["net"]["body.0.weight"].shape[1] == trained["trainers"]["task"]["net"]["body.0.weight"].shape[1] + 16
+    r = subprocess.run([sys.executable, "-m", "tamp_ocp.bench", "refit", "--run", str(run_dir), "--set", "domain.n_objects=2"], cwd=ROOT,
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0 and "changes the policy spec's" in r.stderr and "obs_dim" in r.stderr
     r = subprocess.run([sys.executable, "-m", "tamp_ocp.bench", "refit", "--run", str(tmp_path)], cwd=ROOT, capture_output=True, text=True,
                        timeout=120)
     assert r.returncode != 0 and "is not a run directory" in r.stderr

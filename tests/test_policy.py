@@ -373,6 +373,30 @@ def test_trainer_steps_at_its_learning_rate_and_keeps_it_on_resume():
         PolicyTrainer("task", SPEC, d_task, lr=0.0)
 
 
+def test_threshold_tests_against_a_hand_computation():
+    """ThresholdTests: 1 where the norm of a slice (minus another) is within its bound, or beyond it with
+    ``above``; they follow the task net's other inputs, no other network reads them, and a test reading past the
+    observation is a named error."""
+    import dataclasses
+
+    from tamp_ocp.policy import ThresholdTest
+    from tamp_ocp.policy.networks import ThresholdTests
+
+    tests = (ThresholdTest(0, 2, 1.0), ThresholdTest(2, 1, 0.5, above=True), ThresholdTest(3, 2, 0.7, minus=0))
+    spec = dataclasses.replace(SPEC, obs_tests=tests)
+    obs = batch(64, seed=3)
+    hand = torch.stack([obs[:, 0:2].norm(dim=-1) <= 1.0, obs[:, 2].abs() >= 0.5, (obs[:, 3:5] - obs[:, 0:2]).norm(dim=-1) <= 0.7], -1).float()
+    got = ThresholdTests(spec)(obs)
+    assert torch.equal(got, hand) and 0 < hand.mean() < 1
+    assert spec.task_input_dim() == SPEC.task_input_dim() + 3
+    task = TaskPolicyNet(spec, (16,))
+    assert torch.allclose(torch.cat(task(obs), -1), task.body(torch.cat([TaskPolicyNet(SPEC, (16,)).inputs(obs), hand], -1)), atol=1e-6)
+    assert MotionPolicyNet(spec).nets[0][0].in_features == MotionPolicyNet(SPEC).nets[0][0].in_features
+    assert PolicySpec(**dataclasses.asdict(spec)).obs_tests == tests  # a checkpoint's spec (plain dicts) reads back
+    with pytest.raises(ValueError, match="reads outside the observation"):
+        dataclasses.replace(SPEC, obs_tests=(ThresholdTest(SPEC.obs_dim - 1, 2, 1.0),))
+
+
 def test_spec_differences_name_what_a_checkpoint_was_trained_without():
     """A checkpoint saved before obs_fine_scale existed differs from today's pick2d spec in that field alone; the
     inline runtime's resume check names it, with the fix."""

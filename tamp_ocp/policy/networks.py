@@ -44,24 +44,57 @@ class _Scaled(nn.Module):
         return torch.cat([c * vx - s * vy, s * vx + c * vy, controls[..., 2:]], dim=-1)
 
 
+class ThresholdTests(nn.Module):
+    """The spec's threshold tests (:class:`tamp_ocp.policy.spec.ThresholdTest`): observation (B, obs_dim) →
+    (B, n_tests) of 0.0 / 1.0. No weights; every test at once, slices padded to the widest with entries that
+    read as zero."""
+
+    def __init__(self, spec: PolicySpec):
+        super().__init__()
+        tests = spec.obs_tests
+        width = max((t.width for t in tests), default=1)
+        lane = torch.arange(width)
+
+        def index(starts: list[int | None]) -> tuple[torch.Tensor, torch.Tensor]:
+            used = torch.tensor([[s is not None and k < t.width for k in range(width)] for s, t in zip(starts, tests)], dtype=torch.bool).reshape(-1, width)
+            idx = torch.tensor([0 if s is None else s for s in starts], dtype=torch.long).reshape(-1, 1) + lane
+            return torch.where(used, idx, 0), used.to(torch.float32)
+
+        for name, starts in (("plus", [t.offset for t in tests]), ("minus", [t.minus for t in tests])):
+            idx, used = index(starts)
+            self.register_buffer(f"{name}_index", idx, persistent=False)
+            self.register_buffer(f"{name}_used", used, persistent=False)
+        self.register_buffer("bound", torch.tensor([t.bound for t in tests], dtype=torch.float32), persistent=False)
+        self.register_buffer("above", torch.tensor([t.above for t in tests], dtype=torch.bool), persistent=False)
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        v = observation[..., self.plus_index] * self.plus_used - observation[..., self.minus_index] * self.minus_used
+        norm = v.norm(dim=-1)  # (B, n_tests)
+        return torch.where(self.above, norm >= self.bound, norm <= self.bound).to(observation.dtype)
+
+
 class TaskPolicyNet(_Scaled):
     """observation (B, obs_dim) → one raw logits tensor per head (B, spec.logit_sizes()[h]): n_choices, or one row
     per choice of the conditioning head (:func:`tamp_ocp.policy.heads.head_logits` picks the row). The body sees
-    observation / obs_scale, then tanh(entry / fine scale) of the spec's fine entries."""
+    observation / obs_scale, then tanh(entry / fine scale) of the spec's fine entries, then the spec's threshold
+    tests as 0/1."""
 
     def __init__(self, spec: PolicySpec, hidden: tuple[int, ...] = (96, 96)):
         super().__init__(spec)
         fine = spec.fine_indices()
         self.register_buffer("fine_index", torch.as_tensor(fine, dtype=torch.long), persistent=False)
         self.register_buffer("fine_scale", torch.as_tensor([spec.obs_fine_scale[i] for i in fine], dtype=torch.float32), persistent=False)
+        self.tests = ThresholdTests(spec) if spec.obs_tests else None
         self.body = mlp(spec.task_input_dim(), sum(spec.logit_sizes()), hidden)
 
     def inputs(self, observation: torch.Tensor) -> torch.Tensor:
         """observation (B, obs_dim) → (B, spec.task_input_dim())."""
-        scaled = observation / self.obs_scale
-        if not len(self.fine_index):
-            return scaled
-        return torch.cat([scaled, torch.tanh(observation[..., self.fine_index] / self.fine_scale)], dim=-1)
+        parts = [observation / self.obs_scale]
+        if len(self.fine_index):
+            parts.append(torch.tanh(observation[..., self.fine_index] / self.fine_scale))
+        if self.tests is not None:
+            parts.append(self.tests(observation))
+        return torch.cat(parts, dim=-1) if len(parts) > 1 else parts[0]
 
     def forward(self, observation: torch.Tensor) -> tuple[torch.Tensor, ...]:
         return tuple(torch.split(self.body(self.inputs(observation)), self.spec.logit_sizes(), dim=-1))

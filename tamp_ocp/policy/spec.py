@@ -24,6 +24,10 @@ gripper: open or closed). The networks regress them like the others (L2), and wh
 (:func:`tamp_ocp.policy.hierarchical.executed_controls`). Otherwise a switch the network has half learnt leaves the
 fingers half open, and their hooks drag the object just placed as the robot backs away.
 
+Threshold tests (``obs_tests``): the task net also sees, as 0/1 inputs, whether ‖obs[a : a + w] − obs[b : b + w]‖ is
+within (or beyond) a bound, e.g. whether an object lies within its radius of its target: the geometric tests of
+the domain's predicates, exact, where an MLP on the raw entries only approximates a circle's edge.
+
 Conditioned heads (``conditioned``): a head with one row of logits per choice of an earlier head, e.g. the
 target per object (:mod:`tamp_ocp.policy.heads`).
 """
@@ -39,6 +43,18 @@ class SelectionTerm:
     offset: int
     index_head: str
     width: int
+
+
+@dataclass(frozen=True)
+class ThresholdTest:
+    """1 where ‖obs[offset : offset + width] − obs[minus : minus + width]‖ ≤ bound (≥ with ``above``), else 0;
+    ``minus`` None: the norm of the slice itself. Units: the observation's."""
+
+    offset: int
+    width: int
+    bound: float
+    above: bool = False
+    minus: int | None = None
 
 
 @dataclass
@@ -57,6 +73,7 @@ class PolicySpec:
     obs_fine_scale: tuple[float, ...] | None = None  # (obs_dim,): also give the task net tanh(obs_i / this_i) where > 0
     conditioned: dict[str, str] = field(default_factory=dict)  # head -> earlier head it has one row of logits per choice of
     binary_controls: tuple[int, ...] = ()  # control indices executed as their sign (±1)
+    obs_tests: tuple[ThresholdTest, ...] = ()  # 0/1 inputs of the task net, after the fine entries
 
     def logit_sizes(self) -> list[int]:
         """Raw output size of each head: n_h, or n_h · n_cond for a head conditioned on head cond."""
@@ -72,6 +89,12 @@ class PolicySpec:
             if head not in self.heads or cond not in self.heads or names.index(cond) >= names.index(head):
                 raise ValueError(f"conditioned[{head!r}] = {cond!r}: both must be heads, the second before the first (heads: {names})")
         self.binary_controls = tuple(int(i) for i in self.binary_controls)
+        self.obs_tests = tuple(t if isinstance(t, ThresholdTest) else ThresholdTest(**t) if isinstance(t, dict) else ThresholdTest(*t)
+                               for t in self.obs_tests)
+        for t in self.obs_tests:
+            ends = [t.offset + t.width] + ([] if t.minus is None else [t.minus + t.width])
+            if t.width < 1 or min(t.offset, t.minus or 0) < 0 or max(ends) > self.obs_dim:
+                raise ValueError(f"obs_tests: {t} reads outside the observation (obs_dim = {self.obs_dim})")
         if any(not 0 <= i < self.control_dim for i in self.binary_controls):
             raise ValueError(f"binary_controls {self.binary_controls}: indices of the controls, 0 ≤ i < control_dim = {self.control_dim}")
         for name in ("obs_scale", "obs_fine_scale"):
@@ -84,8 +107,8 @@ class PolicySpec:
         return [i for i, s in enumerate(self.obs_fine_scale or ()) if s > 0]
 
     def task_input_dim(self) -> int:
-        """Size of what the task net sees of one observation: obs_dim entries, then one per fine entry."""
-        return self.obs_dim + len(self.fine_indices())
+        """Size of what the task net sees of one observation: obs_dim entries, one per fine entry, one per test."""
+        return self.obs_dim + len(self.fine_indices()) + len(self.obs_tests)
 
 
 def spec_differences(saved: dict, current: dict) -> list[str]:

@@ -12,7 +12,8 @@ import numpy as np
 
 from tamp_ocp.domains.pick2d.actions import Pick2DOcpParams, build_ocp, controls, detour_inits, moving_knots
 from tamp_ocp.domains.pick2d.layout import MAX_OBJECTS, N_TARGETS, TARGETS, Pick2DLayout
-from tamp_ocp.domains.pick2d.observation import DISPLACEMENT_SCALE, FINE_DISPLACEMENT_SCALE, observation, observation_fine_scale, observation_scale, observation_slices
+from tamp_ocp.domains.pick2d.observation import (DISPLACEMENT_SCALE, FINE_DISPLACEMENT_SCALE, observation, observation_fine_scale, observation_scale,
+                                                 observation_slices, predicate_tests)
 from tamp_ocp.domains.pick2d.sampler import Pick2DProblem, check_n_objects, sample_problem
 from tamp_ocp.domains.pick2d.sim import Pick2DSim, Pick2DState, build_scene
 from tamp_ocp.domains.pick2d.symbolic import make_domain, obj_index, task_problem
@@ -34,6 +35,8 @@ class Pick2DDomain:
     horizons: dict[str, int] | None = None  # per-action minimum knots; default: the schemas' (20 / 20 / 7)
     # policies execute the gripper command as its sign, as the planner commands it (PolicySpec.binary_controls)
     binary_gripper: bool = True
+    # the task net also sees the predicates' geometric tests on the observation (PolicySpec.obs_tests)
+    predicate_inputs: bool = False
     name: str = "pick2d"
 
     def __post_init__(self):
@@ -126,7 +129,7 @@ class Pick2DDomain:
         the target head has a row per object, so the target is read for the chosen object), which heads each action
         uses, stage 1 as affine selections of the observation, the scales of the observation and of the parameters
         (m), where the heading is (planar controls in the robot frame), and the gripper command as a binary control
-        (``binary_gripper``)."""
+        (``binary_gripper``); with ``predicate_inputs``, the predicates' tests as task-net inputs."""
         sl = observation_slices(self.n_objects)
         g_obj, g_targ = sl["grip_to_obj"].start, sl["grip_to_targ"].start
         to_object = ((1.0, g_obj, "object", 2),)
@@ -137,7 +140,8 @@ class Pick2DDomain:
                 "selection": {"moveto_and_grasp": to_object, "transfer": object_to_target, "place_and_retreat": object_to_target},
                 "obs_scale": observation_scale(self.n_objects).tolist(), "param_scale": DISPLACEMENT_SCALE,
                 "heading_index": sl["heading"].start, "conditioned": {"target": "object"}, "param_fine_scale": FINE_DISPLACEMENT_SCALE,
-                "obs_fine_scale": observation_fine_scale(self.n_objects).tolist(), "binary_controls": (self.gripper_dof,) if self.binary_gripper else ()}
+                "obs_fine_scale": observation_fine_scale(self.n_objects).tolist(), "binary_controls": (self.gripper_dof,) if self.binary_gripper else (),
+                "obs_tests": predicate_tests(self.n_objects, self.layout) if self.predicate_inputs else []}
 
     def action_labels(self, action: str) -> dict[str, int]:
         """'transfer(obj1, targ4)' → {'action': 1, 'object': 1, 'target': 4} (unused heads get 0)."""

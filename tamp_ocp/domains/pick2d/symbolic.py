@@ -29,29 +29,40 @@ def object_in_robot_frame(state: Pick2DState, o: str) -> np.ndarray:
     return np.array([c * d[0] + s * d[1] - state.layout.robot.grip_offset, -s * d[0] + c * d[1]])
 
 
+# m: the box about the grip site (robot frame: along the heading, across it) an object's centre lies in between the
+# fingers, and how far beyond its radius the finger half-opening may be for a grasp
+IN_GRIPPER_HALF_DEPTH, IN_GRIPPER_HALF_WIDTH, GRASP_MARGIN = 0.2, 0.15, 0.05
+# object centre → target distances, in object radii: over (held, for a release), at (the success test), covers
+OVER_RADII, AT_RADII, COVERS_RADII = 0.5, 1.0, 2.0
+
+
 def in_gripper(state: Pick2DState, o: str) -> bool:
     local = object_in_robot_frame(state, o)
-    return abs(local[0]) <= 0.2 and abs(local[1]) <= 0.15
+    return abs(local[0]) <= IN_GRIPPER_HALF_DEPTH and abs(local[1]) <= IN_GRIPPER_HALF_WIDTH
 
 
 def holding(state: Pick2DState, o: str) -> bool:
-    return in_gripper(state, o) and state.robot[3] <= state.layout.object_radius + 0.05
+    return in_gripper(state, o) and state.robot[3] <= state.layout.object_radius + GRASP_MARGIN
 
 
 def handempty(state: Pick2DState) -> bool:
     return not any(holding(state, f"obj{i}") for i in range(state.n_objects))
 
 
+def retreat_distance(layout) -> float:
+    """Finger reach (finger end − grip offset, 0.4 m) + the object radius + 0.1 m = 0.8 m (m)."""
+    return layout.robot.finger_end - layout.robot.grip_offset + layout.object_radius + 0.1
+
+
 def retreated(state: Pick2DState, o: str) -> bool:
-    """The fingers are clear of o: its centre is at least finger reach (finger end − grip offset, 0.4 m) + its
-    radius + 0.1 m = 0.8 m from the grip site. place_and_retreat backs the grip site 1.0 m away."""
-    p, r = state.layout.robot, state.layout.object_radius
-    return bool(np.linalg.norm(object_in_robot_frame(state, o)) >= p.finger_end - p.grip_offset + r + 0.1)
+    """The fingers are clear of o: its centre is at least :func:`retreat_distance` (0.8 m) from the grip site.
+    place_and_retreat backs the grip site 1.0 m away."""
+    return bool(np.linalg.norm(object_in_robot_frame(state, o)) >= retreat_distance(state.layout))
 
 
 def at(state: Pick2DState, o: str, t: str) -> bool:
     """Released on the target: ‖p_obj − p_targ‖ ≤ r_obj (the success test) and not in the gripper."""
-    close = np.linalg.norm(state.objects[obj_index(o)] - state.targets[targ_index(t)]) <= state.layout.object_radius
+    close = np.linalg.norm(state.objects[obj_index(o)] - state.targets[targ_index(t)]) <= AT_RADII * state.layout.object_radius
     return bool(close and not in_gripper(state, o))
 
 
@@ -65,14 +76,14 @@ SETTLED_SPEED = 0.5
 def over(state: Pick2DState, o: str, t: str) -> bool:
     """Held, still (planar speed ≤ SETTLED_SPEED), with its centre within half a radius of the target (margin
     for the release): where opening the fingers leaves o on t."""
-    close = np.linalg.norm(state.objects[obj_index(o)] - state.targets[targ_index(t)]) <= 0.5 * state.layout.object_radius
+    close = np.linalg.norm(state.objects[obj_index(o)] - state.targets[targ_index(t)]) <= OVER_RADII * state.layout.object_radius
     still = np.linalg.norm(state.robot_velocity[:2]) <= SETTLED_SPEED
     return bool(close and still and holding(state, o))
 
 
 def covers(state: Pick2DState, o: str, t: str) -> bool:
     """o, not in the gripper, lies within two radii of t (on it, or beside it where it is in the way of a place)."""
-    close = np.linalg.norm(state.objects[obj_index(o)] - state.targets[targ_index(t)]) <= 2 * state.layout.object_radius
+    close = np.linalg.norm(state.objects[obj_index(o)] - state.targets[targ_index(t)]) <= COVERS_RADII * state.layout.object_radius
     return bool(close and not in_gripper(state, o))
 
 
