@@ -110,13 +110,17 @@ def test_the_inline_runtime_publishes_the_moving_average(tmp_path):
         assert all(torch.equal(average[n], w) for n, w in rollout_net.state_dict().items())
 
 
-def test_a_resumed_run_keeps_its_rollout_counts(tmp_path):
-    rt = near_runtime(tmp_path, feedback="full")
+def test_a_resumed_run_keeps_its_rollout_and_label_counts(tmp_path):
+    from tamp_ocp.workers import LABEL_COUNTS
+
+    rt = near_runtime(tmp_path, feedback="full", planner_labels=True)
     before = rt.run(max_iterations=1, progress=False)
-    resumed = near_runtime(tmp_path, feedback="full")
+    resumed = near_runtime(tmp_path, feedback="full", planner_labels=True)
+    assert resumed.metrics()["labelled_rows"] == 0
     resumed.resume(tmp_path)
     after = resumed.metrics()
-    assert before["rollouts"] == 1 and all(after[k] == before[k] for k in ("rollouts", "rollout_successes", "refused_pushes", "plans_done"))
+    assert before["rollouts"] == 1 and before["labelled_rows"] > 0 and before["label_plans"] > 0
+    assert all(after[k] == before[k] for k in ("rollouts", "rollout_successes", "refused_pushes", "plans_done", *LABEL_COUNTS))
 
 
 def test_steps_after_the_post_conditions_hold_are_labelled_with_the_next_action():

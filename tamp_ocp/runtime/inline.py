@@ -28,7 +28,7 @@ from tamp_ocp.io import atomic_write_bytes
 from tamp_ocp.errors import CheckpointMismatch
 from tamp_ocp.policy import PolicySpec, motion_controls, net_from_weights, spec_differences
 from tamp_ocp.runtime.metrics import MetricsLog
-from tamp_ocp.workers import LEARNING_RATE, MotionPlanner, PlannerLabeller, PolicyTrainer, PriorityQueue, ProblemSampler, TaskPlanner, label_counts
+from tamp_ocp.workers import LABEL_COUNTS, LEARNING_RATE, MotionPlanner, PlannerLabeller, PolicyTrainer, PriorityQueue, ProblemSampler, TaskPlanner, label_counts
 
 CHECKPOINT = "checkpoint.pt"
 ROLLOUT_COUNTS = ("episodes", "successes", "refused_pushes")  # StructuredRollout's counters, kept across a resume
@@ -115,6 +115,8 @@ class InlineRuntime:
                  "q_task": self.q_task.entries(), "sampler_rng": self.sampler.rng.bit_generator.state}
         if self.rollouts is not None:
             state["rollout_counts"] = {k: getattr(self.rollouts, k) for k in ROLLOUT_COUNTS}
+            if self.rollouts.labeller is not None:
+                state["label_counts"] = label_counts(self.rollouts.labeller)
         buf = io.BytesIO()
         torch.save(state, buf)
         return atomic_write_bytes(self.out_dir / CHECKPOINT, buf.getvalue())
@@ -137,6 +139,9 @@ class InlineRuntime:
         if self.rollouts is not None:  # a checkpoint from before these counts were saved resumes them from 0
             for key, value in state.get("rollout_counts", {}).items():
                 setattr(self.rollouts, key, value)
+            if self.rollouts.labeller is not None:  # the plan cache starts empty; the counts go on
+                for column, value in state.get("label_counts", {}).items():
+                    setattr(self.rollouts.labeller, LABEL_COUNTS[column], value)
         self.q_task.restore(state["q_task"])
         self.sampler.rng.bit_generator.state = state["sampler_rng"]
         self.iteration, self.elapsed_s = state["iteration"], state["elapsed_s"]
