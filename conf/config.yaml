@@ -51,6 +51,8 @@ train:
                             # 60 min, task_lr 1e-3, one run each: 75.5 % with it, 74.5 % without; 79.5 % at 45 min)
   final_fit_minutes: 0.0    # the last N minutes of budget.minutes only train (no planning, no rollouts); not in the report
                             # (2 objects, 60 min: 59.0 % with 10, 41.0 % with 20, 65.0 % with 0; +9 min after the hour: 80.0 %)
+  final_fit_fresh_task: false  # the final fit starts the task net again from its initial weights (new Adam state and
+                            # average) and fits it on all the data anew; the motion net goes on; not in the report
   snapshot_every_s: null    # also keep the policy weights every N s (snapshots/), for bench accel
   ema_decay: null           # every trainer publishes (to the workers, checkpoints, snapshots) a moving average of its weights,
                             # w̄ ← d·w̄ + (1 − d)·w after each step (e.g. 0.999); null: the last iterate; not in the report

@@ -71,6 +71,13 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
     if final_fit_min < 0 or (final_fit_min > 0 and budget_min is not None and final_fit_min >= float(budget_min)):
         raise ConfigError("train.final_fit_minutes", final_fit_min, f"0 ≤ minutes < budget.minutes ({budget_min})",
                           hint="give the last minutes of the wall budget that only train, fewer than budget.minutes (0: none)")
+    fresh_task = bool(t.get("final_fit_fresh_task", False))
+    if fresh_task and final_fit_min == 0:
+        raise ConfigError("train.final_fit_fresh_task", True, "false while train.final_fit_minutes is 0",
+                          hint="it restarts the task net when the final fit begins: give train.final_fit_minutes=N too")
+    if fresh_task and cfg["policy"]["name"] != "hierarchical":
+        raise ConfigError("train.final_fit_fresh_task", True, "false for a policy without a task net",
+                          hint=f"policy={cfg['policy']['name']} has no task net to restart: use policy=hierarchical")
     separate = cfg["policy"].get("separate_motion_nets")
     separate = bool(getattr(domain, "separate_motion_nets", False) if separate is None else separate)
     hidden = {k: tuple(int(w) for w in cfg["policy"][f"{k}_hidden"]) for k in ("task", "motion", "flat") if cfg["policy"].get(f"{k}_hidden")}
@@ -90,7 +97,7 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
                   negative_blame=str(t.get("negative_blame", "choice")), keep_goals=bool(t.get("keep_goals", False)),
                   relabel_detours=bool(t.get("relabel_detours", False)), planner_labels=bool(t.get("planner_labels", False)),
                   final_fit_s=60.0 * final_fit_min, task_mix=t.get("task_mix"), checkpoint_every_s=float(t["checkpoint_every_s"]),
-                  snapshot_every_s=t.get("snapshot_every_s"), ema_decay=ema_decay)
+                  snapshot_every_s=t.get("snapshot_every_s"), ema_decay=ema_decay, final_fit_fresh_task=fresh_task)
     if cfg["runtime"]["name"] == "ray":
         from tamp_ocp.runtime.ray_runtime import RayRuntime
 

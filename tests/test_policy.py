@@ -454,3 +454,30 @@ def test_trainer_publishes_the_moving_average_of_its_weights():
     assert all(torch.equal(from_plain.weights()[k], v) for k, v in from_plain.net.state_dict().items())
     with pytest.raises(ValueError, match="decay must be in"):
         PolicyTrainer("task", SPEC, d_task, ema_decay=1.0)
+
+
+def test_a_restarted_trainer_starts_from_its_initial_weights():
+    """restart() drops what the net learnt (weights, Adam moments, average) and gives back the weights a new trainer
+    of the same seed is built with, without moving the global torch generator; a checkpoint keeps the count."""
+    from tamp_ocp.data import Dataset
+    from tamp_ocp.workers import PolicyTrainer
+
+    d_task = Dataset("D_task")
+    d_task.extend(TensorDict({"observation": batch(4), "action": torch.tensor([0, 1, 2, 0]), "object": torch.tensor([1, 0, 1, 0]),
+                              "target": torch.tensor([3, 5, 7, 1])}, batch_size=[4]))
+    initial = PolicyTrainer("task", SPEC, d_task, hidden=(16, 8), seed=5).weights()
+    trainer = PolicyTrainer("task", SPEC, d_task, batch_size=4, lr=1e-2, hidden=(16, 8), seed=5, ema_decay=0.9)
+    trainer.step(5)
+    assert not all(torch.equal(trainer.weights()[k], v) for k, v in initial.items())
+    version, generator = trainer.version, torch.random.get_rng_state()
+    trainer.restart()
+    assert torch.equal(torch.random.get_rng_state(), generator)
+    for weights in (trainer.weights(), trainer.net.state_dict()):  # the average starts again from the initial weights
+        assert all(torch.equal(weights[k], v) for k, v in initial.items())
+    assert trainer.optimizer.state == {} and trainer.averaged.n_averaged == 0
+    assert (trainer.steps, trainer.restarts, trainer.version) == (5, 1, version + 1)
+    trainer.step(2)
+    assert all(int(s["step"]) == 2 for s in trainer.optimizer.state.values())  # Adam counts from the restart
+    resumed = PolicyTrainer("task", SPEC, d_task, hidden=(16, 8), ema_decay=0.9)
+    resumed.load_state(trainer.state())
+    assert (resumed.steps, resumed.restarts) == (7, 1)

@@ -65,8 +65,9 @@ def test_more_actors_than_cpus_is_refused_with_the_fix(tmp_path):
 
 
 def test_ray_final_fit_rounds_only_train(tmp_path):
-    # 60 s with a 30-s final fit: the first round plans (it starts at 0 s), the rounds from 30 s on only train
-    r = ray_train(tmp_path, "budget.minutes=1.0", "train.final_fit_minutes=0.5", "runtime.round_s=8")
+    # 60 s with a 30-s final fit: the first round plans (it starts at 0 s), the rounds from 30 s on only train, the
+    # task net from its initial weights again
+    r = ray_train(tmp_path, "budget.minutes=1.0", "train.final_fit_minutes=0.5", "runtime.round_s=8", "train.final_fit_fresh_task=true")
     assert r.returncode == 0, r.stderr[-3000:]
     rows = list(csv.DictReader(open(tmp_path / "metrics.csv")))
     phases = [int(row["fit_only"]) for row in rows]
@@ -75,6 +76,10 @@ def test_ray_final_fit_rounds_only_train(tmp_path):
     for row in rows[phases.index(1):]:  # no planner or rollout ran: the datasets and the planners' counts stay
         assert all(row[k] == planned[k] for k in ("supervised_steps", "plans_done", "D_motion", "D_task", "rollouts")), (row, planned)
     assert int(rows[-1]["steps_task"]) > int(planned["steps_task"]) and int(rows[-1]["steps_motion"]) > int(planned["steps_motion"])
+    trainers = torch.load(tmp_path / "checkpoint.pt", weights_only=False)["trainers"]
+    adam_steps = {kind: {int(s["step"]) for s in trainers[kind]["optimizer"]["state"].values()} for kind in trainers}
+    assert trainers["task"]["restarts"] == 1 and adam_steps["task"] == {int(rows[-1]["steps_task"]) - int(planned["steps_task"])}
+    assert trainers["motion"]["restarts"] == 0 and adam_steps["motion"] == {int(rows[-1]["steps_motion"])}
 
 
 def test_the_dataset_actor_samples_the_rollout_labels_of_d_task_as_the_inline_runtime():

@@ -94,6 +94,32 @@ def test_the_final_fit_only_trains(tmp_path):
     assert [r["fit_only"] for r in rows] == ["0"] + ["1"] * (fitted["iteration"] - 1)
 
 
+
+def test_the_final_fit_restarts_the_task_net_once(tmp_path):
+    """With final_fit_fresh_task the task trainer restarts when the final fit begins: its Adam moments count the
+    fit's steps alone, the motion trainer's every step; a run resumed inside the fit does not restart it again."""
+    rt = near_runtime(tmp_path, feedback="full", final_fit_s=60.0, final_fit_fresh_task=True)
+    rt.run(max_iterations=1, progress=False)
+    assert rt.trainers["task"].restarts == 0
+    planned_steps = rt.trainers["task"].steps
+    fitted = rt.run(budget_s=rt.elapsed_s + 1.0, progress=False)
+    fit_iterations = fitted["iteration"] - 1
+
+    def adam_steps(trainer) -> set[int]:
+        return {int(s["step"]) for s in trainer.optimizer.state.values()}
+
+    task, motion = rt.trainers["task"], rt.trainers["motion"]
+    assert task.restarts == 1 and fit_iterations >= 1
+    assert adam_steps(task) == {task.steps - planned_steps} == {3 * fit_iterations}
+    assert adam_steps(motion) == {motion.steps} and motion.restarts == 0
+    resumed = near_runtime(tmp_path / "resumed", feedback="full", final_fit_s=60.0, final_fit_fresh_task=True)
+    resumed.resume(tmp_path)
+    resumed.run(budget_s=resumed.elapsed_s + 1.0, progress=False)
+    assert resumed.trainers["task"].restarts == 1
+    assert adam_steps(resumed.trainers["task"]) == {resumed.trainers["task"].steps - planned_steps}
+    with pytest.raises(ValueError, match="flat policy has none"):
+        near_runtime(tmp_path / "flat", policy="flat", final_fit_s=60.0, final_fit_fresh_task=True)
+
 def test_the_inline_runtime_publishes_the_moving_average(tmp_path):
     """With ema_decay the rollout worker runs, and the checkpoint's policy holds, each trainer's average, which
     has followed every gradient step and differs from the raw weights the checkpoint keeps for a resume."""

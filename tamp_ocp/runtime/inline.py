@@ -6,7 +6,9 @@ StructuredRollout.step) → each PolicyTrainer takes ``train_steps`` gradient st
 With ``final_fit_s`` the last seconds of a wall budget only train: no planning and no rollouts, every trainer
 on the whole data the run gathered (``fit_only`` in the metrics). Not in the report. On 2-object pick2d a finished
 60-min run gained from 9 more minutes of it (65.0 → 80.0 % success), but inside the same hour the data it costs
-weighs more (59.0 % with the last 10 min fitting): the README has the figures.
+weighs more (59.0 % with the last 10 min fitting): the README has the figures. With ``final_fit_fresh_task`` the
+task trainer restarts (:meth:`PolicyTrainer.restart`) when the final fit begins, once per run, and fits the whole
+data anew; the motion trainer goes on.
 Every ``checkpoint_every_s`` the datasets are saved, then ``checkpoint.pt`` is written atomically; a killed
 run resumes from it with ``resume=RUN_DIR`` and loses no dataset row written before that checkpoint.
 Metrics go to ``metrics.csv`` and TensorBoard (``tb/``).
@@ -43,13 +45,15 @@ class InlineRuntime:
                  random_task_feedback: bool = False, task_mix: dict[str, float] | None = None, rollout_every: int = 1,
                  negative_weight: float = 1.0, recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice",
                  task_train_steps: int | None = None, keep_goals: bool = False, final_fit_s: float = 0.0,
-                 relabel_detours: bool = False, lr: dict | None = None, planner_labels: bool = False, ema_decay: float | None = None):
+                 relabel_detours: bool = False, lr: dict | None = None, planner_labels: bool = False, ema_decay: float | None = None,
+                 final_fit_fresh_task: bool = False):
         """``hidden``: {'task' | 'motion' | 'flat': hidden widths}; a network left out gets Appendix A's sizes.
         ``lr``: {'task' | 'motion' | 'flat': Adam learning rate}; a network left out gets Appendix A's 2e-4.
         ``task_train_steps``: gradient steps of the task trainer per iteration (None: ``train_steps``, as every trainer).
         ``final_fit_s``: the last seconds of a wall budget train only (0: none; no effect without a wall budget).
         ``planner_labels``: structured rollouts label D_task with the task planner's choices (:class:`PlannerLabeller`).
-        ``ema_decay``: every trainer publishes a moving average of its weights (None: the last iterate; :class:`PolicyTrainer`)."""
+        ``ema_decay``: every trainer publishes a moving average of its weights (None: the last iterate; :class:`PolicyTrainer`).
+        ``final_fit_fresh_task``: the task net starts again from its initial weights when the final fit begins."""
         hidden, lr = hidden or {}, lr or {}
         self.domain, self.out_dir = domain, Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
@@ -58,6 +62,7 @@ class InlineRuntime:
             raise ValueError(f"rollout_every={rollout_every}: structured rollouts run every N ≥ 1 iterations")
         self.rollout_every = rollout_every
         self.final_fit_s, self.fit_only = checked_final_fit(final_fit_s), False
+        self.final_fit_fresh_task = checked_fresh_task(final_fit_fresh_task, policy)
         if task_train_steps is not None and task_train_steps < 1:
             raise ValueError(f"task_train_steps={task_train_steps}: give N ≥ 1 gradient steps per iteration, or None for train_steps")
         self.spec = PolicySpec(**domain.policy_spec())
@@ -175,6 +180,8 @@ class InlineRuntime:
                 if (budget_s is not None and self.elapsed_s >= budget_s) or (max_iterations is not None and self.iteration >= max_iterations):
                     break
                 self.fit_only = fit_only(self.elapsed_s, budget_s, self.final_fit_s)
+                if self.fit_only and self.final_fit_fresh_task and self.trainers["task"].restarts == 0:
+                    self.trainers["task"].restart()
                 if not self.fit_only:
                     self.task_planner.step()
                     self.motion_planner.step()
@@ -223,6 +230,13 @@ def checked_final_fit(final_fit_s: float) -> float:
     if final_fit_s < 0:
         raise ValueError(f"final_fit_s={final_fit_s}: give the training-only seconds at the end of the budget, ≥ 0")
     return float(final_fit_s)
+
+
+def checked_fresh_task(final_fit_fresh_task: bool, policy: str) -> bool:
+    """``final_fit_fresh_task``, or ValueError when the policy has no task net (both runtimes take it)."""
+    if final_fit_fresh_task and policy != "hierarchical":
+        raise ValueError(f"final_fit_fresh_task=True restarts the task net: a {policy} policy has none")
+    return bool(final_fit_fresh_task)
 
 
 def fit_only(elapsed_s: float, budget_s: float | None, final_fit_s: float) -> bool:

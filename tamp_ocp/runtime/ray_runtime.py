@@ -28,7 +28,8 @@ import torch
 
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.io import atomic_write_bytes
-from tamp_ocp.runtime.inline import CHECKPOINT, ROLLOUT_COUNTS, TASK_MIX, check_resumable, checked_final_fit, fit_only, write_snapshot
+from tamp_ocp.runtime.inline import (CHECKPOINT, ROLLOUT_COUNTS, TASK_MIX, check_resumable, checked_final_fit, checked_fresh_task, fit_only,
+                                    write_snapshot)
 from tamp_ocp.runtime.metrics import MetricsLog
 from tamp_ocp.workers import LABEL_COUNTS, LEARNING_RATE, PlannerLabeller
 
@@ -258,6 +259,9 @@ class _TrainerActor:
     def weights(self):
         return self.trainer.weights()
 
+    def restart(self):
+        self.trainer.restart()
+
     def state(self):
         return self.trainer.state()
 
@@ -280,7 +284,7 @@ class RayRuntime:
                  recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice", keep_goals: bool = False,
                  final_fit_s: float = 0.0, task_mix: dict | None = None, checkpoint_every_s: float = 60.0, plans_ahead: int = 2,
                  snapshot_every_s: float | None = None, relabel_detours: bool = False, lr: dict | None = None, planner_labels: bool = False,
-                 ema_decay: float | None = None):
+                 ema_decay: float | None = None, final_fit_fresh_task: bool = False):
         """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy.
         ``hidden``: {'task' | 'motion' | 'flat': hidden widths} (Appendix A's sizes for a network left out).
         ``lr``: {'task' | 'motion' | 'flat': Adam learning rate} (Appendix A's 2e-4 for a network left out).
@@ -289,11 +293,13 @@ class RayRuntime:
         ``plans_ahead``: plans per motion planner the task planners keep waiting in Q_motion (≥ 1).
         ``snapshot_every_s``: also keep the policy weights every N s (``snapshots/``, for ``bench accel``).
         ``planner_labels``: the rollout actors label D_task with the task planner's choices (``PlannerLabeller``).
-        ``ema_decay``: the trainers publish a moving average of their weights (None: the last iterate; ``PolicyTrainer``)."""
+        ``ema_decay``: the trainers publish a moving average of their weights (None: the last iterate; ``PolicyTrainer``).
+        ``final_fit_fresh_task``: the task trainer restarts from its initial weights when the final fit begins (once)."""
         if plans_ahead < 1:
             raise ConfigError("runtime.plans_ahead", plans_ahead, "an integer ≥ 1", hint="the motion planners need a plan waiting")
         hidden, lr = hidden or {}, lr or {}
         self.final_fit_s = checked_final_fit(final_fit_s)
+        self.final_fit_fresh_task, self.task_restarted = checked_fresh_task(final_fit_fresh_task, policy), False
         self._worker_stats: tuple[list, list] = ([], [])  # the planners' and rollout workers' last reports
         if not ray.is_initialized():
             # Ray starts its workers at niceness 15: on a machine that also runs anything else the actors, which
@@ -349,6 +355,9 @@ class RayRuntime:
         while (budget_s is None or time.perf_counter() - start < budget_s) and (max_iterations is None or self.iteration < max_iterations):
             r = self.round_s if budget_s is None else min(self.round_s, budget_s - (time.perf_counter() - start))
             fitting = fit_only(time.perf_counter() - start, budget_s, self.final_fit_s)
+            if fitting and self.final_fit_fresh_task and not self.task_restarted:
+                ray.get(self.trainers["task"].restart.remote())
+                self.task_restarted = True
             planners = [] if fitting else self.task_planners + self.motion_planners
             workers = [] if fitting else self.rollout_workers
             working = [a.run_for.remote(r) for a in planners + workers]
@@ -411,6 +420,7 @@ class RayRuntime:
         check_resumable(run_dir, state["spec"], self.spec)
         ray.get(self.datasets.load.remote(str(run_dir / "datasets")))
         ray.get([t.load_state.remote(state["trainers"][k]) for k, t in self.trainers.items()])
+        self.task_restarted = state["trainers"].get("task", {}).get("restarts", 0) > 0
         ray.get(self.queues["Q_task"].restore.remote(state.get("q_task", [])))
         self.iteration, self.elapsed_s = state["iteration"], state["elapsed_s"]
         # the workers' counts are cumulative: the first of each kind continues the saved totals (a checkpoint from

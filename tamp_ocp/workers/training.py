@@ -36,23 +36,42 @@ class PolicyTrainer:
         torch.manual_seed(seed)
         self.kind, self.spec, self.dataset, self.negatives, self.batch_size = kind, spec, dataset, negatives, batch_size
         self.negative_weight = negative_weight
-        if kind == "task":
-            self.net = TaskPolicyNet(spec, hidden or (96, 96))
-        elif kind == "motion":
-            self.net = MotionPolicyNet(spec, hidden or (64, 64), separate=separate)
-            self.stage1 = AffineSelection(spec)
-        elif kind == "flat":
-            self.net = FlatPolicyNet(spec, hidden or (96, 96))
-        else:
+        if kind not in ("task", "motion", "flat"):
             raise ValueError(kind)
-        self.lr = float(lr)
-        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=self.lr, weight_decay=weight_decay)
+        if kind == "motion":
+            self.stage1 = AffineSelection(spec)
         if ema_decay is not None and not 0.0 <= ema_decay < 1.0:
             raise ValueError(f"ema_decay={ema_decay}: the average's decay must be in [0, 1) (e.g. 0.999), or None for no average")
-        self.averaged = None if ema_decay is None else AveragedModel(self.net, multi_avg_fn=get_ema_multi_avg_fn(ema_decay), use_buffers=True)
+        self.hidden, self.separate, self.seed = hidden, separate, seed
+        self.lr, self.weight_decay, self.ema_decay = float(lr), weight_decay, ema_decay
+        self._initialise()
         self.version = 0
         self.steps = 0
+        self.restarts = 0
         self.last_loss = float("nan")
+
+    def _initialise(self) -> None:
+        """The network (the global torch generator's next draws), its Adam state and its moving average, new."""
+        if self.kind == "task":
+            self.net = TaskPolicyNet(self.spec, self.hidden or (96, 96))
+        elif self.kind == "motion":
+            self.net = MotionPolicyNet(self.spec, self.hidden or (64, 64), separate=self.separate)
+        else:
+            self.net = FlatPolicyNet(self.spec, self.hidden or (96, 96))
+        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=self.lr, weight_decay=self.weight_decay)
+        self.averaged = None if self.ema_decay is None else AveragedModel(self.net, multi_avg_fn=get_ema_multi_avg_fn(self.ema_decay),
+                                                                           use_buffers=True)
+
+    def restart(self) -> None:
+        """Start the network again from the weights it was built with (``seed``), with a new Adam state and a new
+        average: what it learnt so far is dropped, the data stay. The step count goes on; ``restarts`` counts the
+        calls and the version moves on, so the workers take the new weights. The global torch generator is left
+        as it was."""
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(self.seed)
+            self._initialise()
+        self.restarts += 1
+        self.version += 1
 
     def loss(self, batch) -> torch.Tensor:
         labels = {h: batch[h] for h in self.spec.heads}
@@ -97,7 +116,8 @@ class PolicyTrainer:
 
     def state(self) -> dict:
         """Weights, optimiser state and counters, for a checkpoint ("averaged": the moving average's weights)."""
-        state = {"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict(), "version": self.version, "steps": self.steps}
+        state = {"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict(), "version": self.version, "steps": self.steps,
+                 "restarts": self.restarts}
         if self.averaged is not None:
             state["averaged"] = self.averaged.module.state_dict()
             state["n_averaged"] = int(self.averaged.n_averaged)
@@ -112,7 +132,7 @@ class PolicyTrainer:
         self.optimizer.load_state_dict(state["optimizer"])
         for group in self.optimizer.param_groups:  # the saved groups carry the old run's rate: the one configured now wins
             group["lr"] = self.lr
-        self.version, self.steps = state["version"], state["steps"]
+        self.version, self.steps, self.restarts = state["version"], state["steps"], state.get("restarts", 0)
 
     def weights(self) -> dict:
         """The published weights (:attr:`policy_net`), detached copies."""
