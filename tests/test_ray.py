@@ -80,6 +80,8 @@ def test_ray_final_fit_rounds_only_train(tmp_path):
     adam_steps = {kind: {int(s["step"]) for s in trainers[kind]["optimizer"]["state"].values()} for kind in trainers}
     assert trainers["task"]["restarts"] == 1 and adam_steps["task"] == {int(rows[-1]["steps_task"]) - int(planned["steps_task"])}
     assert trainers["motion"]["restarts"] == 0 and adam_steps["motion"] == {int(rows[-1]["steps_motion"])}
+    kept = list((tmp_path / "snapshots").glob("*.pt"))  # the task net as trained along, from before the restart
+    assert len(kept) == 1 and torch.load(kept[0], weights_only=False)["iteration"] == phases.index(1)
 
 
 def test_the_dataset_actor_samples_the_rollout_labels_of_d_task_as_the_inline_runtime():

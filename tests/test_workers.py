@@ -97,11 +97,12 @@ def test_the_final_fit_only_trains(tmp_path):
 
 def test_the_final_fit_restarts_the_task_net_once(tmp_path):
     """With final_fit_fresh_task the task trainer restarts when the final fit begins: its Adam moments count the
-    fit's steps alone, the motion trainer's every step; a run resumed inside the fit does not restart it again."""
+    fit's steps alone, the motion trainer's every step, and a snapshot keeps the weights dropped; a run resumed
+    inside the fit does not restart it again."""
     rt = near_runtime(tmp_path, feedback="full", final_fit_s=60.0, final_fit_fresh_task=True)
     rt.run(max_iterations=1, progress=False)
     assert rt.trainers["task"].restarts == 0
-    planned_steps = rt.trainers["task"].steps
+    planned_steps, dropped = rt.trainers["task"].steps, rt.trainers["task"].weights()
     fitted = rt.run(budget_s=rt.elapsed_s + 1.0, progress=False)
     fit_iterations = fitted["iteration"] - 1
 
@@ -112,6 +113,8 @@ def test_the_final_fit_restarts_the_task_net_once(tmp_path):
     assert task.restarts == 1 and fit_iterations >= 1
     assert adam_steps(task) == {task.steps - planned_steps} == {3 * fit_iterations}
     assert adam_steps(motion) == {motion.steps} and motion.restarts == 0
+    kept = torch.load(tmp_path / "snapshots" / "policy_it000001.pt", weights_only=False)["trainers"]["task"]["net"]
+    assert all(torch.equal(kept[k], v) for k, v in dropped.items())
     resumed = near_runtime(tmp_path / "resumed", feedback="full", final_fit_s=60.0, final_fit_fresh_task=True)
     resumed.resume(tmp_path)
     resumed.run(budget_s=resumed.elapsed_s + 1.0, progress=False)
@@ -137,7 +140,7 @@ def test_the_inline_runtime_publishes_the_moving_average(tmp_path):
 
 
 def test_a_resumed_run_keeps_its_rollout_and_label_counts(tmp_path):
-    from tamp_ocp.workers import LABEL_COUNTS
+    from tamp_ocp.workers import LABEL_COUNTS, ROLLOUT_COUNTS
 
     rt = near_runtime(tmp_path, feedback="full", planner_labels=True)
     before = rt.run(max_iterations=1, progress=False)
@@ -146,7 +149,17 @@ def test_a_resumed_run_keeps_its_rollout_and_label_counts(tmp_path):
     resumed.resume(tmp_path)
     after = resumed.metrics()
     assert before["rollouts"] == 1 and before["labelled_rows"] > 0 and before["label_plans"] > 0
-    assert all(after[k] == before[k] for k in ("rollouts", "rollout_successes", "refused_pushes", "plans_done", *LABEL_COUNTS))
+    kept = ("rollouts", "rollout_successes", "refused_pushes", "plans_done", *LABEL_COUNTS)
+    assert all(after[k] == before[k] for k in kept)
+    # a checkpoint written before 2026-12-17: the rollout counters by attribute, the labeller's apart
+    state = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
+    counts = state.pop("rollout_counts")
+    state["rollout_counts"] = {attr: counts[column] for column, attr in ROLLOUT_COUNTS.items()}
+    state["label_counts"] = {column: counts[column] for column in LABEL_COUNTS}
+    torch.save(state, tmp_path / "checkpoint.pt")
+    old = near_runtime(tmp_path / "old", feedback="full", planner_labels=True)
+    old.resume(tmp_path)
+    assert all(old.metrics()[k] == before[k] for k in kept)
 
 
 def test_steps_after_the_post_conditions_hold_are_labelled_with_the_next_action():

@@ -8,7 +8,7 @@ on the whole data the run gathered (``fit_only`` in the metrics). Not in the rep
 60-min run gained from 9 more minutes of it (65.0 → 80.0 % success), but inside the same hour the data it costs
 weighs more (59.0 % with the last 10 min fitting): the README has the figures. With ``final_fit_fresh_task`` the
 task trainer restarts (:meth:`PolicyTrainer.restart`) when the final fit begins, once per run, and fits the whole
-data anew; the motion trainer goes on.
+data anew; the motion trainer goes on. The weights it drops are kept as a snapshot first (``snapshots/``).
 Every ``checkpoint_every_s`` the datasets are saved, then ``checkpoint.pt`` is written atomically; a killed
 run resumes from it with ``resume=RUN_DIR`` and loses no dataset row written before that checkpoint.
 Metrics go to ``metrics.csv`` and TensorBoard (``tb/``).
@@ -30,10 +30,10 @@ from tamp_ocp.io import atomic_write_bytes
 from tamp_ocp.errors import CheckpointMismatch
 from tamp_ocp.policy import PolicySpec, motion_controls, net_from_weights, spec_differences
 from tamp_ocp.runtime.metrics import MetricsLog
-from tamp_ocp.workers import LABEL_COUNTS, LEARNING_RATE, MotionPlanner, PlannerLabeller, PolicyTrainer, PriorityQueue, ProblemSampler, TaskPlanner, label_counts
+from tamp_ocp.workers import (LEARNING_RATE, ROLLOUT_COUNTS, MotionPlanner, PlannerLabeller, PolicyTrainer, PriorityQueue, ProblemSampler,
+                              TaskPlanner)
 
 CHECKPOINT = "checkpoint.pt"
-ROLLOUT_COUNTS = ("episodes", "successes", "refused_pushes")  # StructuredRollout's counters, kept across a resume
 TASK_MIX = {"optimal": 1.0, "rollout": 1.0}  # D_task's default sampling weights: planner and structured-rollout labels
 
 
@@ -119,9 +119,7 @@ class InlineRuntime:
                  "trainers": {k: t.state() for k, t in self.trainers.items()},
                  "q_task": self.q_task.entries(), "sampler_rng": self.sampler.rng.bit_generator.state}
         if self.rollouts is not None:
-            state["rollout_counts"] = {k: getattr(self.rollouts, k) for k in ROLLOUT_COUNTS}
-            if self.rollouts.labeller is not None:
-                state["label_counts"] = label_counts(self.rollouts.labeller)
+            state["rollout_counts"] = self.rollouts.counts()
         buf = io.BytesIO()
         torch.save(state, buf)
         return atomic_write_bytes(self.out_dir / CHECKPOINT, buf.getvalue())
@@ -141,30 +139,25 @@ class InlineRuntime:
             t.load_state(state["trainers"][k])
         for key, value in state["stats"].items():
             setattr(self.motion_planner.stats, key, value)
-        if self.rollouts is not None:  # a checkpoint from before these counts were saved resumes them from 0
-            for key, value in state.get("rollout_counts", {}).items():
-                setattr(self.rollouts, key, value)
-            if self.rollouts.labeller is not None:  # the plan cache starts empty; the counts go on
-                for column, value in state.get("label_counts", {}).items():
-                    setattr(self.rollouts.labeller, LABEL_COUNTS[column], value)
+        if self.rollouts is not None:  # the counts go on (the labeller's plan cache starts empty)
+            # checkpoints before 2026-12-17 named the rollout counters by attribute and kept the labeller's apart;
+            # one from before any was saved resumes them from 0
+            saved = {**state.get("rollout_counts", {}), **state.get("label_counts", {})}
+            saved.update({column: saved[attr] for column, attr in ROLLOUT_COUNTS.items() if column not in saved and attr in saved})
+            self.rollouts.restore_counts(saved)
         self.q_task.restore(state["q_task"])
         self.sampler.rng.bit_generator.state = state["sampler_rng"]
         self.iteration, self.elapsed_s = state["iteration"], state["elapsed_s"]
         self._broadcast()
 
     # -- metrics ---------------------------------------------------------------------------------------
-    def _label_counts(self) -> dict:
-        labeller = self.rollouts.labeller if self.rollouts else None
-        return label_counts(labeller) if labeller else {}
-
     def metrics(self) -> dict:
         s = self.motion_planner.stats
         row = {"iteration": self.iteration, "elapsed_s": round(self.elapsed_s, 2), "D_task": len(self.d_task),
                "D_motion": len(self.d_motion), "D_neg": len(self.d_neg), "plans_done": s.plans_done, "plans_failed": s.plans_failed,
                "problems_abandoned": s.problems_abandoned,
                "refine_s_per_step": s.time_per_supervised_step, "Q_task": len(self.q_task),
-               "rollouts": self.rollouts.episodes if self.rollouts else 0, "rollout_successes": self.rollouts.successes if self.rollouts else 0,
-               "refused_pushes": self.rollouts.refused_pushes if self.rollouts else 0, **self._label_counts(), "fit_only": int(self.fit_only)}
+               **(self.rollouts.counts() if self.rollouts else dict.fromkeys(ROLLOUT_COUNTS, 0)), "fit_only": int(self.fit_only)}
         row.update({f"loss_{k}": t.last_loss for k, t in self.trainers.items()})
         return row
 
@@ -181,6 +174,7 @@ class InlineRuntime:
                     break
                 self.fit_only = fit_only(self.elapsed_s, budget_s, self.final_fit_s)
                 if self.fit_only and self.final_fit_fresh_task and self.trainers["task"].restarts == 0:
+                    self.snapshot()  # the policy as trained along, to compare with the refit
                     self.trainers["task"].restart()
                 if not self.fit_only:
                     self.task_planner.step()

@@ -28,10 +28,10 @@ import torch
 
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.io import atomic_write_bytes
-from tamp_ocp.runtime.inline import (CHECKPOINT, ROLLOUT_COUNTS, TASK_MIX, check_resumable, checked_final_fit, checked_fresh_task, fit_only,
+from tamp_ocp.runtime.inline import (CHECKPOINT, TASK_MIX, check_resumable, checked_final_fit, checked_fresh_task, fit_only,
                                     write_snapshot)
 from tamp_ocp.runtime.metrics import MetricsLog
-from tamp_ocp.workers import LABEL_COUNTS, LEARNING_RATE, PlannerLabeller
+from tamp_ocp.workers import LEARNING_RATE, PlannerLabeller, count_columns
 
 
 class _QueueActor:
@@ -159,10 +159,6 @@ class _PlannerActor:
         return asdict(self.worker.stats) if self.kind == "motion" else {"plans": self.worker.plans}
 
 
-# a rollout actor's metrics columns → StructuredRollout's counters (and LABEL_COUNTS' with planner labels)
-ROLLOUT_REPORT = dict(zip(("rollouts", "rollout_successes", "refused_pushes"), ROLLOUT_COUNTS))
-
-
 class _RolloutActor:
     """A StructuredRollout worker (Algorithm 4) inside an actor: its own TorchRL env and copies of both networks,
     pushing to the Q_task actor and writing D_task / D_neg through the dataset actor."""
@@ -185,17 +181,7 @@ class _RolloutActor:
     def restore_counts(self, counts: dict) -> None:
         self.counts = dict(counts)
         if self.worker is not None:
-            self._apply_counts()
-
-    def _counters(self):
-        """(object, {metrics column: its counter attribute}) pairs of the worker built."""
-        w = self.worker
-        return [(w, ROLLOUT_REPORT)] + ([(w.labeller, LABEL_COUNTS)] if w.labeller is not None else [])
-
-    def _apply_counts(self) -> None:
-        for obj, columns in self._counters():
-            for key, attr in columns.items():
-                setattr(obj, attr, self.counts.get(key, 0))
+            self.worker.restore_counts(self.counts)
 
     def set_weights(self, task_weights, motion_weights):
         from tamp_ocp.policy import motion_controls, net_from_weights
@@ -211,7 +197,7 @@ class _RolloutActor:
                                             self.temperature, self.eta, self.max_steps, random_feedback=self.random_feedback,
                                             recovery_pushes=self.recovery_pushes, seed=self.seed, keep_goals=self.keep_goals,
                                             relabel_detours=self.relabel_detours, labeller=labeller)
-            self._apply_counts()
+            self.worker.restore_counts(self.counts)
         else:  # the first call built the networks from these weights
             self.task_net.load_state_dict(task_weights)
             self.motion_net.load_state_dict(motion_weights)
@@ -228,9 +214,8 @@ class _RolloutActor:
     def report(self) -> dict:
         """The cumulative counts, the same keys in every round (metrics.csv's header is the first round's)."""
         if self.worker is None:  # no weights yet (this run's first round, or a resumed run's)
-            keys = [*ROLLOUT_REPORT, *(LABEL_COUNTS if self.planner is not None else ())]
-            return {k: self.counts.get(k, 0) for k in keys}
-        return {key: getattr(obj, attr) for obj, columns in self._counters() for key, attr in columns.items()}
+            return {k: self.counts.get(k, 0) for k in count_columns(self.planner is not None)}
+        return self.worker.counts()
 
 
 class _TrainerActor:
@@ -294,7 +279,8 @@ class RayRuntime:
         ``snapshot_every_s``: also keep the policy weights every N s (``snapshots/``, for ``bench accel``).
         ``planner_labels``: the rollout actors label D_task with the task planner's choices (``PlannerLabeller``).
         ``ema_decay``: the trainers publish a moving average of their weights (None: the last iterate; ``PolicyTrainer``).
-        ``final_fit_fresh_task``: the task trainer restarts from its initial weights when the final fit begins (once)."""
+        ``final_fit_fresh_task``: the task trainer restarts from its initial weights when the final fit begins (once;
+        the weights it drops are kept as a snapshot first)."""
         if plans_ahead < 1:
             raise ConfigError("runtime.plans_ahead", plans_ahead, "an integer ≥ 1", hint="the motion planners need a plan waiting")
         hidden, lr = hidden or {}, lr or {}
@@ -356,6 +342,7 @@ class RayRuntime:
             r = self.round_s if budget_s is None else min(self.round_s, budget_s - (time.perf_counter() - start))
             fitting = fit_only(time.perf_counter() - start, budget_s, self.final_fit_s)
             if fitting and self.final_fit_fresh_task and not self.task_restarted:
+                self.snapshot()  # the policy as trained along, to compare with the refit
                 ray.get(self.trainers["task"].restart.remote())
                 self.task_restarted = True
             planners = [] if fitting else self.task_planners + self.motion_planners
@@ -393,8 +380,7 @@ class RayRuntime:
             if progress:
                 print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in stats.items()), flush=True)
             if self.snapshot_every_s and time.perf_counter() - last_snapshot >= self.snapshot_every_s:
-                write_snapshot(self.out_dir, self.iteration, self.elapsed_s, self.policy, self.spec,
-                               {k: ray.get(t.weights.remote()) for k, t in self.trainers.items()})
+                self.snapshot()
                 last_snapshot = time.perf_counter()
             if time.perf_counter() - last_ckpt >= self.checkpoint_every_s:
                 self.checkpoint()
@@ -402,6 +388,10 @@ class RayRuntime:
         self.checkpoint()
         self.metrics_log.close()
         return stats
+
+    def snapshot(self) -> Path:
+        return write_snapshot(self.out_dir, self.iteration, self.elapsed_s, self.policy, self.spec,
+                              {k: ray.get(t.weights.remote()) for k, t in self.trainers.items()})
 
     def checkpoint(self) -> Path:
         ray.get(self.datasets.save.remote(str(self.out_dir / "datasets")))

@@ -44,6 +44,7 @@ from torch import nn
 
 from tamp_ocp.policy import PolicySpec, choose, culprit_heads
 from tamp_ocp.task import Problem, apply, ground_literals
+from tamp_ocp.workers.planner_labels import LABEL_COUNTS, label_counts
 from tamp_ocp.workers.planning import ProblemItem
 from tamp_ocp.workers.queues import PriorityQueue, QueueFull
 
@@ -193,6 +194,15 @@ class StructuredPolicy(nn.Module):
         return td
 
 
+# metrics column → StructuredRollout's counter; with a labeller its LABEL_COUNTS too (StructuredRollout.counts)
+ROLLOUT_COUNTS = {"rollouts": "episodes", "rollout_successes": "successes", "refused_pushes": "refused_pushes"}
+
+
+def count_columns(labelled: bool) -> list[str]:
+    """The metrics columns of :meth:`StructuredRollout.counts`, with (``labelled``) or without a labeller."""
+    return [*ROLLOUT_COUNTS, *(LABEL_COUNTS if labelled else ())]
+
+
 class StructuredRollout:
     """Algorithm 4 as a worker: one episode per :meth:`step`, collected by a TorchRL ``Collector``."""
 
@@ -267,6 +277,18 @@ class StructuredRollout:
             for t in recovery_indices(self.policy.log["x_prev_index"][end - 1], end, self.recovery_pushes):
                 self._push(episode["configuration"][t], goal)
         return success
+
+    def counts(self) -> dict[str, int]:
+        """The cumulative counters by metrics column (:func:`count_columns`), for the metrics and a checkpoint."""
+        counts = {column: getattr(self, attr) for column, attr in ROLLOUT_COUNTS.items()}
+        return counts if self.labeller is None else {**counts, **label_counts(self.labeller)}
+
+    def restore_counts(self, counts: dict[str, int]) -> None:
+        """Continue a resumed run's :meth:`counts` (a column missing from them starts from 0)."""
+        for column, attr in ROLLOUT_COUNTS.items():
+            setattr(self, attr, counts.get(column, 0))
+        for column, attr in (LABEL_COUNTS.items() if self.labeller is not None else ()):
+            setattr(self.labeller, attr, counts.get(column, 0))
 
     def shutdown(self) -> None:
         self.collector.shutdown()
