@@ -94,7 +94,6 @@ def test_the_final_fit_only_trains(tmp_path):
     assert [r["fit_only"] for r in rows] == ["0"] + ["1"] * (fitted["iteration"] - 1)
 
 
-
 def test_the_final_fit_restarts_the_task_net_once(tmp_path):
     """With final_fit_fresh_task the task trainer restarts when the final fit begins: its Adam moments count the
     fit's steps alone, the motion trainer's every step, and a snapshot keeps the weights dropped; a run resumed
@@ -122,6 +121,7 @@ def test_the_final_fit_restarts_the_task_net_once(tmp_path):
     assert adam_steps(resumed.trainers["task"]) == {resumed.trainers["task"].steps - planned_steps}
     with pytest.raises(ValueError, match="flat policy has none"):
         near_runtime(tmp_path / "flat", policy="flat", final_fit_s=60.0, final_fit_fresh_task=True)
+
 
 def test_the_inline_runtime_publishes_the_moving_average(tmp_path):
     """With ema_decay the rollout worker runs, and the checkpoint's policy holds, each trainer's average, which
