@@ -105,7 +105,7 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
         return RayRuntime(functools.partial(build_expert, cfg), domain, out_dir, motion_workers=int(r["motion_workers"]),
                           task_workers=int(r["task_workers"]), address=r.get("address"), num_cpus=r.get("num_cpus"),
                           round_s=float(r["round_s"]), rollout_workers=int(r.get("rollout_workers", 1)),
-                          plans_ahead=int(r.get("plans_ahead", 2)), **common)
+                          plans_ahead=int(r.get("plans_ahead", 2)), trainer_niceness=int(r.get("trainer_niceness", 0)), **common)
     torch.set_num_threads(int(cfg["runtime"].get("torch_threads", 1)))
     return InlineRuntime(domain, expert, out_dir, rollout_every=int(t.get("rollout_every", 1)),
                          task_train_steps=None if t.get("task_steps_per_iteration") is None else int(t["task_steps_per_iteration"]), **common)

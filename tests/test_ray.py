@@ -5,8 +5,10 @@ checkpoint the evaluator can load; a resumed run continues from that checkpoint 
 workers' counts."""
 
 import csv
+import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import torch
@@ -62,6 +64,9 @@ def test_more_actors_than_cpus_is_refused_with_the_fix(tmp_path):
                         "runtime.motion_workers=2", f"hydra.run.dir={tmp_path}"], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert r.returncode == 2
     assert "runtime.num_cpus=4" in r.stderr and "for 4 actors" in r.stderr
+    r = subprocess.run([sys.executable, "run.py", "mode=train", "runtime=ray", "runtime.trainer_niceness=25", f"hydra.run.dir={tmp_path}"],
+                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "runtime.trainer_niceness" in r.stderr and "0–19" in r.stderr
 
 
 def test_ray_final_fit_rounds_only_train(tmp_path):
@@ -111,5 +116,46 @@ def test_prefetched_batches_are_drawn_from_every_source():
         d = RemoteDataset(actor, "D_task", prefetch=8)
         shares = [(d.sample(64)["label"] == 1).float().mean().item() for _ in range(8)]
         assert all(0.25 < s < 0.75 for s in shares), shares
+    finally:
+        ray.shutdown()
+
+
+def test_a_localised_trainer_samples_a_copy_of_the_dataset_actors_rows():
+    # the final fit's trainers: the actor's rows, source by source, in the trainer's own process; rows written to the
+    # actor afterwards are not seen, and the copy trains
+    import ray
+    from tensordict import TensorDict
+
+    from tamp_ocp.domains import make_domain
+    from tamp_ocp.runtime.ray_runtime import RemoteDataset, _DatasetActor, _TrainerActor
+
+    spec = make_domain("pick2d", n_objects=1).policy_spec()
+
+    def rows(n, action):
+        labels = {h: torch.full((n,), min(action, k - 1)) for h, k in spec["heads"].items()}
+        return TensorDict({"observation": torch.randn(n, spec["obs_dim"]), **labels}, batch_size=[n])
+
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+    try:
+        actor = ray.remote(num_cpus=0)(_DatasetActor).remote(0)
+        for name, source, n, action in (("D_task", "optimal", 30, 0), ("D_task", "rollout", 20, 1), ("D_neg", "negative", 10, 2)):
+            RemoteDataset(actor, name).extend(rows(n, action), source)
+        trainer = ray.remote(num_cpus=0)(_TrainerActor).remote("task", spec, actor, 8, 0, False, 1.0, niceness=3)
+        niceness = [ray.get(a.__ray_call__.remote(lambda self: os.nice(0))) for a in (trainer, actor)]
+        assert niceness[0] == niceness[1] + 3  # runtime.trainer_niceness, on top of the niceness Ray starts its workers at
+        assert ray.get(trainer.sizes.remote()) == {"dataset": 50, "negatives": 10, "local": False}
+        ray.get(trainer.localise.remote())
+        RemoteDataset(actor, "D_task").extend(rows(5, 0), "optimal")
+        time.sleep(1.1)  # longer than a RemoteDataset keeps a size it read
+        assert ray.get(trainer.sizes.remote()) == {"dataset": 50, "negatives": 10, "local": True}
+        assert ray.get(trainer.run_for.remote(0.5, 4))["steps"] > 0
+
+        copy = RemoteDataset(actor, "D_task").local_copy(seed=3)  # the same rows and mix as the actor's set
+        held = ray.get(actor.contents.remote("D_task"))[2]
+        assert copy.mix == {"optimal": 1.0, "rollout": 1.0} and copy.sizes() == {"optimal": 35, "rollout": 20}
+        for source, part in copy.rows().items():
+            assert torch.equal(part["observation"], held[source]["observation"])
+        share = (copy.sample(2000)["action"] == 1).float().mean().item()  # sampled by the mix, as the actor samples
+        assert abs(share - 0.5) < 0.05
     finally:
         ray.shutdown()

@@ -46,6 +46,10 @@ class Dataset:
     def sizes(self) -> dict[str, int]:
         return {s: len(b) for s, b in self.buffers.items()}
 
+    def rows(self) -> dict[str, TensorDict]:
+        """Every row held, per source (what another Dataset needs to hold the same: :meth:`extend` each)."""
+        return {s: b[:len(b)] for s, b in self.buffers.items() if len(b)}
+
     def sample(self, batch_size: int) -> TensorDict:
         """``batch_size`` rows split over the sources by the mix (sources without rows are skipped)."""
         live = [s for s, b in self.buffers.items() if len(b) and self.mix.get(s, 0.0) > 0]

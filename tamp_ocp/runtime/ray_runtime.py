@@ -72,6 +72,11 @@ class _DatasetActor:
     def size(self, name):
         return len(self.sets[name])
 
+    def contents(self, name):
+        """(capacity, mix, rows per source) of one set: what a copy elsewhere needs (``_TrainerActor.localise``)."""
+        d = self.sets[name]
+        return d.capacity, d.mix, d.rows()
+
     def save(self, directory):
         for d in self.sets.values():
             d.save(directory)
@@ -101,11 +106,15 @@ class RemoteQueue:
 class RemoteDataset:
     """A dataset actor's set seen through the Dataset interface. With ``prefetch=k`` a sample of n rows comes from
     one draw of k·n rows fetched at once (one call to the actor for k batches instead of k): a trainer's batches
-    then see rows up to k steps late, and the actor, which every trainer and planner calls, is not the bottleneck."""
+    then see rows up to k steps late, and the actor, which every trainer and planner calls, is not the bottleneck.
 
-    def __init__(self, handle, name: str, prefetch: int = 1):
-        self.h, self.name, self.prefetch = handle, name, prefetch
+    ``len`` asks the actor at most every ``size_every_s`` seconds: the task trainer asks for D_neg's size at every
+    step (about 2 ms a call, a fifth of a step), and as a set never shrinks a size up to that old is a lower bound."""
+
+    def __init__(self, handle, name: str, prefetch: int = 1, size_every_s: float = 1.0):
+        self.h, self.name, self.prefetch, self.size_every_s = handle, name, prefetch, size_every_s
         self._drawn, self._next = None, 0
+        self._size, self._size_at = 0, -float("inf")
 
     def extend(self, rows, source="optimal"):
         ray.get(self.h.extend.remote(self.name, rows, source))
@@ -120,7 +129,19 @@ class RemoteDataset:
         return self._drawn[self._next - n:self._next]
 
     def __len__(self):
-        return ray.get(self.h.size.remote(self.name))
+        if time.perf_counter() - self._size_at >= self.size_every_s:
+            self._size, self._size_at = ray.get(self.h.size.remote(self.name)), time.perf_counter()
+        return self._size
+
+    def local_copy(self, seed: int):
+        """A Dataset in this process holding the actor's rows now, with the same mix (its own generator, ``seed``)."""
+        from tamp_ocp.data import Dataset
+
+        capacity, mix, rows = ray.get(self.h.contents.remote(self.name))
+        copy = Dataset(self.name, capacity, mix, seed)
+        for source, part in rows.items():
+            copy.extend(part, source)
+        return copy
 
 
 class _PlannerActor:
@@ -221,8 +242,10 @@ class _RolloutActor:
 class _TrainerActor:
     def __init__(self, kind: str, spec: dict, datasets, batch_size: int, seed: int, separate: bool, negative_weight: float,
                  hidden: tuple[int, ...] | None = None, negative_blame: str = "choice", lr: float = LEARNING_RATE,
-                 ema_decay: float | None = None):
+                 ema_decay: float | None = None, niceness: int = 0):
         torch.set_num_threads(1)
+        if niceness:
+            os.nice(niceness)  # RayRuntime's trainer_niceness
         from tamp_ocp.policy import PolicySpec
         from tamp_ocp.workers import PolicyTrainer
 
@@ -240,6 +263,23 @@ class _TrainerActor:
                 continue
             self.trainer.step(steps_per_call)
         return {"steps": self.trainer.steps, "loss": self.trainer.last_loss}
+
+    def localise(self) -> None:
+        """Sample from copies of its datasets in this actor from now on. For the final fit, when no worker writes
+        rows any more: a batch then costs no call to the dataset actor (the task trainer, in the fit of a 2-object
+        hour, took 69 steps/s against the 168 of the same fit in one process)."""
+        if not isinstance(self.trainer.dataset, RemoteDataset):
+            return  # already local
+        self.trainer.dataset = self.trainer.dataset.local_copy(self.trainer.seed + 11)
+        if self.trainer.negatives is not None:
+            self.trainer.negatives = self.trainer.negatives.local_copy(self.trainer.seed + 12)
+
+    def sizes(self) -> dict:
+        """The rows its datasets hold ({'dataset': n, 'negatives': n}) and whether they are local copies."""
+        sizes = {"dataset": len(self.trainer.dataset), "local": not isinstance(self.trainer.dataset, RemoteDataset)}
+        if self.trainer.negatives is not None:
+            sizes["negatives"] = len(self.trainer.negatives)
+        return sizes
 
     def weights(self):
         return self.trainer.weights()
@@ -269,23 +309,32 @@ class RayRuntime:
                  recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice", keep_goals: bool = False,
                  final_fit_s: float = 0.0, task_mix: dict | None = None, checkpoint_every_s: float = 60.0, plans_ahead: int = 2,
                  snapshot_every_s: float | None = None, relabel_detours: bool = False, lr: dict | None = None, planner_labels: bool = False,
-                 ema_decay: float | None = None, final_fit_fresh_task: bool = False):
+                 ema_decay: float | None = None, final_fit_fresh_task: bool = False, trainer_niceness: int = 0):
         """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy.
         ``hidden``: {'task' | 'motion' | 'flat': hidden widths} (Appendix A's sizes for a network left out).
         ``lr``: {'task' | 'motion' | 'flat': Adam learning rate} (Appendix A's 2e-4 for a network left out).
-        ``final_fit_s``: the last seconds of a wall budget, rounds run the trainers alone (as the inline runtime).
+        ``final_fit_s``: the last seconds of a wall budget, rounds run the trainers alone (as the inline runtime), each
+        on copies of its datasets in its own actor (``_TrainerActor.localise``).
         ``task_mix``: D_task's sampling weights per source (planner vs structured rollouts), as the inline runtime.
         ``plans_ahead``: plans per motion planner the task planners keep waiting in Q_motion (≥ 1).
         ``snapshot_every_s``: also keep the policy weights every N s (``snapshots/``, for ``bench accel``).
         ``planner_labels``: the rollout actors label D_task with the task planner's choices (``PlannerLabeller``).
         ``ema_decay``: the trainers publish a moving average of their weights (None: the last iterate; ``PolicyTrainer``).
         ``final_fit_fresh_task``: the task trainer restarts from its initial weights when the final fit begins (once;
-        the weights it drops are kept as a snapshot first)."""
+        the weights it drops are kept as a snapshot first).
+        ``trainer_niceness``: the trainer actors' Unix niceness (0–19). On a machine with fewer cores than busy actors
+        the trainers, which step without pause, take a share of the CPU equal to a planner's each (2 cores, 5 busy
+        actors: two fifths); a higher niceness hands most of it to the planners and rollouts that make the data,
+        and the trainers take what is left (all of it in the final fit, when the others stop)."""
         if plans_ahead < 1:
             raise ConfigError("runtime.plans_ahead", plans_ahead, "an integer ≥ 1", hint="the motion planners need a plan waiting")
+        if not 0 <= trainer_niceness <= 19:
+            raise ConfigError("runtime.trainer_niceness", trainer_niceness, "an integer in 0–19 (Unix niceness)",
+                              hint="0 shares the CPU equally with the planners; 5 gives the trainers about a third of a planner's share")
         hidden, lr = hidden or {}, lr or {}
         self.final_fit_s = checked_final_fit(final_fit_s)
         self.final_fit_fresh_task, self.task_restarted = checked_fresh_task(final_fit_fresh_task, policy), False
+        self.data_local = False  # the trainers sample copies of the datasets (in the final fit)
         self._worker_stats: tuple[list, list] = ([], [])  # the planners' and rollout workers' last reports
         if not ray.is_initialized():
             # Ray starts its workers at niceness 15: on a machine that also runs anything else the actors, which
@@ -318,7 +367,7 @@ class RayRuntime:
         T = ray.remote(num_cpus=0)(_TrainerActor)  # trainers share the CPUs with the planners
         kinds = ("task", "motion") if policy == "hierarchical" else ("flat",)
         self.trainers = {k: T.remote(k, spec, self.datasets, batch_size, seed, separate_motion_nets, negative_weight, hidden.get(k), negative_blame,
-                                   lr.get(k, LEARNING_RATE), ema_decay) for k in kinds}
+                                   lr.get(k, LEARNING_RATE), ema_decay, trainer_niceness) for k in kinds}
         self.use_policy = use_policy
         self.rollout_workers = []
         if rollout_workers:
@@ -341,6 +390,9 @@ class RayRuntime:
         while (budget_s is None or time.perf_counter() - start < budget_s) and (max_iterations is None or self.iteration < max_iterations):
             r = self.round_s if budget_s is None else min(self.round_s, budget_s - (time.perf_counter() - start))
             fitting = fit_only(time.perf_counter() - start, budget_s, self.final_fit_s)
+            if fitting and not self.data_local:  # no worker writes rows from now on
+                ray.get([t.localise.remote() for t in self.trainers.values()])
+                self.data_local = True
             if fitting and self.final_fit_fresh_task and not self.task_restarted:
                 self.snapshot()  # the policy as trained along, to compare with the refit
                 ray.get(self.trainers["task"].restart.remote())
