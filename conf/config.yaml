@@ -53,8 +53,8 @@ train:
                             # (2 objects, 60 min: 59.0 % with 10, 41.0 % with 20, 65.0 % with 0; +9 min after the hour: 80.0 %)
   final_fit_fresh_task: false  # the final fit starts the task net again from its initial weights (new Adam state and
                             # average) and fits it on all the data anew; the motion net goes on; not in the report
-                            # (2 objects, Ray, 60 min, last 6 fitting: 86.5 % and 82.5 %; the second's net before the
-                            # restart, side by side, 80.5 %)
+                            # (2 objects, Ray, 60 min, last 6 fitting: 86.5 % and 82.5 %, the second's net before the
+                            # restart, side by side, 80.5 %; last 4, the fit on local copies: 79.5 %, before 80.5 %)
   snapshot_every_s: null    # also keep the policy weights every N s (snapshots/), for bench accel
   ema_decay: null           # every trainer publishes (to the workers, checkpoints, snapshots) a moving average of its weights,
                             # w̄ ← d·w̄ + (1 − d)·w after each step (e.g. 0.999); null: the last iterate; not in the report

@@ -7,3 +7,4 @@ rollout_workers: 1  # structured rollouts (feedback=task|full)
 round_s: 10         # seconds between weight broadcasts (checkpoints: train.checkpoint_every_s)
 plans_ahead: 2      # plans per motion worker kept waiting in Q_motion (the task planners pause beyond)
 trainer_niceness: 0 # the trainer actors' Unix niceness: > 0 leaves more of a small machine's CPU to the planners
+                    # (2 objects, 5: stopped after 17 min, no gain shown against the machine's own variation)

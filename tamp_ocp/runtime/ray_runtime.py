@@ -266,8 +266,8 @@ class _TrainerActor:
 
     def localise(self) -> None:
         """Sample from copies of its datasets in this actor from now on. For the final fit, when no worker writes
-        rows any more: a batch then costs no call to the dataset actor (the task trainer, in the fit of a 2-object
-        hour, took 69 steps/s against the 168 of the same fit in one process)."""
+        rows any more: a batch then costs no call to the dataset actor (the task trainer in the fit of a 2-object
+        hour: 69 steps/s through the actor, 137 on the copies; 168 in one process)."""
         if not isinstance(self.trainer.dataset, RemoteDataset):
             return  # already local
         self.trainer.dataset = self.trainer.dataset.local_copy(self.trainer.seed + 11)
