@@ -138,10 +138,7 @@ class RemoteDataset:
         from tamp_ocp.data import Dataset
 
         capacity, mix, rows = ray.get(self.h.contents.remote(self.name))
-        copy = Dataset(self.name, capacity, mix, seed)
-        for source, part in rows.items():
-            copy.extend(part, source)
-        return copy
+        return Dataset.from_rows(self.name, rows, capacity, mix, seed)
 
 
 class _PlannerActor:
