@@ -93,3 +93,44 @@ def test_body_to_cylinder_distance_is_the_circle_gap_and_gradient_matches_finite
                 # EPA's penetration witness is approximate, GJK's separation witness exact
                 assert (d1 - d0) / 2e-4 == pytest.approx(g[i], abs=2e-3 if w.distance < 0 else 1e-4)
             forward_kinematics(robot, data, q_test)
+
+
+def test_broad_phase_keeps_every_pair_within_reach_against_brute_force_coal():
+    """The vectorised broad phase (bounding spheres and world AABBs) against coal on every pair: the same witnesses
+    within max_distance, penetrating pairs included; an obstacle added after a query is seen."""
+    from tamp_ocp.robot import pair_distance
+
+    base = build_planar_gripper_robot()
+    robot = base.with_attached("held", coal.Cylinder(0.15, 2.0), "grip_site", pin.SE3(np.eye(3), np.array([0.2, 0.0, 0.0])))
+    data = robot.create_data()
+    scene = Scene()
+    scene.add("wall", coal.Box(0.2, 6.0, 2.0), pin.SE3(np.eye(3), np.array([2.5, 0.0, 0.0])))
+    scene.add("slanted", coal.Box(3.0, 0.2, 2.0), pin.SE3(pin.exp3(np.array([0.0, 0.0, 0.7])), np.array([-1.0, 1.5, 0.0])))
+    scene.add("post", coal.Cylinder(0.3, 2.0), pin.SE3(np.eye(3), np.array([0.5, -1.5, 0.0])))
+    rng = np.random.default_rng(0)
+
+    def brute(max_distance):
+        out = []
+        for gi, g in enumerate(robot.geometry.geometryObjects):
+            M = data.geometry.oMg[gi]
+            for ob in scene.obstacles:
+                d, *_ = pair_distance(g.geometry, coal.Transform3s(M.rotation, M.translation), ob.shape, ob.transform)
+                if d <= max_distance:
+                    out.append((g.name, ob.name, d))
+        return sorted(out)
+
+    kept = within = 0
+    for i in range(60):
+        if i == 30:
+            scene.add("late", coal.Cylinder(0.4, 2.0), pin.SE3(np.eye(3), np.array([-2.0, -1.0, 0.0])))
+        q = np.array([rng.uniform(-3, 3), rng.uniform(-2.5, 2.5), rng.uniform(-np.pi, np.pi), 0.55])
+        forward_kinematics(robot, data, q)
+        for max_distance in (0.05, 0.55, np.inf):
+            fast = sorted((w.geometry, w.obstacle, w.distance) for w in robot_scene_distances(robot, data, scene, max_distance))
+            expected = brute(max_distance)
+            assert [(a, b) for a, b, _ in fast] == [(a, b) for a, b, _ in expected], (q, max_distance)
+            assert np.allclose([d for *_, d in fast], [d for *_, d in expected], atol=1e-9)
+            kept += len(fast)
+            within += sum(d < 0 for *_, d in fast)
+    assert within > 0 and kept > 0  # the draws include penetrating pairs and pairs within reach
+    assert any(w.obstacle == "late" for w in robot_scene_distances(robot, data, scene))

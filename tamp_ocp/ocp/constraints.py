@@ -13,7 +13,8 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from tamp_ocp.robot import RobotModel, Scene, distance_gradient, forward_kinematics, robot_scene_distances
+from tamp_ocp.robot import (RobotModel, Scene, broad_phase, distance_gradient, forward_kinematics, geometry_placements,
+                            robot_scene_distances)
 
 
 @dataclass
@@ -209,9 +210,20 @@ class Collision:
         if self._data is None:
             self._data = robot.create_data()
         margins, rows, labels = [], [], []
-        for q, weights, label in self._configurations(problem, Q):
+        configs, reach = self._configurations(problem, Q), self.d_safe + self.activation
+        if not configs or not self.scene.obstacles:
+            return np.zeros(0), np.zeros((0, problem.nz)), []
+        placements = []
+        for q, _, _ in configs:
             forward_kinematics(robot, self._data, q)
-            for w in robot_scene_distances(robot, self._data, self.scene, self.d_safe + self.activation):
+            placements.append(geometry_placements(self._data))
+        # one vectorised broad phase for the whole trajectory; coal and the Jacobians only where a pair is in reach
+        near = broad_phase(robot, self.scene, np.array([R for R, _ in placements]), np.array([t for _, t in placements]), reach)
+        for (q, weights, label), candidates in zip(configs, near):
+            if not candidates.any():
+                continue
+            forward_kinematics(robot, self._data, q)
+            for w in robot_scene_distances(robot, self._data, self.scene, reach, candidates):
                 g = distance_gradient(robot, self._data, w)
                 row = np.zeros(problem.nz)
                 for k, a in weights.items():

@@ -1,7 +1,9 @@
 """Signed distances between robot geometry and a static scene, with witness points and normals (coal).
 
 A :class:`Scene` is a set of named static obstacles. :func:`robot_scene_distances` returns one
-:class:`Witness` per (robot geometry, obstacle) pair within ``max_distance``; :func:`distance_gradient`
+:class:`Witness` per (robot geometry, obstacle) pair within ``max_distance``: a vectorised broad phase (the
+robot geometry's bounding sphere against each obstacle's bounding sphere and world AABB) leaves coal only the
+pairs that can be that close; :func:`distance_gradient`
 linearises a witness through the Pinocchio Jacobian: d(q + dq) ≈ d + ∇d · dq with ∇d = −nᵀ J(p_robot),
 where n is the unit normal from the robot's witness point towards the obstacle's.
 """
@@ -34,6 +36,11 @@ class Obstacle:
     def __post_init__(self):
         self.radius = _bounding_radius(self.shape)
         self.transform = coal.Transform3s(self.placement.rotation, self.placement.translation)
+        box = self.shape.aabb_local  # computed by _bounding_radius
+        corners = np.array([[x, y, z] for x in (box.min_[0], box.max_[0]) for y in (box.min_[1], box.max_[1])
+                            for z in (box.min_[2], box.max_[2])])
+        world = corners @ self.placement.rotation.T + self.placement.translation
+        self.aabb_min, self.aabb_max = world.min(axis=0), world.max(axis=0)  # (3,) world AABB (m)
 
 
 @dataclass
@@ -44,6 +51,17 @@ class Scene:
 
     def add(self, name: str, shape: coal.CollisionGeometry, placement: pin.SE3) -> None:
         self.obstacles.append(Obstacle(name, shape, placement))
+
+    def broad_phase_bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(centres (N, 3), bounding radii (N,), world AABB min (N, 3), max (N, 3)) of the obstacles, cached
+        until the number of obstacles changes (obstacles are static: only added)."""
+        cached = self.__dict__.get("_bounds")
+        if cached is None or len(cached[1]) != len(self.obstacles):
+            obs = self.obstacles
+            cached = (np.array([o.placement.translation for o in obs]).reshape(-1, 3), np.array([o.radius for o in obs]),
+                      np.array([o.aabb_min for o in obs]).reshape(-1, 3), np.array([o.aabb_max for o in obs]).reshape(-1, 3))
+            self.__dict__["_bounds"] = cached
+        return cached
 
     def without(self, *names: str) -> "Scene":
         return Scene([o for o in self.obstacles if o.name not in names])
@@ -86,26 +104,66 @@ def pair_distance(shape_a, tf_a: coal.Transform3s, shape_b, tf_b: coal.Transform
     return d, p1, p2, n / norm
 
 
+def geometry_bounds(robot: RobotModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(radii (G,), local AABB centres (G, 3), half extents (G, 3)) of the robot's geometries, each in its own
+    frame (m); cached on ``robot`` (a model's geometry does not change: :meth:`RobotModel.with_attached` makes a
+    new model)."""
+    bounds = robot.__dict__.get("_geometry_bounds")
+    if bounds is None:
+        shapes = [g.geometry for g in robot.geometry.geometryObjects]
+        radii = np.array([_bounding_radius(s) for s in shapes])  # also computes each local AABB
+        lo = np.array([np.asarray(s.aabb_local.min_) for s in shapes]).reshape(-1, 3)
+        hi = np.array([np.asarray(s.aabb_local.max_) for s in shapes]).reshape(-1, 3)
+        bounds = robot.__dict__["_geometry_bounds"] = (radii, 0.5 * (lo + hi), 0.5 * (hi - lo))
+    return bounds
+
+
+def geometry_placements(data: RobotData) -> tuple[np.ndarray, np.ndarray]:
+    """(rotations (G, 3, 3), translations (G, 3), m) of the robot's geometries in the world, as the last
+    :func:`tamp_ocp.robot.forward_kinematics` left them."""
+    placements = data.geometry.oMg
+    return (np.array([placements[i].rotation for i in range(len(placements))]),
+            np.array([placements[i].translation for i in range(len(placements))]))
+
+
+def broad_phase(robot: RobotModel, scene: Scene, rotations: np.ndarray, translations: np.ndarray,
+                max_distance: float) -> np.ndarray:
+    """(..., G, N) bool: the (robot geometry, obstacle) pairs that may be within ``max_distance`` (m) with the
+    geometries placed at ``rotations`` (..., G, 3, 3) and ``translations`` (..., G, 3) (e.g. one row per
+    configuration of a trajectory).
+
+    A pair is ruled out when a lower bound of its distance exceeds ``max_distance``: the gap between the two
+    bounding spheres or between the two world AABBs, whichever is larger. Both bounds hold for penetrating pairs
+    too, so no pair within reach is lost."""
+    centres, radii, lo, hi = scene.broad_phase_bounds()
+    robot_radii, box_centres, box_halves = geometry_bounds(robot)
+    c = (np.einsum("...gij,gj->...gi", rotations, box_centres) + translations)[..., None, :]  # geometry AABBs:
+    half = np.einsum("...gij,gj->...gi", np.abs(rotations), box_halves)[..., None, :]  # centres, half extents
+    sphere_gap = np.sqrt(((centres - translations[..., None, :]) ** 2).sum(axis=-1)) - radii - robot_radii[:, None]
+    box_gap = np.sqrt((np.maximum(np.maximum(lo - (c + half), (c - half) - hi), 0.0) ** 2).sum(axis=-1))
+    return np.maximum(sphere_gap, box_gap) <= max_distance
+
+
 def robot_scene_distances(
-    robot: RobotModel, data: RobotData, scene: Scene, max_distance: float = np.inf
+    robot: RobotModel, data: RobotData, scene: Scene, max_distance: float = np.inf, candidates: np.ndarray | None = None
 ) -> list[Witness]:
-    """Distances of every robot geometry to every obstacle closer than ``max_distance`` (bounding-sphere
-    broad phase first). Call :func:`tamp_ocp.robot.forward_kinematics` before."""
+    """Distances of every robot geometry to every obstacle closer than ``max_distance``. Call
+    :func:`tamp_ocp.robot.forward_kinematics` before. ``candidates`` (G, N): the pairs to ask coal about, from
+    :func:`broad_phase` at this configuration (computed here if None)."""
     out: list[Witness] = []
-    for gi, g in enumerate(robot.geometry.geometryObjects):
-        M = data.geometry.oMg[gi]
-        centre = M.translation
-        rg = getattr(g, "_tamp_radius", None)
-        if rg is None:
-            rg = _bounding_radius(g.geometry)
-            g._tamp_radius = rg  # cache on the (constant) geometry object
-        tf = coal.Transform3s(M.rotation, centre)
-        for ob in scene.obstacles:
-            if np.linalg.norm(ob.placement.translation - centre) - rg - ob.radius > max_distance:
-                continue
-            d, p1, p2, n = pair_distance(g.geometry, tf, ob.shape, ob.transform)
-            if d <= max_distance:
-                out.append(Witness(g.name, gi, ob.name, d, p1, p2, n))
+    if not scene.obstacles:
+        return out
+    if candidates is None:
+        candidates = broad_phase(robot, scene, *geometry_placements(data), max_distance)
+    placements, objects, tf, last = data.geometry.oMg, robot.geometry.geometryObjects, None, -1
+    for gi, oi in zip(*(idx.tolist() for idx in np.nonzero(candidates))):
+        if gi != last:
+            M = placements[gi]
+            g, tf, last = objects[gi], coal.Transform3s(M.rotation, M.translation), gi
+        ob = scene.obstacles[oi]
+        d, p1, p2, n = pair_distance(g.geometry, tf, ob.shape, ob.transform)
+        if d <= max_distance:
+            out.append(Witness(g.name, gi, ob.name, d, p1, p2, n))
     return out
 
 
