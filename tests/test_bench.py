@@ -19,8 +19,9 @@ def test_bench_learn_evaluates_the_trained_checkpoint_on_the_held_out_seeds(tmp_
     subprocess.run([sys.executable, "run.py", "mode=eval", f"checkpoint={run['run_dir']}", "eval.problems=2", "eval.max_steps=15",
                     f"hydra.run.dir={tmp_path / 'eval'}"], cwd=ROOT, check=True, timeout=300, capture_output=True)
     independent = json.loads((tmp_path / "eval" / "eval.json").read_text())
-    for key in ("success_rate", "mean_object_target_distance", "mean_steps", "failed_seeds"):
+    for key in ("success_rate", "mean_object_target_distance", "mean_steps", "failed_seeds", "pushed_distance"):
         assert run["eval"][key] == independent[key], key
+    assert len(independent["pushed_distance"]) == 2 and min(independent["pushed_distance"]) >= 0
     # 15 steps cannot finish a pick and place: both held-out problems (eval.seed_offset onwards) are failures
     assert independent["success_rate"] == 0 and independent["failed_seeds"] == [1000000, 1000001]
 

@@ -252,3 +252,15 @@ def test_predicate_tests_match_the_predicates():
                 seen.setdefault(name, set()).add(bool(predicate))
     assert all(seen[name] == {True, False} for name in ("in_gripper", "holding", "retreated", "over", "at")), seen
     assert any(seen[f"covers targ{j}"] == {True, False} for j in range(len(targets)))
+
+
+def test_pushed_distance_counts_object_travel_with_open_fingers_only():
+    """Hand-made configurations (x, y, yaw, opening, obj0 xy, obj1 xy): obj0 shoved 0.5 m twice with the fingers
+    open, then carried 2 m with them closed on it, then obj1 shoved 0.25 m: 1.25 m pushed."""
+    domain = make_domain("pick2d", n_objects=2)
+    o, c = domain.layout.robot.gripper_open, 0.3
+    rows = [[0, 0, 0, o, 0.0, 0, 5, 5], [0, 0, 0, o, 0.5, 0, 5, 5], [0, 0, 0, o, 1.0, 0, 5, 5],  # shoved
+            [0, 0, 0, c, 1.0, 0, 5, 5], [0, 0, 0, c, 3.0, 0, 5, 5],  # fingers close on obj0, carried
+            [0, 0, 0, o, 3.0, 0, 5, 5], [0, 0, 0, o, 3.0, 0, 5, 5.25]]  # released, then obj1 shoved
+    assert domain.pushed_distance(np.array(rows)) == pytest.approx(1.25)
+    assert domain.pushed_distance(np.array(rows[:1])) == 0.0

@@ -97,8 +97,9 @@ def test_body_to_cylinder_distance_is_the_circle_gap_and_gradient_matches_finite
 
 def test_broad_phase_keeps_every_pair_within_reach_against_brute_force_coal():
     """The vectorised broad phase (bounding spheres and world AABBs) against coal on every pair: the same witnesses
-    within max_distance, penetrating pairs included; an obstacle added after a query is seen."""
-    from tamp_ocp.robot import pair_distance
+    within max_distance, penetrating pairs included; an obstacle added after a query is seen; the broad phase of a
+    batch of configurations (as a trajectory's collision term asks it) is that of each one."""
+    from tamp_ocp.robot import broad_phase, geometry_placements, pair_distance
 
     base = build_planar_gripper_robot()
     robot = base.with_attached("held", coal.Cylinder(0.15, 2.0), "grip_site", pin.SE3(np.eye(3), np.array([0.2, 0.0, 0.0])))
@@ -120,11 +121,14 @@ def test_broad_phase_keeps_every_pair_within_reach_against_brute_force_coal():
         return sorted(out)
 
     kept = within = 0
+    placements = []
     for i in range(60):
         if i == 30:
             scene.add("late", coal.Cylinder(0.4, 2.0), pin.SE3(np.eye(3), np.array([-2.0, -1.0, 0.0])))
         q = np.array([rng.uniform(-3, 3), rng.uniform(-2.5, 2.5), rng.uniform(-np.pi, np.pi), 0.55])
         forward_kinematics(robot, data, q)
+        if i >= 30:
+            placements.append(geometry_placements(data))
         for max_distance in (0.05, 0.55, np.inf):
             fast = sorted((w.geometry, w.obstacle, w.distance) for w in robot_scene_distances(robot, data, scene, max_distance))
             expected = brute(max_distance)
@@ -134,3 +138,8 @@ def test_broad_phase_keeps_every_pair_within_reach_against_brute_force_coal():
             within += sum(d < 0 for *_, d in fast)
     assert within > 0 and kept > 0  # the draws include penetrating pairs and pairs within reach
     assert any(w.obstacle == "late" for w in robot_scene_distances(robot, data, scene))
+    R, t = np.array([R for R, _ in placements]), np.array([t for _, t in placements])
+    batch = broad_phase(robot, scene, R, t, 0.55)
+    assert batch.shape == (30, len(robot.geometry.geometryObjects), len(scene.obstacles))
+    assert all((batch[k] == broad_phase(robot, scene, R[k], t[k], 0.55)).all() for k in range(30))
+    assert 0 < batch.sum() < batch.size  # some pairs ruled out, some kept

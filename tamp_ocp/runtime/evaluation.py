@@ -27,18 +27,29 @@ def motion_policy_from_checkpoint(state: dict):
 
 def evaluate(domain, policy, problems, max_steps: int = 300) -> dict:
     """Success rate, mean remaining object–target distance (m), mean steps, and the indices of the problems
-    that failed (``failed``), over one episode per problem."""
+    that failed (``failed``), over one episode per problem. Where the domain measures it
+    (``domain.pushed_distance``), also how far objects were shoved with open fingers (m; ``pushed_distance``: one
+    per problem), the mean over failures and successes, and how many episodes pushed more than 0.5 m."""
     env = DomainEnv(domain, max_steps=max_steps, problems=problems)
-    successes, distances, steps = [], [], []
+    successes, distances, steps, pushed = [], [], [], []
     with torch.no_grad():
         for _ in problems:
             td = env.rollout(max_steps, policy=policy, break_when_any_done=True)
             successes.append(bool(td["next", "terminated"][-1].item()))
             distances.append(float(np.mean(domain.goal_distances(env.state))))
             steps.append(int(td.shape[0]))
-    return {"success_rate": float(np.mean(successes)), "mean_object_target_distance": float(np.mean(distances)),
-            "mean_steps": float(np.mean(steps)), "problems": len(problems), "max_steps": max_steps,
-            "failed": [i for i, ok in enumerate(successes) if not ok]}
+            if hasattr(domain, "pushed_distance"):
+                configurations = torch.cat([td["configuration"], td["next", "configuration"][-1:]]).numpy()
+                pushed.append(domain.pushed_distance(configurations))
+    result = {"success_rate": float(np.mean(successes)), "mean_object_target_distance": float(np.mean(distances)),
+              "mean_steps": float(np.mean(steps)), "problems": len(problems), "max_steps": max_steps,
+              "failed": [i for i, ok in enumerate(successes) if not ok]}
+    if pushed:
+        ok, p = np.array(successes), np.array(pushed)
+        result.update({"pushed_distance": pushed, "pushed_over_0.5m": {"failed": int((p[~ok] > 0.5).sum()), "succeeded": int((p[ok] > 0.5).sum())},
+                       "mean_pushed_distance": {"failed": float(p[~ok].mean()) if (~ok).any() else None,
+                                                "succeeded": float(p[ok].mean()) if ok.any() else None}})
+    return result
 
 
 def evaluate_held_out(domain, policy, seed_offset: int, n_problems: int, max_steps: int = 300) -> dict:

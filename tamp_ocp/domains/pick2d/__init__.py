@@ -189,6 +189,15 @@ class Pick2DDomain:
     def goal_distances(self, state: Pick2DState) -> np.ndarray:
         return np.linalg.norm(state.objects - state.targets[state.goal], axis=1)
 
+    def pushed_distance(self, configurations: np.ndarray) -> float:
+        """Object travel (m, summed over objects and steps) while the fingers are open, over an episode's
+        :meth:`configuration` rows (T, 4 + 2n): how far the robot shoved objects it did not hold. A held object
+        has the fingers closed on it; a step counts as open when the opening exceeds 80 % of ``gripper_open``."""
+        c = np.asarray(configurations, float)
+        opening = self.layout.robot.gripper_open
+        travel = np.linalg.norm(np.diff(c[:, 4:].reshape(len(c), -1, 2), axis=0), axis=2).sum(axis=1)  # (T - 1,)
+        return float(travel[(c[:-1, 3] > 0.8 * opening) & (c[1:, 3] > 0.8 * opening)].sum())
+
     def state_summary(self, state: Pick2DState) -> dict:
         """What result.json reports of the final state."""
         return {"final_object_positions": np.asarray(state.objects).tolist(),
