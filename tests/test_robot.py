@@ -7,8 +7,8 @@ import pinocchio as pin
 import pytest
 
 from tamp_ocp.errors import ConfigError
-from tamp_ocp.robot import (Scene, SymbolicKinematics, build_planar_gripper_robot, distance_gradient, forward_kinematics,
-                            frame_jacobian, robot_scene_distances)
+from tamp_ocp.robot import (Scene, SymbolicKinematics, broad_phase, build_planar_gripper_robot, distance_gradient,
+                            forward_kinematics, frame_jacobian, geometry_placements, pair_distance, robot_scene_distances)
 
 
 def random_arm(seed=0) -> pin.Model:
@@ -99,8 +99,6 @@ def test_broad_phase_keeps_every_pair_within_reach_against_brute_force_coal():
     """The vectorised broad phase (bounding spheres and world AABBs) against coal on every pair: the same witnesses
     within max_distance, penetrating pairs included; an obstacle added after a query is seen; the broad phase of a
     batch of configurations (as a trajectory's collision term asks it) is that of each one."""
-    from tamp_ocp.robot import broad_phase, geometry_placements, pair_distance
-
     base = build_planar_gripper_robot()
     robot = base.with_attached("held", coal.Cylinder(0.15, 2.0), "grip_site", pin.SE3(np.eye(3), np.array([0.2, 0.0, 0.0])))
     data = robot.create_data()

@@ -25,6 +25,12 @@ def _bounding_radius(shape: coal.CollisionGeometry) -> float:
     return float(shape.aabb_radius) + float(np.linalg.norm(shape.aabb_center))
 
 
+def _local_box(shape: coal.CollisionGeometry) -> tuple[np.ndarray, np.ndarray]:
+    """(centre (3,), half extents (3,)) of the shape's local AABB (m); call :func:`_bounding_radius` before."""
+    lo, hi = np.asarray(shape.aabb_local.min_), np.asarray(shape.aabb_local.max_)
+    return 0.5 * (lo + hi), 0.5 * (hi - lo)
+
+
 @dataclass
 class Obstacle:
     """A static collision shape placed in the world (metres)."""
@@ -36,11 +42,10 @@ class Obstacle:
     def __post_init__(self):
         self.radius = _bounding_radius(self.shape)
         self.transform = coal.Transform3s(self.placement.rotation, self.placement.translation)
-        box = self.shape.aabb_local  # computed by _bounding_radius
-        corners = np.array([[x, y, z] for x in (box.min_[0], box.max_[0]) for y in (box.min_[1], box.max_[1])
-                            for z in (box.min_[2], box.max_[2])])
-        world = corners @ self.placement.rotation.T + self.placement.translation
-        self.aabb_min, self.aabb_max = world.min(axis=0), world.max(axis=0)  # (3,) world AABB (m)
+        centre, half = _local_box(self.shape)
+        R = self.placement.rotation
+        centre, half = R @ centre + self.placement.translation, np.abs(R) @ half  # as broad_phase places the robot's
+        self.aabb_min, self.aabb_max = centre - half, centre + half  # (3,) world AABB (m)
 
 
 @dataclass
@@ -112,9 +117,9 @@ def geometry_bounds(robot: RobotModel) -> tuple[np.ndarray, np.ndarray, np.ndarr
     if bounds is None:
         shapes = [g.geometry for g in robot.geometry.geometryObjects]
         radii = np.array([_bounding_radius(s) for s in shapes])  # also computes each local AABB
-        lo = np.array([np.asarray(s.aabb_local.min_) for s in shapes]).reshape(-1, 3)
-        hi = np.array([np.asarray(s.aabb_local.max_) for s in shapes]).reshape(-1, 3)
-        bounds = robot.__dict__["_geometry_bounds"] = (radii, 0.5 * (lo + hi), 0.5 * (hi - lo))
+        boxes = [_local_box(s) for s in shapes]
+        bounds = (radii, np.array([c for c, _ in boxes]).reshape(-1, 3), np.array([h for _, h in boxes]).reshape(-1, 3))
+        robot.__dict__["_geometry_bounds"] = bounds
     return bounds
 
 

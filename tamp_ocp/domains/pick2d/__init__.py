@@ -194,9 +194,10 @@ class Pick2DDomain:
         :meth:`configuration` rows (T, 4 + 2n): how far the robot shoved objects it did not hold. A held object
         has the fingers closed on it; a step counts as open when the opening exceeds 80 % of ``gripper_open``."""
         c = np.asarray(configurations, float)
-        opening = self.layout.robot.gripper_open
-        travel = np.linalg.norm(np.diff(c[:, 4:].reshape(len(c), -1, 2), axis=0), axis=2).sum(axis=1)  # (T - 1,)
-        return float(travel[(c[:-1, 3] > 0.8 * opening) & (c[1:, 3] > 0.8 * opening)].sum())
+        objects = c[:, self.robot.nq:].reshape(len(c), -1, 2)
+        travel = np.linalg.norm(np.diff(objects, axis=0), axis=2).sum(axis=1)  # (T - 1,)
+        is_open = c[:, self.gripper_dof] > 0.8 * self.layout.robot.gripper_open
+        return float(travel[is_open[:-1] & is_open[1:]].sum())
 
     def state_summary(self, state: Pick2DState) -> dict:
         """What result.json reports of the final state."""
