@@ -49,6 +49,12 @@ train:
                             # planner's choice at its symbolic state, where it does not agree with the action followed
                             # (DAgger-like; not in the report; see tamp_ocp/workers/planner_labels.py; 2 objects, Ray,
                             # 60 min, task_lr 1e-3, one run each: 75.5 % with it, 74.5 % without; 79.5 % at 45 min)
+  q_task_ties: oldest       # Q_task serves equal priorities oldest | newest first; structured rollouts push ~6x faster than the
+                            # planners pop (2 objects, Ray, 60 min: 3.9k pushes, 0.65k pops), so oldest first plans only the
+                            # first minutes' rollout states
+  shove_tolerance: null     # structured rollouts: once the objects not held travel more than this (m, fingers open) inside one
+                            # action, push the state 5 steps before to Q_task (the planner shows how to go around); not in
+                            # the report; null: off
   final_fit_minutes: 0.0    # the last N minutes of budget.minutes only train (no planning, no rollouts); not in the report
                             # (2 objects, 60 min: 59.0 % with 10, 41.0 % with 20, 65.0 % with 0; +9 min after the hour: 80.0 %)
   final_fit_fresh_task: false  # the final fit starts the task net again from its initial weights (new Adam state and

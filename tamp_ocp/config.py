@@ -12,6 +12,7 @@ from tamp_ocp.errors import ConfigError
 from tamp_ocp.ocp import SOLVERS
 from tamp_ocp.task import make_planner
 from tamp_ocp.tamp import TampExpert, solver_options
+from tamp_ocp.workers.queues import TIES
 
 MODES = ("plan", "train", "eval")
 FEEDBACK = ("none", "motion", "task", "full")
@@ -88,6 +89,9 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
     ema_decay = None if t.get("ema_decay") is None else float(t["ema_decay"])
     if ema_decay is not None and not 0.0 <= ema_decay < 1.0:
         raise ConfigError("train.ema_decay", ema_decay, "a decay in [0, 1)", hint="e.g. 0.999 (an average over about 1000 steps), or null for none")
+    ties = str(t.get("q_task_ties", "oldest"))
+    if ties not in TIES:
+        raise ConfigError("train.q_task_ties", ties, TIES, hint="newest: the planners answer the latest policies' states first")
     # what both runtimes take from the same keys
     common = dict(policy=cfg["policy"]["name"], feedback=cfg["feedback"]["name"], seed=int(cfg["seed"]), batch_size=int(t["batch_size"]),
                   train_steps=int(t["steps_per_iteration"]), deviation_weight=float(t["deviation_weight"]), separate_motion_nets=separate,
@@ -97,7 +101,8 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
                   negative_blame=str(t.get("negative_blame", "choice")), keep_goals=bool(t.get("keep_goals", False)),
                   relabel_detours=bool(t.get("relabel_detours", False)), planner_labels=bool(t.get("planner_labels", False)),
                   final_fit_s=60.0 * final_fit_min, task_mix=t.get("task_mix"), checkpoint_every_s=float(t["checkpoint_every_s"]),
-                  snapshot_every_s=t.get("snapshot_every_s"), ema_decay=ema_decay, final_fit_fresh_task=fresh_task)
+                  snapshot_every_s=t.get("snapshot_every_s"), ema_decay=ema_decay, final_fit_fresh_task=fresh_task,
+                  shove_tolerance=None if t.get("shove_tolerance") is None else float(t["shove_tolerance"]), q_task_ties=ties)
     if cfg["runtime"]["name"] == "ray":
         from tamp_ocp.runtime.ray_runtime import RayRuntime
 

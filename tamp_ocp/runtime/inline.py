@@ -46,14 +46,16 @@ class InlineRuntime:
                  negative_weight: float = 1.0, recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice",
                  task_train_steps: int | None = None, keep_goals: bool = False, final_fit_s: float = 0.0,
                  relabel_detours: bool = False, lr: dict | None = None, planner_labels: bool = False, ema_decay: float | None = None,
-                 final_fit_fresh_task: bool = False):
+                 final_fit_fresh_task: bool = False, shove_tolerance: float | None = None, q_task_ties: str = "oldest"):
         """``hidden``: {'task' | 'motion' | 'flat': hidden widths}; a network left out gets Appendix A's sizes.
         ``lr``: {'task' | 'motion' | 'flat': Adam learning rate}; a network left out gets Appendix A's 2e-4.
         ``task_train_steps``: gradient steps of the task trainer per iteration (None: ``train_steps``, as every trainer).
         ``final_fit_s``: the last seconds of a wall budget train only (0: none; no effect without a wall budget).
         ``planner_labels``: structured rollouts label D_task with the task planner's choices (:class:`PlannerLabeller`).
         ``ema_decay``: every trainer publishes a moving average of its weights (None: the last iterate; :class:`PolicyTrainer`).
-        ``final_fit_fresh_task``: the task net starts again from its initial weights when the final fit begins."""
+        ``final_fit_fresh_task``: the task net starts again from its initial weights when the final fit begins.
+        ``shove_tolerance``: structured rollouts push the state before a shove of more than this (m) to Q_task (None: off).
+        ``q_task_ties``: Q_task serves equal priorities 'oldest' or 'newest' first (:class:`PriorityQueue`)."""
         hidden, lr = hidden or {}, lr or {}
         self.domain, self.out_dir = domain, Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
@@ -66,7 +68,7 @@ class InlineRuntime:
         if task_train_steps is not None and task_train_steps < 1:
             raise ValueError(f"task_train_steps={task_train_steps}: give N ≥ 1 gradient steps per iteration, or None for train_steps")
         self.spec = PolicySpec(**domain.policy_spec())
-        self.q_task, self.q_motion = PriorityQueue("Q_task"), PriorityQueue("Q_motion")
+        self.q_task, self.q_motion = PriorityQueue("Q_task", ties=q_task_ties), PriorityQueue("Q_motion")
         self.d_task = Dataset("D_task", mix=task_mix or TASK_MIX, seed=seed)
         self.d_motion, self.d_neg = Dataset("D_motion", seed=seed + 1), Dataset("D_neg", mix={"negative": 1.0}, seed=seed + 2)
         self.sampler = ProblemSampler(domain, self.q_task, p_new=p_new, seed=seed)
@@ -97,7 +99,8 @@ class InlineRuntime:
             self.rollouts = StructuredRollout(domain, env, self._rollout_task_net, motion,
                                               self.q_task, self.d_task, self.d_neg, temperature, eta, rollout_max_steps,
                                               random_feedback=random_task_feedback, recovery_pushes=recovery_pushes, seed=seed,
-                                              keep_goals=keep_goals, relabel_detours=relabel_detours, labeller=labeller)
+                                              keep_goals=keep_goals, relabel_detours=relabel_detours, labeller=labeller,
+                                              shove_tolerance=shove_tolerance)
         self.iteration, self.elapsed_s = 0, 0.0
         self.snapshot_every_s = snapshot_every_s
         self.metrics_log = MetricsLog(self.out_dir)

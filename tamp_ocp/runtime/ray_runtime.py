@@ -35,10 +35,10 @@ from tamp_ocp.workers import LEARNING_RATE, PlannerLabeller, count_columns
 
 
 class _QueueActor:
-    def __init__(self, name: str, capacity: int):
+    def __init__(self, name: str, capacity: int, ties: str = "oldest"):
         from tamp_ocp.workers import PriorityQueue
 
-        self.q = PriorityQueue(name, capacity)
+        self.q = PriorityQueue(name, capacity, ties)
 
     def push(self, item, priority=0.0):
         self.q.push(item, priority)
@@ -183,7 +183,7 @@ class _RolloutActor:
 
     def __init__(self, make_expert, spec: dict, queues: dict, datasets, seed: int, temperature: float, eta: float,
                  max_steps: int, random_feedback: bool, recovery_pushes: int = 0, keep_goals: bool = False,
-                 relabel_detours: bool = False, planner_labels: bool = False):
+                 relabel_detours: bool = False, planner_labels: bool = False, shove_tolerance: float | None = None):
         torch.set_num_threads(1)
         from tamp_ocp.policy import PolicySpec
 
@@ -192,7 +192,7 @@ class _RolloutActor:
         self.spec, self.seed, self.max_steps = PolicySpec(**spec), seed, max_steps
         self.sinks = (RemoteQueue(queues["Q_task"]), RemoteDataset(datasets, "D_task"), RemoteDataset(datasets, "D_neg"))
         self.temperature, self.eta, self.random_feedback, self.recovery_pushes = temperature, eta, random_feedback, recovery_pushes
-        self.keep_goals, self.relabel_detours = keep_goals, relabel_detours
+        self.keep_goals, self.relabel_detours, self.shove_tolerance = keep_goals, relabel_detours, shove_tolerance
         self.worker = None  # built with the first weights
         self.counts = {}  # a resumed run's saved counts, set on the worker once it is built
 
@@ -214,7 +214,7 @@ class _RolloutActor:
             self.worker = StructuredRollout(self.domain, env, self.task_net, motion_controls(self.spec, self.motion_net), *self.sinks,
                                             self.temperature, self.eta, self.max_steps, random_feedback=self.random_feedback,
                                             recovery_pushes=self.recovery_pushes, seed=self.seed, keep_goals=self.keep_goals,
-                                            relabel_detours=self.relabel_detours, labeller=labeller)
+                                            relabel_detours=self.relabel_detours, labeller=labeller, shove_tolerance=self.shove_tolerance)
             self.worker.restore_counts(self.counts)
         else:  # the first call built the networks from these weights
             self.task_net.load_state_dict(task_weights)
@@ -306,7 +306,8 @@ class RayRuntime:
                  recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice", keep_goals: bool = False,
                  final_fit_s: float = 0.0, task_mix: dict | None = None, checkpoint_every_s: float = 60.0, plans_ahead: int = 2,
                  snapshot_every_s: float | None = None, relabel_detours: bool = False, lr: dict | None = None, planner_labels: bool = False,
-                 ema_decay: float | None = None, final_fit_fresh_task: bool = False, trainer_niceness: int = 0):
+                 ema_decay: float | None = None, final_fit_fresh_task: bool = False, trainer_niceness: int = 0,
+                 shove_tolerance: float | None = None, q_task_ties: str = "oldest"):
         """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy.
         ``hidden``: {'task' | 'motion' | 'flat': hidden widths} (Appendix A's sizes for a network left out).
         ``lr``: {'task' | 'motion' | 'flat': Adam learning rate} (Appendix A's 2e-4 for a network left out).
@@ -322,7 +323,9 @@ class RayRuntime:
         ``trainer_niceness``: the trainer actors' Unix niceness (0–19). On a machine with fewer cores than busy actors
         the trainers, which step without pause, take a share of the CPU equal to a planner's each (2 cores, 5 busy
         actors: two fifths); a higher niceness hands most of it to the planners and rollouts that make the data,
-        and the trainers take what is left (all of it in the final fit, when the others stop)."""
+        and the trainers take what is left (all of it in the final fit, when the others stop).
+        ``shove_tolerance``: the rollout actors push the state before a shove of more than this (m) to Q_task (None: off).
+        ``q_task_ties``: Q_task serves equal priorities 'oldest' or 'newest' first (:class:`PriorityQueue`)."""
         if plans_ahead < 1:
             raise ConfigError("runtime.plans_ahead", plans_ahead, "an integer ≥ 1", hint="the motion planners need a plan waiting")
         if not 0 <= trainer_niceness <= 19:
@@ -353,7 +356,7 @@ class RayRuntime:
         spec = domain.policy_spec()
         self.spec = spec
         Q = ray.remote(num_cpus=0)(_QueueActor)
-        self.queues = {"Q_task": Q.remote("Q_task", 10_000), "Q_motion": Q.remote("Q_motion", 10_000)}
+        self.queues = {"Q_task": Q.remote("Q_task", 10_000, q_task_ties), "Q_motion": Q.remote("Q_motion", 10_000)}
         self.datasets = ray.remote(num_cpus=0)(_DatasetActor).remote(seed, task_mix)
         use_policy = feedback in ("motion", "full") and policy == "hierarchical"
         P = ray.remote(num_cpus=1)(_PlannerActor)
@@ -371,7 +374,7 @@ class RayRuntime:
             R = ray.remote(num_cpus=1)(_RolloutActor)
             self.rollout_workers = [R.remote(make_expert, spec, self.queues, self.datasets, seed + 200 + i, temperature, eta,
                                              rollout_max_steps, random_task_feedback, recovery_pushes, keep_goals, relabel_detours,
-                                             planner_labels)
+                                             planner_labels, shove_tolerance)
                                     for i in range(rollout_workers)]
         self.iteration, self.elapsed_s = 0, 0.0
         self.metrics_log = MetricsLog(self.out_dir, step_key="round")

@@ -28,13 +28,21 @@ evenly spaced inside that failed last action, after x_prev: states π_motion led
 from which the planner's solutions teach it to recover (DAgger-like; not in the report, 0 turns it off).
 With a ``labeller`` (``train.planner_labels``; not in the report) every episode, reaching the goal or not, labels
 D_task at all its steps with the task planner's choices (:mod:`tamp_ocp.workers.planner_labels`), instead of the
-relabelled actions followed above. Pre/post-conditions are read from the env's ``symbolic`` key. This structure is enforced in training only, never
+relabelled actions followed above. With ``shove_tolerance`` (``train.shove_tolerance``; not in the report) every action
+also has the mid-condition that the objects it does not hold stay where they are: once the objects' travel with the
+fingers open (the domain's ``pushed_distance``) exceeds the tolerance inside one action, the state
+``SHOVE_LEAD_STEPS`` steps before (at most back to the action's start) goes to Q_task, once per action: the state
+π_motion drove itself into on its way to the shove, from which the planner's solution shows how to go around
+(DAgger-like; no negative: the task choice was not wrong). The objects' displacement is not a symbolic atom, so this
+check reads the env's ``configuration`` key. Pre/post-conditions are read from the env's ``symbolic`` key. This structure is enforced in training only, never
 in evaluation. The same mistake on consecutive steps is pushed once, and at most ``max_pushes`` states per episode
-go to Q_task (a full Q_task refuses; refusals are counted).
+go to Q_task besides the failed episode's x_prev and recovery states, the shoves' first (a full Q_task refuses;
+refusals are counted).
 """
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,11 +50,14 @@ import torch
 from tensordict import TensorDict
 from torch import nn
 
+from tamp_ocp.errors import ConfigError
 from tamp_ocp.policy import PolicySpec, choose, culprit_heads
 from tamp_ocp.task import Problem, apply, ground_literals
 from tamp_ocp.workers.planner_labels import LABEL_COUNTS, label_counts
 from tamp_ocp.workers.planning import ProblemItem
 from tamp_ocp.workers.queues import PriorityQueue, QueueFull
+
+SHOVE_LEAD_STEPS = 5  # a shove's push goes this many steps back (0.5 s of control): before the fingers met the object
 
 
 @dataclass
@@ -122,8 +133,10 @@ class StructuredPolicy(nn.Module):
     Decisions, negatives and pushes of the current batch are kept in ``self.log`` for the worker to drain."""
 
     def __init__(self, domain, atoms, task_net, motion_policy, temperature: float = 1.0, eta: float = 0.5, max_resample: int = 5, seed: int = 0,
-                 keep_goals: bool = False):
+                 keep_goals: bool = False, shove_tolerance: float | None = None):
         super().__init__()
+        self.shove_tolerance = checked_shove_tolerance(domain, shove_tolerance)
+        self._recent, self._travel, self._shoved = deque(maxlen=SHOVE_LEAD_STEPS + 1), 0.0, False
         self.domain, self.task_net, self.motion_policy = domain, task_net, motion_policy
         self.temperature, self.eta, self.max_resample, self.keep_goals = temperature, eta, max_resample, keep_goals
         self.atoms = list(atoms)
@@ -157,6 +170,18 @@ class StructuredPolicy(nn.Module):
     def _pre_holds(self, action: tuple, symbolic: torch.Tensor, goal_atoms: torch.Tensor) -> bool:
         return self._holds(action, "pre", symbolic) and not (self.keep_goals and self._undoes_goal(action, symbolic, goal_atoms))
 
+    def _watch_for_shoves(self, conf: torch.Tensor, index: int, new_action: bool) -> None:
+        """The shared mid-condition (module docstring): objects not held stay put while an action runs."""
+        if new_action:
+            self._recent.clear()
+            self._travel, self._shoved = 0.0, False
+        elif self._recent:
+            self._travel += self.domain.pushed_distance(np.stack([self._recent[-1].numpy(), conf.numpy()]))
+        self._recent.append(conf.clone())
+        if not self._shoved and self._travel > self.shove_tolerance:
+            self._shoved = True
+            self.log["push"].append((index, self._recent[0].clone(), True))
+
     def _propose(self, obs: torch.Tensor, k: int) -> tuple:
         temp = max(self.temperature * self.eta**k, 1e-3)
         return tuple(int(c[0]) for c in choose(self.task_spec, self.task_net(obs.unsqueeze(0)), temp, self.generator).values())
@@ -165,7 +190,7 @@ class StructuredPolicy(nn.Module):
         obs, sym, conf = td["observation"], td["symbolic"], td["configuration"]
         index = len(self.log["labels"])  # this step's row in the collector's batch
         with torch.no_grad():
-            redundant = False
+            redundant, previous = False, self.current
             if int(td["step"]) == 0 or self.current is None:
                 self.current, self.x_prev, self._last_push = self._propose(obs, 0), conf.clone(), None
                 self.x_prev_index = index
@@ -178,13 +203,15 @@ class StructuredPolicy(nn.Module):
                 for which in d.push:
                     key = (which, self.current, d.action)
                     if key != self._last_push:  # the same mistake on consecutive steps is one problem, not many
-                        self.log["push"].append(conf.clone() if which == "x" else self.x_prev.clone())
+                        self.log["push"].append((index, conf.clone() if which == "x" else self.x_prev.clone(), False))
                     self._last_push = key
                 if not d.push:
                     self._last_push = None
                 if "x" in d.push and d.action != self.current:
                     self.x_prev, self.x_prev_index = conf.clone(), index
                 self.current, redundant = d.action, d.redundant
+            if self.shove_tolerance is not None:
+                self._watch_for_shoves(conf, index, new_action=int(td["step"]) == 0 or self.current != previous)
             labels = {h: torch.tensor([v]) for h, v in zip(self.heads, self.current)}
             td["action"] = self.motion_policy(obs.unsqueeze(0), labels)[0].to(torch.float32)
         self.log["labels"].append(self.current)
@@ -195,7 +222,19 @@ class StructuredPolicy(nn.Module):
 
 
 # metrics column → StructuredRollout's counter; with a labeller its LABEL_COUNTS too (StructuredRollout.counts)
-ROLLOUT_COUNTS = {"rollouts": "episodes", "rollout_successes": "successes", "refused_pushes": "refused_pushes"}
+ROLLOUT_COUNTS = {"rollouts": "episodes", "rollout_successes": "successes", "refused_pushes": "refused_pushes", "rollout_shoves": "shoves"}
+
+
+def checked_shove_tolerance(domain, tolerance: float | None) -> float | None:
+    """``train.shove_tolerance`` checked against the domain: a distance > 0 (m) on a domain that measures shoves."""
+    if tolerance is None:
+        return None
+    if not tolerance > 0:
+        raise ConfigError("train.shove_tolerance", tolerance, "a distance > 0 (m)", hint="e.g. 0.2, or null to turn the check off")
+    if not hasattr(domain, "pushed_distance"):
+        raise ConfigError("train.shove_tolerance", tolerance, f"null for domain {type(domain).__name__}",
+                          hint="the check needs the domain's pushed_distance (pick2d has it)")
+    return float(tolerance)
 
 
 def count_columns(labelled: bool) -> list[str]:
@@ -208,7 +247,7 @@ class StructuredRollout:
 
     def __init__(self, domain, env, task_net, motion_policy, q_task: PriorityQueue, d_task, d_neg, temperature: float = 1.0,
                  eta: float = 0.5, max_steps: int = 300, random_feedback: bool = False, max_pushes: int = 4, recovery_pushes: int = 0,
-                 seed: int = 0, keep_goals: bool = False, relabel_detours: bool = False, labeller=None):
+                 seed: int = 0, keep_goals: bool = False, relabel_detours: bool = False, labeller=None, shove_tolerance: float | None = None):
         """``labeller``: a :class:`~tamp_ocp.workers.planner_labels.PlannerLabeller` (``train.planner_labels``): every
         episode, goal-reaching or not, labels D_task with the planner's choices at its states instead of the actions
         followed (``relabel_detours`` and the redundant-step relabelling then do not apply: it covers both)."""
@@ -217,12 +256,13 @@ class StructuredRollout:
         self.domain, self.env, self.q_task, self.d_task, self.d_neg = domain, env, q_task, d_task, d_neg
         self.random_feedback = random_feedback
         self.rng = np.random.default_rng(seed)
-        self.policy = StructuredPolicy(domain, env.atoms, task_net, motion_policy, temperature, eta, seed=seed, keep_goals=keep_goals)
+        self.policy = StructuredPolicy(domain, env.atoms, task_net, motion_policy, temperature, eta, seed=seed, keep_goals=keep_goals,
+                                       shove_tolerance=shove_tolerance)
         env.max_steps = max_steps
         self.collector = Collector(env, self.policy, frames_per_batch=max_steps, total_frames=-1, reset_at_each_iter=True)
         self._iterator = iter(self.collector)
         self.max_pushes, self.recovery_pushes, self.relabel_detours, self.labeller = max_pushes, recovery_pushes, relabel_detours, labeller
-        self.episodes = self.successes = self.refused_pushes = 0
+        self.episodes = self.successes = self.refused_pushes = self.shoves = 0
         self.last_episode = None
 
     def _push(self, configuration: torch.Tensor, goal: torch.Tensor) -> None:
@@ -249,9 +289,14 @@ class StructuredRollout:
             if self.relabel_detours and success:
                 labels = relabel_detours(labels, [tuple(row) for row in episode["symbolic"].tolist()])
             labels = relabel_redundant(labels, self.policy.log["redundant"][:end])
-        pushes = self.policy.log["push"]
-        if len(pushes) > self.max_pushes:  # keep an even spread over the episode
-            pushes = [pushes[int(i)] for i in np.linspace(0, len(pushes) - 1, self.max_pushes)]
+        # the batch's steps after ``end`` belong to the next episode (cut short by the reset): not this goal's
+        pushed = [(conf, shove) for index, conf, shove in self.policy.log["push"] if index < end]
+        shoves, others = [c for c, shove in pushed if shove], [c for c, shove in pushed if not shove]
+        self.shoves += len(shoves)
+        room = max(self.max_pushes - len(shoves), 0)  # shoves first: they are π_motion's own mistakes
+        if len(others) > room:  # keep an even spread over the episode
+            others = [others[int(i)] for i in np.linspace(0, len(others) - 1, room)] if room else []
+        pushes = shoves[:self.max_pushes] + others
         if self.random_feedback:  # the report's baseline: as many random visited states instead of the structured ones
             for i in self.rng.choice(end, size=min(len(pushes), end), replace=False):
                 self._push(episode["configuration"][int(i)], goal)
