@@ -1,6 +1,7 @@
 """Algorithm 4's rules on scripted cases, and one structured-rollout episode through a TorchRL Collector."""
 
 import numpy as np
+import pytest
 import torch
 
 from tamp_ocp.data import Dataset
@@ -8,7 +9,8 @@ from tamp_ocp.domains import make_domain
 from tamp_ocp.envs import DomainEnv
 from tamp_ocp.policy import PolicySpec, TaskPolicyNet
 from tamp_ocp.workers import PriorityQueue, StructuredRollout, structured_step
-from tamp_ocp.workers.rollouts import recovery_indices, relabel_detours, relabel_redundant
+from tamp_ocp.errors import ConfigError
+from tamp_ocp.workers.rollouts import SHOVE_LEAD_STEPS, checked_shove_tolerance, recovery_indices, relabel_detours, relabel_redundant
 
 GRASP, TRANSFER = (0, 0, 0), (1, 0, 3)
 
@@ -115,6 +117,47 @@ def test_a_failed_episode_pushes_the_state_of_its_last_action_transition():
     assert final[1] - problem.robot_q[1] > 1.0  # the robot did drive away
     items = [q_task.pop() for _ in range(len(q_task))]
     assert items and all(np.allclose(it.problem.robot_q[:3], problem.robot_q[:3], atol=1e-3) for it in items)
+
+
+def test_a_shove_pushes_the_state_lead_steps_before_it_once_per_action():
+    """The robot drives up into the object with its fingers open (facing along x, so a finger's side meets it): the
+    object's travel, summed from the episode the collector recorded, first exceeds the tolerance at step t; the state
+    pushed is the one SHOVE_LEAD_STEPS before t, pushed once though the shove goes on, and before the x_prev pushes
+    (the episode's start). Without the tolerance only x_prev is pushed."""
+    domain = make_domain("pick2d", n_objects=1)
+    spec = PolicySpec(**domain.policy_spec())
+    opening = domain.layout.robot.gripper_open
+    problem = domain.problem_from_configuration(np.array([0.0, -6.0, 0.0, opening, 0.0, -4.5]), np.array([3]))
+    drive = lambda obs, labels: torch.tensor([[0.0, 2.0, 0.0, -1.0]]).expand(obs.shape[0], 4)  # noqa: E731  (2 m/s up, open)
+    tolerance = 0.2
+    for shove_tolerance in (tolerance, None):
+        torch.manual_seed(0)
+        q_task, d_task, d_neg = PriorityQueue("Q_task"), Dataset("D_task"), Dataset("D_neg", mix={"negative": 1.0})
+        worker = StructuredRollout(domain, DomainEnv(domain, problems=[problem]), TaskPolicyNet(spec), drive, q_task, d_task, d_neg,
+                                   temperature=0.5, max_steps=20, shove_tolerance=shove_tolerance)
+        try:
+            assert worker.step() is False
+        finally:
+            worker.shutdown()
+        assert len(set(worker.policy.log["labels"])) == 1  # one action all episode (its post never holds)
+        confs = worker.last_episode["configuration"].numpy()
+        items = [q_task.pop() for _ in range(len(q_task))]
+        if shove_tolerance is None:
+            assert worker.shoves == 0 and items and all(np.allclose(it.problem.objects, problem.objects) for it in items)
+            continue
+        travel = np.cumsum([domain.pushed_distance(confs[t - 1:t + 1]) for t in range(1, len(confs))])
+        assert travel[-1] > 3 * tolerance  # the shove goes on well past the tolerance...
+        crossed = int(np.argmax(travel > tolerance)) + 1  # the first step whose configuration shows it
+        lead = confs[max(crossed - SHOVE_LEAD_STEPS, 0)]
+        assert worker.shoves == 1  # ...and is pushed once, served first, then x_prev (rejected proposals' and the failure's)
+        assert items[0].priority > max(it.priority for it in items[1:])
+        assert np.allclose(items[0].problem.robot_q, lead[:4], atol=1e-5) and np.allclose(items[0].problem.objects.ravel(), lead[4:], atol=1e-5)
+        assert len(items) > 1 and all(np.allclose(it.problem.objects, problem.objects) for it in items[1:])
+        assert lead[5] < problem.objects[0, 1] + 0.05  # the object had barely moved in the state pushed
+    with pytest.raises(ConfigError, match="shove_tolerance"):
+        checked_shove_tolerance(domain, 0.0)
+    with pytest.raises(ConfigError, match="pushed_distance"):
+        checked_shove_tolerance(object(), 0.2)
 
 
 def test_recovery_pushes_add_states_from_inside_the_failed_action():

@@ -28,6 +28,24 @@ def test_queue_respects_priority_and_never_drops():
     assert q.pop() is None
 
 
+def test_queue_serves_ties_newest_first_when_asked_and_continues_arrivals_after_a_restore():
+    """ties='newest': equal priorities last in, first out, a higher priority still first; after a checkpoint's
+    restore a new item arrives after the restored ones in either order (it used to reuse arrival 0)."""
+    q = PriorityQueue("Q_task", ties="newest")
+    for name, p in [("a", 0.5), ("b", 0.5), ("urgent", 1.0), ("c", 0.5)]:
+        q.push(name, p)
+    assert [q.pop() for _ in range(4)] == ["urgent", "c", "b", "a"]
+    for ties, expected in [("oldest", ["a", "b", "new"]), ("newest", ["new", "b", "a"])]:
+        q = PriorityQueue("Q_task", ties=ties)
+        q.push("a", 0.5), q.push("b", 0.5)
+        restored = PriorityQueue("Q_task", ties=ties)
+        restored.restore(q.entries())
+        restored.push("new", 0.5)
+        assert [restored.pop() for _ in range(3)] == expected
+    with pytest.raises(ValueError, match="ties"):
+        PriorityQueue("Q_task", ties="random")
+
+
 def test_policy_rollout_restores_the_simulator():
     domain = make_domain("pick2d", n_objects=1)
     sim = domain.make_sim()

@@ -36,8 +36,8 @@ fingers open (the domain's ``pushed_distance``) exceeds the tolerance inside one
 (DAgger-like; no negative: the task choice was not wrong). The objects' displacement is not a symbolic atom, so this
 check reads the env's ``configuration`` key. Pre/post-conditions are read from the env's ``symbolic`` key. This structure is enforced in training only, never
 in evaluation. The same mistake on consecutive steps is pushed once, and at most ``max_pushes`` states per episode
-go to Q_task besides the failed episode's x_prev and recovery states, the shoves' first (a full Q_task refuses;
-refusals are counted).
+go to Q_task besides the failed episode's x_prev and recovery states, the shoves' first and at a higher priority
+(a full Q_task refuses; refusals are counted).
 """
 
 from __future__ import annotations
@@ -58,6 +58,9 @@ from tamp_ocp.workers.planning import ProblemItem
 from tamp_ocp.workers.queues import PriorityQueue, QueueFull
 
 SHOVE_LEAD_STEPS = 5  # a shove's push goes this many steps back (0.5 s of control): before the fingers met the object
+# Q_task priorities of the rollouts' pushes: below a failed refinement's replan (1.0, planning.py), a shove above the
+# others: the planners answer fewer states than the rollouts push, and a shove is π_motion's own mistake
+ROLLOUT_PRIORITY, SHOVE_PRIORITY = 0.5, 0.75
 
 
 @dataclass
@@ -265,10 +268,10 @@ class StructuredRollout:
         self.episodes = self.successes = self.refused_pushes = self.shoves = 0
         self.last_episode = None
 
-    def _push(self, configuration: torch.Tensor, goal: torch.Tensor) -> None:
+    def _push(self, configuration: torch.Tensor, goal: torch.Tensor, priority: float = ROLLOUT_PRIORITY) -> None:
         problem = self.domain.problem_from_configuration(configuration.numpy(), goal.numpy())
         try:
-            self.q_task.push(ProblemItem(problem, origin="rollout", priority=0.5), 0.5)
+            self.q_task.push(ProblemItem(problem, origin="rollout", priority=priority), priority)
         except QueueFull:
             self.refused_pushes += 1  # counted and reported in the metrics, never silent
 
@@ -296,12 +299,14 @@ class StructuredRollout:
         room = max(self.max_pushes - len(shoves), 0)  # shoves first: they are π_motion's own mistakes
         if len(others) > room:  # keep an even spread over the episode
             others = [others[int(i)] for i in np.linspace(0, len(others) - 1, room)] if room else []
-        pushes = shoves[:self.max_pushes] + others
+        shoves = shoves[:self.max_pushes]
         if self.random_feedback:  # the report's baseline: as many random visited states instead of the structured ones
-            for i in self.rng.choice(end, size=min(len(pushes), end), replace=False):
+            for i in self.rng.choice(end, size=min(len(shoves) + len(others), end), replace=False):
                 self._push(episode["configuration"][int(i)], goal)
         else:
-            for conf in pushes:
+            for conf in shoves:
+                self._push(conf, goal, SHOVE_PRIORITY)
+            for conf in others:
                 self._push(conf, goal)
         negs = self.policy.log["negatives"]
         if negs:
