@@ -237,10 +237,10 @@ def bench_refit(args) -> dict:
     from omegaconf import OmegaConf
 
     from tamp_ocp.config import build_domain
-    from tamp_ocp.data import Dataset
+    from tamp_ocp.data import CAPACITY
     from tamp_ocp.policy import PolicySpec, hierarchical_policy, net_from_weights, spec_differences
     from tamp_ocp.runtime import CHECKPOINT, evaluate_held_out
-    from tamp_ocp.runtime.inline import TASK_MIX, write_policy_file
+    from tamp_ocp.runtime.inline import make_datasets, write_policy_file
     from tamp_ocp.workers import PolicyTrainer, published_weights
 
     run = Path(args.run or "")
@@ -262,8 +262,8 @@ def bench_refit(args) -> dict:
         raise SystemExit(f"error: --set {' '.join(args.set)} changes the policy spec's {other}; refit keeps the run's motion net, so it may "
                          f"only change the task net's inputs {REFIT_TASK_INPUTS}")
     train = cfg["train"]
-    d_task = Dataset("D_task", mix=train.get("task_mix") or TASK_MIX).load(run / "datasets")
-    d_neg = Dataset("D_neg", mix={"negative": 1.0}).load(run / "datasets")
+    d_task, _, d_neg = make_datasets(train.get("task_mix"), capacity=int(train.get("dataset_capacity", CAPACITY)))
+    d_task, d_neg = d_task.load(run / "datasets"), d_neg.load(run / "datasets")
     motion = net_from_weights(spec, "motion", published_weights(state["trainers"]["motion"]))
     hidden = tuple(args.hidden) if args.hidden else tuple(int(w) for w in cfg["policy"]["task_hidden"])
     fits = []

@@ -7,6 +7,7 @@ from typing import Any
 
 import torch
 
+from tamp_ocp.data import CAPACITY
 from tamp_ocp.domains import make_domain
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.ocp import SOLVERS
@@ -89,6 +90,9 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
     ema_decay = None if t.get("ema_decay") is None else float(t["ema_decay"])
     if ema_decay is not None and not 0.0 <= ema_decay < 1.0:
         raise ConfigError("train.ema_decay", ema_decay, "a decay in [0, 1)", hint="e.g. 0.999 (an average over about 1000 steps), or null for none")
+    capacity = int(t.get("dataset_capacity", CAPACITY))
+    if capacity < 1:
+        raise ConfigError("train.dataset_capacity", capacity, "an integer ≥ 1 (rows per source)", hint=f"e.g. {CAPACITY}")
     ties = str(t.get("q_task_ties", "oldest"))
     if ties not in TIES:
         raise ConfigError("train.q_task_ties", ties, TIES, hint="newest: the planners answer the latest policies' states first")
@@ -102,7 +106,8 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
                   relabel_detours=bool(t.get("relabel_detours", False)), planner_labels=bool(t.get("planner_labels", False)),
                   final_fit_s=60.0 * final_fit_min, task_mix=t.get("task_mix"), checkpoint_every_s=float(t["checkpoint_every_s"]),
                   snapshot_every_s=t.get("snapshot_every_s"), ema_decay=ema_decay, final_fit_fresh_task=fresh_task,
-                  shove_tolerance=None if t.get("shove_tolerance") is None else float(t["shove_tolerance"]), q_task_ties=ties)
+                  shove_tolerance=None if t.get("shove_tolerance") is None else float(t["shove_tolerance"]), q_task_ties=ties,
+                  dataset_capacity=capacity)
     if cfg["runtime"]["name"] == "ray":
         from tamp_ocp.runtime.ray_runtime import RayRuntime
 

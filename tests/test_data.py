@@ -30,3 +30,19 @@ def test_save_then_load_keeps_every_row(tmp_path):
     restored = Dataset("motion").load(tmp_path)
     assert restored.sizes() == {"optimal": 9}
     assert sorted(restored.sample(200)["label"].unique().tolist()) == [3, 4]
+
+
+def test_a_full_source_overwrites_its_oldest_rows_and_reloads_into_another_capacity_keeping_the_newest(tmp_path):
+    """13 rows into a capacity of 10 keep rows 3–12; saved and loaded into capacities 10, 20 and 5 they give rows
+    3–12, 3–12 and 8–12, and the next writes overwrite the oldest of those (not whatever the storage's slot order is)."""
+    d = Dataset("D_motion", capacity=10)
+    d.extend(TensorDict({"x": torch.arange(13.0)}, batch_size=[13]))
+    d.save(tmp_path)
+    values = lambda ds: sorted(ds.rows()["optimal"]["x"].tolist())  # noqa: E731
+    assert values(d) == list(range(3, 13))
+    for capacity, kept, after in [(10, range(3, 13), [*range(6, 13), 100, 101, 102]), (20, range(3, 13), [*range(3, 13), 100, 101, 102]),
+                                  (5, range(8, 13), [11, 12, 100, 101, 102])]:
+        loaded = Dataset("D_motion", capacity=capacity).load(tmp_path)
+        assert values(loaded) == list(kept)
+        loaded.extend(TensorDict({"x": torch.arange(100.0, 103.0)}, batch_size=[3]))
+        assert values(loaded) == after

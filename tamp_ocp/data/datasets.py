@@ -6,11 +6,14 @@ structured rollouts, ``negative``); :meth:`Dataset.sample` draws from the source
 (the authors' per-source sampling), renormalised over the sources that have rows.
 
 :meth:`Dataset.save` writes ``<dir>/<name>/<source>/`` with ``ReplayBuffer.dumps`` into a temporary folder and
-swaps it in, so a kill during a save leaves the previous copy readable; :meth:`Dataset.load` restores it.
+swaps it in, so a kill during a save leaves the previous copy readable; :meth:`Dataset.load` restores it, also
+into a Dataset of another ``capacity`` (rows per source; a full source overwrites its oldest rows): then it keeps the
+newest rows that fit.
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import shutil
 import tempfile
@@ -24,8 +27,25 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer
 logging.getLogger("torchrl").setLevel(logging.WARNING)
 
 
+CAPACITY = 200_000  # rows per source (train.dataset_capacity)
+
+
+def _saved_rows(path: Path) -> TensorDict:
+    """The rows of a buffer saved with ``ReplayBuffer.dumps`` at ``path``, oldest first, whatever its capacity."""
+    capacity = json.loads((path / "storage" / "meta.json").read_text())["shape"][0]
+    buffer = ReplayBuffer(storage=LazyTensorStorage(capacity))
+    buffer.loads(path)
+    rows = buffer[:len(buffer)]
+    if len(buffer) < capacity:
+        return rows
+    cursor = json.loads((path / "writer" / "metadata.json").read_text())["cursor"]  # the next slot to overwrite: the oldest
+    return torch.cat([rows[cursor:], rows[:cursor]], 0)
+
+
 class Dataset:
-    def __init__(self, name: str, capacity: int = 200_000, mix: dict[str, float] | None = None, seed: int = 0):
+    def __init__(self, name: str, capacity: int = CAPACITY, mix: dict[str, float] | None = None, seed: int = 0):
+        if int(capacity) < 1:
+            raise ValueError(f"dataset {name}: capacity={capacity}; give the rows to keep per source (≥ 1), e.g. {CAPACITY}")
         self.name, self.capacity = name, int(capacity)
         self.mix = dict(mix or {"optimal": 1.0})
         self.buffers: dict[str, ReplayBuffer] = {}
@@ -51,7 +71,7 @@ class Dataset:
         return {s: b[:len(b)] for s, b in self.buffers.items() if len(b)}
 
     @classmethod
-    def from_rows(cls, name: str, rows: dict[str, TensorDict], capacity: int = 200_000, mix: dict[str, float] | None = None,
+    def from_rows(cls, name: str, rows: dict[str, TensorDict], capacity: int = CAPACITY, mix: dict[str, float] | None = None,
                   seed: int = 0) -> "Dataset":
         """A Dataset holding ``rows`` (source → rows, as :meth:`rows` gives them), with its own sampling generator."""
         dataset = cls(name, capacity, mix, seed)
@@ -100,5 +120,10 @@ class Dataset:
         if not target.exists():
             raise FileNotFoundError(f"no saved dataset {self.name} under {directory}")
         for src in sorted(p for p in target.iterdir() if p.is_dir()):
-            self._buffer(src.name).loads(src)
+            saved = json.loads((src / "storage" / "meta.json").read_text())["shape"][0]
+            if saved == self.capacity:
+                self._buffer(src.name).loads(src)
+            else:  # saved with another capacity: its rows oldest first, so that a smaller buffer keeps the newest
+                self.buffers.pop(src.name, None)
+                self._buffer(src.name).extend(_saved_rows(src))
         return self

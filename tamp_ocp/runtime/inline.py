@@ -25,7 +25,7 @@ from pathlib import Path
 import torch
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-from tamp_ocp.data import Dataset
+from tamp_ocp.data import CAPACITY, Dataset
 from tamp_ocp.io import atomic_write_bytes
 from tamp_ocp.errors import CheckpointMismatch
 from tamp_ocp.policy import PolicySpec, motion_controls, net_from_weights, spec_differences
@@ -37,6 +37,12 @@ CHECKPOINT = "checkpoint.pt"
 TASK_MIX = {"optimal": 1.0, "rollout": 1.0}  # D_task's default sampling weights: planner and structured-rollout labels
 
 
+def make_datasets(task_mix: dict | None = None, seed: int = 0, capacity: int = CAPACITY) -> tuple[Dataset, Dataset, Dataset]:
+    """D_task (sampled by ``task_mix``, default :data:`TASK_MIX`), D_motion and D_neg, ``capacity`` rows per source."""
+    return (Dataset("D_task", capacity, task_mix or TASK_MIX, seed), Dataset("D_motion", capacity, seed=seed + 1),
+            Dataset("D_neg", capacity, {"negative": 1.0}, seed + 2))
+
+
 class InlineRuntime:
     def __init__(self, domain, expert, out_dir: str | Path, policy: str = "hierarchical", feedback: str = "none",
                  seed: int = 0, train_steps: int = 20, batch_size: int = 128, p_new: float = 0.5,
@@ -46,7 +52,8 @@ class InlineRuntime:
                  negative_weight: float = 1.0, recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice",
                  task_train_steps: int | None = None, keep_goals: bool = False, final_fit_s: float = 0.0,
                  relabel_detours: bool = False, lr: dict | None = None, planner_labels: bool = False, ema_decay: float | None = None,
-                 final_fit_fresh_task: bool = False, shove_tolerance: float | None = None, q_task_ties: str = "oldest"):
+                 final_fit_fresh_task: bool = False, shove_tolerance: float | None = None, q_task_ties: str = "oldest",
+                 dataset_capacity: int = CAPACITY):
         """``hidden``: {'task' | 'motion' | 'flat': hidden widths}; a network left out gets Appendix A's sizes.
         ``lr``: {'task' | 'motion' | 'flat': Adam learning rate}; a network left out gets Appendix A's 2e-4.
         ``task_train_steps``: gradient steps of the task trainer per iteration (None: ``train_steps``, as every trainer).
@@ -55,7 +62,8 @@ class InlineRuntime:
         ``ema_decay``: every trainer publishes a moving average of its weights (None: the last iterate; :class:`PolicyTrainer`).
         ``final_fit_fresh_task``: the task net starts again from its initial weights when the final fit begins.
         ``shove_tolerance``: structured rollouts push the state before a shove of more than this (m) to Q_task (None: off).
-        ``q_task_ties``: Q_task serves equal priorities 'oldest' or 'newest' first (:class:`PriorityQueue`)."""
+        ``q_task_ties``: Q_task serves equal priorities 'oldest' or 'newest' first (:class:`PriorityQueue`).
+        ``dataset_capacity``: rows each dataset keeps per source (the oldest are overwritten)."""
         hidden, lr = hidden or {}, lr or {}
         self.domain, self.out_dir = domain, Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
@@ -69,8 +77,7 @@ class InlineRuntime:
             raise ValueError(f"task_train_steps={task_train_steps}: give N ≥ 1 gradient steps per iteration, or None for train_steps")
         self.spec = PolicySpec(**domain.policy_spec())
         self.q_task, self.q_motion = PriorityQueue("Q_task", ties=q_task_ties), PriorityQueue("Q_motion")
-        self.d_task = Dataset("D_task", mix=task_mix or TASK_MIX, seed=seed)
-        self.d_motion, self.d_neg = Dataset("D_motion", seed=seed + 1), Dataset("D_neg", mix={"negative": 1.0}, seed=seed + 2)
+        self.d_task, self.d_motion, self.d_neg = make_datasets(task_mix, seed, dataset_capacity)
         self.sampler = ProblemSampler(domain, self.q_task, p_new=p_new, seed=seed)
         self.task_planner = TaskPlanner(domain, expert.planner, self.sampler, self.q_motion)
         if policy == "hierarchical":

@@ -28,7 +28,8 @@ import torch
 
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.io import atomic_write_bytes
-from tamp_ocp.runtime.inline import (CHECKPOINT, TASK_MIX, check_resumable, checked_final_fit, checked_fresh_task, fit_only,
+from tamp_ocp.data import CAPACITY
+from tamp_ocp.runtime.inline import (CHECKPOINT, check_resumable, checked_final_fit, checked_fresh_task, fit_only, make_datasets,
                                     write_snapshot)
 from tamp_ocp.runtime.metrics import MetricsLog
 from tamp_ocp.workers import LEARNING_RATE, PlannerLabeller, count_columns
@@ -57,11 +58,8 @@ class _QueueActor:
 
 
 class _DatasetActor:
-    def __init__(self, seed: int, task_mix: dict | None = None):
-        from tamp_ocp.data import Dataset
-
-        self.sets = {"D_task": Dataset("D_task", mix=task_mix or TASK_MIX, seed=seed), "D_motion": Dataset("D_motion", seed=seed + 1),
-                     "D_neg": Dataset("D_neg", mix={"negative": 1.0}, seed=seed + 2)}
+    def __init__(self, seed: int, task_mix: dict | None = None, capacity: int = CAPACITY):
+        self.sets = dict(zip(("D_task", "D_motion", "D_neg"), make_datasets(task_mix, seed, capacity)))
 
     def extend(self, name, rows, source="optimal"):
         self.sets[name].extend(rows, source)
@@ -307,7 +305,8 @@ class RayRuntime:
                  final_fit_s: float = 0.0, task_mix: dict | None = None, checkpoint_every_s: float = 60.0, plans_ahead: int = 2,
                  snapshot_every_s: float | None = None, relabel_detours: bool = False, lr: dict | None = None, planner_labels: bool = False,
                  ema_decay: float | None = None, final_fit_fresh_task: bool = False, trainer_niceness: int = 0,
-                 shove_tolerance: float | None = None, q_task_ties: str = "oldest"):
+                 shove_tolerance: float | None = None, q_task_ties: str = "oldest",
+                 dataset_capacity: int = CAPACITY):
         """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy.
         ``hidden``: {'task' | 'motion' | 'flat': hidden widths} (Appendix A's sizes for a network left out).
         ``lr``: {'task' | 'motion' | 'flat': Adam learning rate} (Appendix A's 2e-4 for a network left out).
@@ -325,7 +324,8 @@ class RayRuntime:
         actors: two fifths); a higher niceness hands most of it to the planners and rollouts that make the data,
         and the trainers take what is left (all of it in the final fit, when the others stop).
         ``shove_tolerance``: the rollout actors push the state before a shove of more than this (m) to Q_task (None: off).
-        ``q_task_ties``: Q_task serves equal priorities 'oldest' or 'newest' first (:class:`PriorityQueue`)."""
+        ``q_task_ties``: Q_task serves equal priorities 'oldest' or 'newest' first (:class:`PriorityQueue`).
+        ``dataset_capacity``: rows each dataset keeps per source (the oldest are overwritten)."""
         if plans_ahead < 1:
             raise ConfigError("runtime.plans_ahead", plans_ahead, "an integer ≥ 1", hint="the motion planners need a plan waiting")
         if not 0 <= trainer_niceness <= 19:
@@ -357,7 +357,7 @@ class RayRuntime:
         self.spec = spec
         Q = ray.remote(num_cpus=0)(_QueueActor)
         self.queues = {"Q_task": Q.remote("Q_task", 10_000, q_task_ties), "Q_motion": Q.remote("Q_motion", 10_000)}
-        self.datasets = ray.remote(num_cpus=0)(_DatasetActor).remote(seed, task_mix)
+        self.datasets = ray.remote(num_cpus=0)(_DatasetActor).remote(seed, task_mix, dataset_capacity)
         use_policy = feedback in ("motion", "full") and policy == "hierarchical"
         P = ray.remote(num_cpus=1)(_PlannerActor)
         self.task_planners = [P.remote("task", make_expert, p_new, self.queues, self.datasets, seed + i, False, deviation_weight,
