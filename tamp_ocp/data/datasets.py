@@ -30,9 +30,14 @@ logging.getLogger("torchrl").setLevel(logging.WARNING)
 CAPACITY = 200_000  # rows per source (train.dataset_capacity)
 
 
+def _saved_capacity(path: Path) -> int:
+    """The capacity of the buffer saved with ``ReplayBuffer.dumps`` at ``path`` (its storage's leading size)."""
+    return int(json.loads((path / "storage" / "meta.json").read_text())["shape"][0])
+
+
 def _saved_rows(path: Path) -> TensorDict:
     """The rows of a buffer saved with ``ReplayBuffer.dumps`` at ``path``, oldest first, whatever its capacity."""
-    capacity = json.loads((path / "storage" / "meta.json").read_text())["shape"][0]
+    capacity = _saved_capacity(path)
     buffer = ReplayBuffer(storage=LazyTensorStorage(capacity))
     buffer.loads(path)
     rows = buffer[:len(buffer)]
@@ -120,8 +125,7 @@ class Dataset:
         if not target.exists():
             raise FileNotFoundError(f"no saved dataset {self.name} under {directory}")
         for src in sorted(p for p in target.iterdir() if p.is_dir()):
-            saved = json.loads((src / "storage" / "meta.json").read_text())["shape"][0]
-            if saved == self.capacity:
+            if _saved_capacity(src) == self.capacity:
                 self._buffer(src.name).loads(src)
             else:  # saved with another capacity: its rows oldest first, so that a smaller buffer keeps the newest
                 self.buffers.pop(src.name, None)
