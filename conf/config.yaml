@@ -52,7 +52,7 @@ train:
   dataset_capacity: 200000  # rows per source that D_task, D_motion and D_neg keep (the oldest are overwritten; feedback=none,
                             # 2 objects, Ray: 200k D_motion rows at 54 min); a resume may change it (a smaller one keeps the newest)
   q_task_ties: oldest       # Q_task serves equal priorities oldest | newest first; structured rollouts push ~6x faster than the
-                            # planners pop (2 objects, Ray, 60 min: 3.9k pushes, 0.65k pops), so oldest first plans only the
+                            # planners pop (2 objects, Ray, 60 min: about 4.2k pushes, 0.65k pops), so oldest first plans only the
                             # first minutes' rollout states
   shove_tolerance: null     # structured rollouts: once the objects not held travel more than this (m, fingers open) inside one
                             # action, push the state 5 steps before to Q_task (the planner shows how to go around); not in

@@ -1,6 +1,6 @@
 """Q_task and Q_motion: priority queues that keep every item (a full queue refuses with QueueFull, it never
 drops silently). Higher priority first; equal priorities in arrival order, oldest first or (``ties="newest"``) newest
-first: a Q_task that structured rollouts fill faster than the planners empty it (2-object pick2d, Ray, 60 min: 3.9k
+first: a Q_task that structured rollouts fill faster than the planners empty it (2-object pick2d, Ray, 60 min: about 4.2k
 pushes, 0.65k pops) would otherwise hand the planners only the states of the first minutes' policies."""
 
 from __future__ import annotations
