@@ -35,9 +35,8 @@ def _saved_capacity(path: Path) -> int:
     return int(json.loads((path / "storage" / "meta.json").read_text())["shape"][0])
 
 
-def _saved_rows(path: Path) -> TensorDict:
-    """The rows of a buffer saved with ``ReplayBuffer.dumps`` at ``path``, oldest first, whatever its capacity."""
-    capacity = _saved_capacity(path)
+def _saved_rows(path: Path, capacity: int) -> TensorDict:
+    """The rows of a buffer saved with ``ReplayBuffer.dumps`` at ``path`` with ``capacity`` rows, oldest first."""
     buffer = ReplayBuffer(storage=LazyTensorStorage(capacity))
     buffer.loads(path)
     rows = buffer[:len(buffer)]
@@ -125,9 +124,10 @@ class Dataset:
         if not target.exists():
             raise FileNotFoundError(f"no saved dataset {self.name} under {directory}")
         for src in sorted(p for p in target.iterdir() if p.is_dir()):
-            if _saved_capacity(src) == self.capacity:
+            saved = _saved_capacity(src)
+            if saved == self.capacity:
                 self._buffer(src.name).loads(src)
             else:  # saved with another capacity: its rows oldest first, so that a smaller buffer keeps the newest
                 self.buffers.pop(src.name, None)
-                self._buffer(src.name).extend(_saved_rows(src))
+                self._buffer(src.name).extend(_saved_rows(src, saved))
         return self

@@ -296,10 +296,10 @@ class StructuredRollout:
         pushed = [(conf, shove) for index, conf, shove in self.policy.log["push"] if index < end]
         shoves, others = [c for c, shove in pushed if shove], [c for c, shove in pushed if not shove]
         self.shoves += len(shoves)
-        room = max(self.max_pushes - len(shoves), 0)  # shoves first: they are π_motion's own mistakes
+        shoves = shoves[:self.max_pushes]  # shoves first: they are π_motion's own mistakes
+        room = self.max_pushes - len(shoves)
         if len(others) > room:  # keep an even spread over the episode
             others = [others[int(i)] for i in np.linspace(0, len(others) - 1, room)] if room else []
-        shoves = shoves[:self.max_pushes]
         if self.random_feedback:  # the report's baseline: as many random visited states instead of the structured ones
             for i in self.rng.choice(end, size=min(len(shoves) + len(others), end), replace=False):
                 self._push(episode["configuration"][int(i)], goal)
