@@ -102,24 +102,38 @@ class TaskPolicyNet(_Scaled):
 
 class AffineSelection(nn.Module):
     """Stage 1 for state observations: the continuous parameters of the chosen action, an exact affine
-    selection of the observation (B, param_dim). No weights."""
+    selection of the observation (B, param_dim). No weights.
+
+    The terms of all actions sit in (n_actions, max_terms) tables, padded with zero coefficients that read the
+    observation's first entries, so one forward is a fixed handful of gathers whatever the batch (it runs at
+    every step of a policy rollout, at batch 1)."""
 
     def __init__(self, spec: PolicySpec):
         super().__init__()
         self.spec = spec
+        self.width = spec.param_dim
+        terms = [spec.selection.get(name, ()) for name in spec.actions]
+        self.index_heads = sorted({t.index_head for ts in terms for t in ts}, key=list(spec.heads).index)
+        padding = len(self.index_heads)  # a column of zeros: padded terms start at offset 0
+        n_terms = max((len(ts) for ts in terms), default=0) or 1
+        coef, offset, head = torch.zeros(len(terms), n_terms), torch.zeros(len(terms), n_terms, dtype=torch.long), torch.full((len(terms), n_terms), padding)
+        for a, ts in enumerate(terms):
+            for j, t in enumerate(ts):
+                if t.width != self.width:
+                    raise ValueError(f"selection term {t} of {spec.actions[a]!r}: width {t.width}, expected param_dim = {self.width}")
+                coef[a, j], offset[a, j], head[a, j] = t.coef, t.offset, self.index_heads.index(t.index_head)
+        self.register_buffer("coef", coef, persistent=False)
+        self.register_buffer("offset", offset, persistent=False)
+        self.register_buffer("head", head, persistent=False)
+        self.register_buffer("lane", torch.arange(self.width), persistent=False)
 
     def forward(self, observation: torch.Tensor, choices: dict[str, torch.Tensor]) -> torch.Tensor:
-        out = observation.new_zeros(observation.shape[:-1] + (self.spec.param_dim,))
-        action = choices["action"]
-        for a, name in enumerate(self.spec.actions):
-            mask = (action == a).unsqueeze(-1)
-            value = observation.new_zeros(out.shape)
-            for term in self.spec.selection.get(name, ()):
-                start = term.offset + term.width * choices[term.index_head]
-                idx = start.unsqueeze(-1) + torch.arange(term.width, device=observation.device)
-                value = value + term.coef * torch.gather(observation, -1, idx)
-            out = torch.where(mask, value, out)
-        return out
+        action = choices["action"].long()
+        chosen = torch.stack([choices[h].long() for h in self.index_heads] + [torch.zeros_like(action)], dim=-1)  # (B, n_index_heads + 1)
+        start = self.offset[action] + self.width * torch.gather(chosen, -1, self.head[action])  # (B, max_terms)
+        idx = (start.unsqueeze(-1) + self.lane).flatten(-2)  # (B, max_terms · param_dim)
+        values = torch.gather(observation, -1, idx).unflatten(-1, (-1, self.width))
+        return (self.coef[action].to(observation.dtype).unsqueeze(-1) * values).sum(-2)
 
 
 class MotionPolicyNet(_Scaled):

@@ -191,7 +191,7 @@ def policy_rollout(domain, sim, motion_policy, action: str, horizon: int) -> np.
     state = domain.read_state(sim)
     qs = [state.robot.copy()]
     lim = domain.control_limits()
-    with torch.no_grad():
+    with torch.inference_mode():
         for _ in range(horizon * domain.steps_per_knot):
             obs = torch.as_tensor(domain.observe_state(state)).unsqueeze(0)
             u = motion_policy(obs, labels)[0].numpy().astype(float)

@@ -104,11 +104,12 @@ class Pick2DSim:
         self.physics = mjcf.Physics.from_mjcf_model(self.mjcf_model)
         self.n_substeps = int(round(control_dt / self.physics.model.opt.timestep))
         m = self.physics.model
-        self._robot_qpos = [m.name2id(f"robot_{a}", "joint") for a in ("x", "y", "yaw")]
-        self._finger_qpos = [m.name2id(f"finger_{s}", "joint") for s in ("left", "right")]
-        self._obj_qpos = [[m.name2id(f"obj{i}_{a}", "joint") for a in ("x", "y")] for i in range(n_objects)]
-        self._qadr = lambda j: int(m.jnt_qposadr[j])
-        self._vadr = lambda j: int(m.jnt_dofadr[j])
+        # qpos / qvel addresses, as index arrays: state() runs at every control step
+        robot_joints = [m.name2id(f"robot_{a}", "joint") for a in ("x", "y", "yaw")]
+        self._robot_qpos = m.jnt_qposadr[robot_joints].copy()  # (3,)
+        self._robot_qvel = m.jnt_dofadr[robot_joints].copy()  # (3,)
+        self._finger_qpos = m.jnt_qposadr[[m.name2id(f"finger_{s}", "joint") for s in ("left", "right")]].copy()  # (2,)
+        self._obj_qpos = m.jnt_qposadr[[[m.name2id(f"obj{i}_{a}", "joint") for a in ("x", "y")] for i in range(n_objects)]].reshape(n_objects, 2).copy()
         self._robot_body = m.name2id("robot", "body")
         self.lidar_angles = np.linspace(0, 2 * np.pi, lidar_rays, endpoint=False)
         self.lidar_range = lidar_range
@@ -121,13 +122,10 @@ class Pick2DSim:
         ph = self.physics
         ph.reset()
         d = ph.data
-        for j, v in zip(self._robot_qpos, robot_q[:3]):
-            d.qpos[self._qadr(j)] = v
+        d.qpos[self._robot_qpos] = robot_q[:3]
         opening = robot_q[3] if len(robot_q) > 3 else self.layout.robot.gripper_open
-        for j in self._finger_qpos:
-            d.qpos[self._qadr(j)] = opening
-        for (jx, jy), (x, y) in zip(self._obj_qpos, objects):
-            d.qpos[self._qadr(jx)], d.qpos[self._qadr(jy)] = x, y
+        d.qpos[self._finger_qpos] = opening
+        d.qpos[self._obj_qpos] = np.asarray(objects, float).reshape(self.n_objects, 2)
         d.ctrl[:] = 0
         d.ctrl[:2] = opening
         self.goal = np.asarray(goal, dtype=int).copy()
@@ -136,10 +134,9 @@ class Pick2DSim:
 
     def state(self, with_lidar: bool = False) -> Pick2DState:
         d = self.physics.data
-        robot = np.array([d.qpos[self._qadr(j)] for j in self._robot_qpos]
-                         + [np.mean([d.qpos[self._qadr(j)] for j in self._finger_qpos])])
-        vel = np.array([d.qvel[self._vadr(j)] for j in self._robot_qpos])
-        objects = np.array([[d.qpos[self._qadr(jx)], d.qpos[self._qadr(jy)]] for jx, jy in self._obj_qpos]).reshape(-1, 2)
+        robot = np.append(d.qpos[self._robot_qpos], np.mean(d.qpos[self._finger_qpos]))
+        vel = d.qvel[self._robot_qvel]  # fancy indexing: copies
+        objects = d.qpos[self._obj_qpos].reshape(-1, 2)
         return Pick2DState(robot, vel, objects, self.goal.copy(), self.layout.targets, self.layout,
                            self.lidar() if with_lidar else None)
 
@@ -165,15 +162,14 @@ class Pick2DSim:
         d = self.physics.data
         d.ctrl[0] = d.ctrl[1] = self.gripper_target(u[3])
         d.ctrl[2:5] = u[:3]
-        for _ in range(self.n_substeps):
-            self.physics.step()
+        self.physics.step(self.n_substeps)  # one call: the same steps as n calls, without n Python round trips
 
     # -- sensors --------------------------------------------------------------------------------------
     def lidar(self) -> np.ndarray:
         """(n_rays,) distances (m, capped at lidar_range) from the robot centre along rays evenly spaced around
         the body in its own frame (ray 0 along the heading); the robot's own geoms are skipped."""
         m, d = self.physics.model.ptr, self.physics.data.ptr
-        x, y, yaw = (d.qpos[self._qadr(j)] for j in self._robot_qpos)
+        x, y, yaw = d.qpos[self._robot_qpos]
         a = self.lidar_angles + yaw
         n = len(a)
         vec = np.stack([np.cos(a), np.sin(a), np.zeros(n)], axis=1).ravel()
