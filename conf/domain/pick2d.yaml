@@ -4,4 +4,5 @@ control_dt: 0.1     # s per control step = knot spacing of the OCPs
 binary_gripper: true  # policies execute the gripper command as its sign (±1), as the planner commands it
 predicate_inputs: false  # the task net also sees the predicates' geometric tests on the observation (0/1 inputs); not in
                          # the report (2 objects, Ray, 60 min, task_lr 1e-3, planner labels, ema 0.999, one run each:
-                         # 86.5 % with it, 89.5 % without; at 15/30/45 min 67.5/72.0/76.5 % against 59.0/78.5/84.0 %)
+                         # 86.5 % with it, 89.5 % without; at 15/30/45 min 67.5/72.0/76.5 % against 59.0/78.5/84.0 %;
+                         # adding the shove check and newest-first ties: 94.0 % with it and 94.0 % without)
