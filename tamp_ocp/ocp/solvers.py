@@ -47,6 +47,10 @@ class SqpOptions:
 
 
 _QP_CACHE: dict[tuple, ca.Function] = {}
+# collision rows are padded to a multiple of this, so the QP's shape (and so its qpOASES instance, which hot-starts
+# from its previous QP) changes less often from one iteration to the next: 2 objects, 10 problems, working-set
+# changes per QP 5.0 → 3.5 cold, 14.8 → 10.0 initialised from a motion policy
+COLLISION_ROW_BLOCK = 8
 
 
 @contextlib.contextmanager
@@ -85,18 +89,21 @@ def _qp(n: int, m: int, n_dense: int, solver: str, max_time_s: float = 2.0) -> c
 
 def _solve_qp(n: int, m: int, n_dense: int, solver: str, max_time_s: float = 2.0, **qp_args) -> dict:
     """Solve one QP; if the solver reports failure, forget its (now warm-started from garbage) instance and
-    retry with a fresh one, then with qrqp. Returns {'x': nan...} if all fail."""
-    for name, fresh in ((solver, False), (solver, True), ("qrqp", True)):
-        key = (n, m, n_dense, name, max_time_s)
+    retry once with a fresh one. Returns {'x': nan...} if both fail (the SQP then shrinks its trust region).
+
+    No qrqp fallback: on these QPs it failed 94 % of the time (2 objects, one problem, every QP) and one call
+    ran for minutes (its 1000 active-set iterations are not time-limited), stalling a whole Ray round."""
+    key = (n, m, n_dense, solver, max_time_s)
+    for fresh in (False, True):
         if fresh:
             _QP_CACHE.pop(key, None)
-        qp = _qp(n, m, n_dense, name, max_time_s)
+        qp = _qp(n, m, n_dense, solver, max_time_s)
         res = qp(**qp_args)
         if qp.stats().get("success", False):
             return res
         _QP_CACHE.pop(key, None)
         if _DEBUG:
-            print("qp failed:", name, qp.stats().get("return_status"))
+            print("qp failed:", solver, qp.stats().get("return_status"))
     return {"x": np.full(n, np.nan)}
 
 
@@ -173,7 +180,11 @@ def solve_sqp(problem: TrajectoryProblem, z0: np.ndarray, options: SqpOptions) -
             g, J = ev.nonlinear(z)
             d, G = ev.collisions(z)
             merit0 = f0 + mu * ev.violation_l1(z, g, d)
-            m_col = len(d)
+            m_real = len(d)
+            m_col = -(-m_real // COLLISION_ROW_BLOCK) * COLLISION_ROW_BLOCK  # padding rows: 0 ≥ −inf, their slacks fixed at 0
+            if m_col > m_real:
+                d = np.concatenate([d, np.full(m_col - m_real, np.inf)])
+                G = np.vstack([G, np.zeros((m_col - m_real, n))])
             # variables: dz (n), s_plus (m_nl), s_minus (m_nl), s_col (m_col); all slacks ≥ 0
             nv = n + 2 * m_nl + m_col
             lin = c.A_lin @ z + c.c_lin
@@ -188,6 +199,7 @@ def solve_sqp(problem: TrajectoryProblem, z0: np.ndarray, options: SqpOptions) -
             uba = np.concatenate([c.lin_ub - lin, c.nl_ub - g, np.full(m_col, np.inf)])
             lbx = np.concatenate([np.maximum(c.lbz - z, -radius), np.zeros(nv - n)])
             ubx = np.concatenate([np.minimum(c.ubz - z, radius), np.full(nv - n, np.inf)])
+            ubx[n + 2 * m_nl + m_real:] = 0.0
             gq = np.concatenate([grad, mu * np.ones(nv - n)])
             Hq = H + 1e-9 * np.eye(n)
             Hs = ca.diagcat(ca.DM(Hq), 1e-8 * ca.DM.eye(nv - n)) if nv > n else ca.DM(Hq)
