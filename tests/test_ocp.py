@@ -166,3 +166,33 @@ def test_terms_are_named_and_reweightable():
         prob.set_weight("nope", 1.0)
     with pytest.raises(ConfigError):
         solve(prob, solver="newton")
+
+
+def test_a_qp_qpoases_cannot_solve_returns_nan_after_two_tries_and_no_other_solver(monkeypatch):
+    """The fallback chain is bounded: a hot and a fresh qpOASES attempt, then NaN (the SQP shrinks its trust
+    region); no qrqp, whose iterations have no time limit."""
+    from tamp_ocp.ocp import solvers
+
+    made = []
+    original = solvers._qp
+    monkeypatch.setattr(solvers, "_qp", lambda *args, **kw: made.append(args[3]) or original(*args, **kw))
+    n = 2  # x0 + x1 ≥ 1 and x0 + x1 ≤ −1: infeasible
+    res = solvers._solve_qp(n, 2, n, "qpoases", h=ca.DM.eye(n), g=np.zeros(n), a=np.ones((2, n)),
+                            lba=np.array([1.0, -np.inf]), uba=np.array([np.inf, -1.0]), lbx=-np.ones(n), ubx=np.ones(n))
+    assert np.all(np.isnan(np.asarray(res["x"], float)))
+    assert made == ["qpoases", "qpoases"]
+
+
+def test_padded_collision_rows_leave_the_solution_unchanged(monkeypatch):
+    """Padding rows (0 ≥ −inf, slacks fixed at 0) change the QP's shape, not the trajectory the SQP finds (each
+    solve from an empty QP cache: qpOASES hot-starts from whatever QP of that shape came before)."""
+    from tamp_ocp.ocp import solvers
+
+    solutions = []
+    for block in (1, 8):
+        monkeypatch.setattr(solvers, "COLLISION_ROW_BLOCK", block)
+        monkeypatch.setattr(solvers, "_QP_CACHE", {})
+        solutions.append(reach_around_post(solver="sqp")[-1])
+    unpadded, padded = solutions
+    assert unpadded.status == padded.status == "converged"
+    assert np.allclose(unpadded.xs, padded.xs, atol=1e-6) and unpadded.iterations == padded.iterations
