@@ -96,6 +96,22 @@ def test_collision_linearisation_matches_finite_differences():
         assert np.allclose((mp - mm) / (2 * eps), G[:, j], atol=1e-4)
 
 
+def test_collision_memo_returns_what_a_fresh_linearisation_gives():
+    """The term keeps its last two linearisations: revisiting a trajectory after others gives the fresh result,
+    a moved trajectory is not served from the memo, and the shared arrays cannot be written through."""
+    prob = TrajectoryProblem(ROBOT, 3, 0.1)
+    scene = scene_with_post((0.5, 0.0))
+    term = constraints.Collision(scene, d_safe=0.05, activation=10.0)
+    Q1 = np.array([[-1.5, 0.1, 0.2, 0.55], [-1.4, 0.2, 0.3, 0.55], [-1.3, 0.3, 0.4, 0.55], [-1.2, 0.4, 0.5, 0.55]])
+    Qs = [Q1, Q1 + [0.3, 0.0, 0.0, 0.0], Q1 + [0.0, -0.2, 0.1, 0.0], Q1, Q1 + [0.3, 0.0, 0.0, 0.0], Q1 + [1e-9, 0.0, 0.0, 0.0]]
+    for Q in Qs:
+        m, G, labels = term.linearize(prob, Q)
+        m_fresh, G_fresh, labels_fresh = constraints.Collision(scene, d_safe=0.05, activation=10.0).linearize(prob, Q)
+        assert labels == labels_fresh and np.array_equal(m, m_fresh) and np.array_equal(G, G_fresh)
+    with pytest.raises(ValueError):
+        m[0] = 0.0
+    assert len(term._recent) == 2
+
 def reach_around_post(horizon=10, solver="sqp"):
     scene = scene_with_post((0.0, 0.0))
     q0 = np.array([-2.5, -0.2, 0.0, 0.55])

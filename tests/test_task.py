@@ -24,6 +24,29 @@ def test_fast_downward_plan_is_valid_and_reaches_the_goal():
     assert Atom("at", ("obj0", "targ2")) in states[-1] and Atom("handempty") in states[-1]
 
 
+def test_a_repeated_problem_is_answered_from_the_cache_without_fast_downward(monkeypatch):
+    import dataclasses
+
+    import unified_planning.shortcuts
+
+    planner = FastDownwardPlanner(timeout_s=20)
+    first = planner.plan(one_object_problem(goal=(2,)))
+    first.pop()  # the caller's list: the cache keeps its own
+    other = planner.plan(one_object_problem(goal=(5,)))
+    assert other[1].args == ("obj0", "targ5")
+
+    def no_fast_downward(*args, **kwargs):
+        raise AssertionError("Fast Downward was called for a cached problem")
+
+    monkeypatch.setattr(unified_planning.shortcuts, "OneshotPlanner", no_fast_downward)
+    renamed = dataclasses.replace(one_object_problem(goal=(2,)), name="another_name")
+    again = planner.plan(renamed)  # the name does not change the plan: the same entry
+    assert [a.name for a in again] == ["moveto_and_grasp", "transfer", "place_and_retreat"] and again[1].args == ("obj0", "targ2")
+    assert (planner.calls, planner.cache_hits) == (3, 1)
+    with pytest.raises(AssertionError, match="cached problem"):  # without a cache the same problem goes to Fast Downward
+        FastDownwardPlanner(timeout_s=20, cache_size=0).plan(renamed)
+
+
 def test_validator_rejects_a_plan_with_a_missing_precondition():
     problem = one_object_problem()
     with pytest.raises(InvalidPlan) as err:

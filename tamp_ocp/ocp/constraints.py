@@ -44,7 +44,7 @@ class JointBounds:
 
     def residual(self, problem):
         ks, ds = problem.knots(self.knots), self._dofs(problem)
-        r = ca.vertcat(*[problem.Q[k, d] for k in ks for d in ds])
+        r = ca.vec(problem.Q[ks, ds].T)  # knot-major: all dofs of the first knot, then the next
         lo = np.tile(np.broadcast_to(np.asarray(self.lower, float), (len(ds),)), len(ks))
         hi = np.tile(np.broadcast_to(np.asarray(self.upper, float), (len(ds),)), len(ks))
         return r, lo, hi
@@ -67,8 +67,7 @@ class VelocityLimits:
 
     def residual(self, problem):
         ks, ds = problem.knots(self.intervals, intervals=True), self._dofs(problem)
-        Q, dt = problem.Q, problem.dt
-        r = ca.vertcat(*[(Q[k + 1, d] - Q[k, d]) / dt for k in ks for d in ds])
+        r = ca.vec(problem.velocities[ks, ds].T)  # interval-major, as value()
         lim = np.tile(np.broadcast_to(np.asarray(self.limit, float), (problem.nq,))[ds], len(ks))
         return r, -lim, lim
 
@@ -79,7 +78,7 @@ class VelocityLimits:
 
 
 def _world_point(problem, q, frame: str, offset: np.ndarray):
-    R, p = problem.kinematics.frame_placement(q, frame)
+    p, R = problem.kinematics.frame_function(frame)(q)
     return p + R @ ca.DM(offset)
 
 
@@ -132,7 +131,7 @@ class FrameOrientation:
         Rt = ca.DM(np.asarray(self.target, float))
         rows = []
         for k in problem.knots(self.knots):
-            R, _ = problem.kinematics.frame_placement(problem.Q[k, :].T, self.frame)
+            _, R = problem.kinematics.frame_function(self.frame)(problem.Q[k, :].T)
             E = Rt.T @ R - R.T @ Rt
             vee = 0.5 * ca.vertcat(E[2, 1], E[0, 2], E[1, 0])
             rows += [vee[a] for a in self.axes]
@@ -192,6 +191,12 @@ class Collision:
     activation: float = 0.5
     robot: RobotModel | None = None
     _data: object = field(default=None, init=False, repr=False)
+    _recent: dict = field(default_factory=dict, init=False, repr=False)
+
+    # The SQP linearises at its iterate and then evaluates its trial point; whether the step is accepted or
+    # not, the next iterate is one of the two. Keeping the last two results halves the coal and Jacobian work
+    # (and the solve's final checks, violations() and closest(), come for free).
+    _RECENT = 2
 
     def _configurations(self, problem, Q):
         Q = np.asarray(Q)
@@ -206,6 +211,18 @@ class Collision:
         return self.robot if self.robot is not None else problem.robot
 
     def linearize(self, problem, Q):
+        """(margins (m,), Jacobian (m, nz), pair labels) at Q; the arrays are read-only (shared by the memo)."""
+        Q = np.ascontiguousarray(Q, dtype=float)
+        key = (id(problem), Q.shape, Q.tobytes())
+        if key not in self._recent:
+            if len(self._recent) >= self._RECENT:
+                self._recent.pop(next(iter(self._recent)))
+            margins, G, labels = self._linearize(problem, Q)
+            margins.flags.writeable = G.flags.writeable = False
+            self._recent[key] = (margins, G, labels)
+        return self._recent[key]
+
+    def _linearize(self, problem, Q):
         robot = self._robot(problem)
         if self._data is None:
             self._data = robot.create_data()

@@ -22,13 +22,8 @@ class VelocityNorm:
     weights: np.ndarray | None = None
 
     def expression(self, problem) -> ca.SX:
-        W = ca.DM(_weights(self.weights, problem.nq))
-        Q, dt = problem.Q, problem.dt
-        total = ca.SX(0)
-        for k in range(problem.horizon):
-            v = (Q[k + 1, :].T - Q[k, :].T) / dt
-            total += dt * ca.sumsqr(W * v)
-        return total
+        W = ca.diag(ca.DM(_weights(self.weights, problem.nq)))
+        return problem.dt * ca.sumsqr(problem.velocities @ W)
 
     def value(self, problem, Q) -> float:
         V = np.diff(Q, axis=0) / problem.dt
@@ -55,13 +50,9 @@ class PolicyDeviation:
 
     def expression(self, problem) -> ca.SX:
         ref = np.asarray(self.reference, float).reshape(problem.n_knots, problem.nq)
-        W = ca.DM(_weights(self.weights, problem.nq))
-        Q, dt = problem.Q, problem.dt
-        total = ca.SX(0)
-        for k in range(problem.horizon):
-            dv = (Q[k + 1, :].T - Q[k, :].T - ca.DM(ref[k + 1] - ref[k])) / dt
-            total += dt * ca.sumsqr(W * dv)
-        return total
+        W = ca.diag(ca.DM(_weights(self.weights, problem.nq)))
+        dV = problem.velocities - ca.DM(np.diff(ref, axis=0) / problem.dt)
+        return problem.dt * ca.sumsqr(dV @ W)
 
     def value(self, problem, Q) -> float:
         ref = np.asarray(self.reference, float).reshape(problem.n_knots, problem.nq)
@@ -79,9 +70,10 @@ class StateRegularization:
     knots: list[int] | None = field(default=None)
 
     def expression(self, problem) -> ca.SX:
-        W = ca.DM(_weights(self.weights, problem.nq))
-        ref = ca.DM(np.asarray(self.reference, float))
-        return sum((ca.sumsqr(W * (problem.Q[k, :].T - ref)) for k in problem.knots(self.knots)), ca.SX(0))
+        W = ca.diag(ca.DM(_weights(self.weights, problem.nq)))
+        ks = problem.knots(self.knots)
+        E = problem.Q[ks, :] - ca.DM(np.tile(np.asarray(self.reference, float), (len(ks), 1)))
+        return ca.sumsqr(E @ W)
 
     def value(self, problem, Q) -> float:
         W = _weights(self.weights, problem.nq)

@@ -71,6 +71,9 @@ class TrajectoryProblem:
         self.nz = self.n_knots * self.nq
         self.z = ca.SX.sym("z", self.nz)
         self.Q = ca.reshape(self.z, self.nq, self.n_knots).T  # (n_knots, nq): row k is knot k
+        # (horizon, nq): row k is the velocity over interval k; terms build on whole matrices, since one CasADi
+        # operation per knot and joint from Python cost about as much as the rest of building a problem
+        self.velocities = (self.Q[1:, :] - self.Q[:-1, :]) / self.dt
         self.kinematics = symbolic_kinematics(robot)
         self.costs: dict[str, _Cost] = {}
         self.constraints: dict[str, ConstraintTerm] = {}

@@ -167,7 +167,10 @@ class InlineRuntime:
                "D_motion": len(self.d_motion), "D_neg": len(self.d_neg), "plans_done": s.plans_done, "plans_failed": s.plans_failed,
                "problems_abandoned": s.problems_abandoned,
                "refine_s_per_step": s.time_per_supervised_step, "Q_task": len(self.q_task),
-               **(self.rollouts.counts() if self.rollouts else dict.fromkeys(ROLLOUT_COUNTS, 0)), "fit_only": int(self.fit_only)}
+               **(self.rollouts.counts() if self.rollouts else dict.fromkeys(ROLLOUT_COUNTS, 0)), "fit_only": int(self.fit_only),
+               # the planner's calls (the task planner's, the labeller's, the replans': one planner) answered from its cache
+               "task_plan_cache_hits": getattr(self.task_planner.planner, "cache_hits", 0),
+               "task_plan_calls": getattr(self.task_planner.planner, "calls", 0)}
         row.update({f"loss_{k}": t.last_loss for k, t in self.trainers.items()})
         return row
 

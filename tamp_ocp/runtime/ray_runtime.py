@@ -172,7 +172,10 @@ class _PlannerActor:
         while time.perf_counter() < end:
             if not self.worker.step() and (self.kind == "task" or len(self.worker.q_motion) == 0):
                 time.sleep(0.05)  # enough plans wait for the motion planners, or none to refine yet
-        return asdict(self.worker.stats) if self.kind == "motion" else {"plans": self.worker.plans}
+        if self.kind == "motion":
+            return asdict(self.worker.stats)
+        planner = self.worker.planner
+        return {"plans": self.worker.plans, "plan_cache_hits": getattr(planner, "cache_hits", 0), "plan_calls": getattr(planner, "calls", 0)}
 
 
 class _RolloutActor:
@@ -336,6 +339,7 @@ class RayRuntime:
         self.final_fit_fresh_task, self.task_restarted = checked_fresh_task(final_fit_fresh_task, policy), False
         self.data_local = False  # the trainers sample copies of the datasets (in the final fit)
         self._worker_stats: tuple[list, list] = ([], [])  # the planners' and rollout workers' last reports
+        self._task_stats: list[dict] = []  # the task planners' last reports
         if not ray.is_initialized():
             # Ray starts its workers at niceness 15: on a machine that also runs anything else the actors, which
             # are the whole job here, would starve (a worker import took 180 s instead of 16 s beside 5 busy jobs)
@@ -418,6 +422,7 @@ class RayRuntime:
             self.elapsed_s = time.perf_counter() - start
             if not fitting:  # the workers' counts are cumulative: a training-only round shows their last ones
                 self._worker_stats = motion, rollouts
+                self._task_stats = results[:len(self.task_planners)]
             totals = summed_counts(*self._worker_stats)
             motion = totals["motion"]
             steps = motion.get("supervised_steps", 0)
@@ -427,6 +432,9 @@ class RayRuntime:
                      **{name: ray.get(self.datasets.size.remote(name)) for name in ("D_motion", "D_task", "D_neg")},
                      **{name: ray.get(q.size.remote()) for name, q in self.queues.items()},
                      **totals["rollouts"],
+                     # the task planners' calls answered from the plan cache (since this process started)
+                     "task_plan_cache_hits": sum(t["plan_cache_hits"] for t in self._task_stats),
+                     "task_plan_calls": sum(t["plan_calls"] for t in self._task_stats),
                      **{f"steps_{k}": v["steps"] for k, v in zip(self.trainers, results[-len(self.trainers):])}, "fit_only": int(fitting)}
             self.metrics_log.write(stats)
             if progress:

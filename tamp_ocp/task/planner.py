@@ -12,6 +12,7 @@ import contextlib
 import os
 import tempfile
 import time
+from collections import OrderedDict
 from dataclasses import dataclass
 
 from tamp_ocp.errors import ConfigError, PlanningFailed
@@ -38,16 +39,28 @@ def _working_directory(path: str):
 @dataclass
 class FastDownwardPlanner:
     """``search``: one of SEARCHES; ``timeout_s``: wall-clock limit of one call; ``shorten``: drop redundant
-    actions from the plan (:func:`~tamp_ocp.task.symbolic.eliminate_redundant_actions`)."""
+    actions from the plan (:func:`~tamp_ocp.task.symbolic.eliminate_redundant_actions`); ``cache_size``: plans
+    kept by their PDDL text (0: none).
+
+    Symbolic states repeat (pick2d's are a few facts per object over 8 targets), and Fast Downward gives the
+    same plan for the same input, so a repeated problem is answered from the cache; each call otherwise costs
+    about a second of CPU (reading the PDDL into unified-planning, then Fast Downward's Python translator),
+    which the learning loop's planners and rollouts share the machine's cores with. Failures are not cached (a
+    time-out may not repeat)."""
 
     search: str = "lama-first"
     timeout_s: float = 30.0
     shorten: bool = True
+    cache_size: int = 4096
 
     def __post_init__(self):
         if self.search not in SEARCHES:
             raise ConfigError("planner.search", self.search, SEARCHES)
+        if self.cache_size < 0:
+            raise ConfigError("planner.cache_size", self.cache_size, "a number of plans >= 0 (0: no cache)")
         self.last_time_s = 0.0
+        self.calls = self.cache_hits = 0
+        self._cache: OrderedDict[tuple[str, str], Plan] = OrderedDict()
 
     def plan(self, problem: Problem) -> Plan:
         """A validated plan, or :class:`~tamp_ocp.errors.PlanningFailed` with the planner's status."""
@@ -59,6 +72,13 @@ class FastDownwardPlanner:
         up.shortcuts.get_environment().credits_stream = None
         t0 = time.perf_counter()
         domain_text, problem_text = to_pddl(problem)
+        self.calls += 1
+        key = (domain_text, problem_text.split("\n", 1)[1])  # without the problem's name (its first line)
+        if key in self._cache:
+            self.cache_hits += 1
+            self._cache.move_to_end(key)
+            self.last_time_s = time.perf_counter() - t0
+            return list(self._cache[key])
         up_problem = PDDLReader().parse_problem_string(domain_text, problem_text)
         params = {} if SEARCHES[self.search] is None else {"fast_downward_search_config": SEARCHES[self.search]}
         # Fast Downward's translator writes output.sas into the working directory: give every call its own,
@@ -75,7 +95,12 @@ class FastDownwardPlanner:
                                  hint=hint)
         plan = [GroundAction(a.action.name, tuple(str(p) for p in a.actual_parameters)) for a in result.plan.actions]
         validate(problem, plan)
-        return eliminate_redundant_actions(problem, plan) if self.shorten else plan
+        plan = eliminate_redundant_actions(problem, plan) if self.shorten else plan
+        if self.cache_size:
+            self._cache[key] = list(plan)
+            if len(self._cache) > self.cache_size:
+                self._cache.popitem(last=False)
+        return plan
 
 
 PLANNERS = {"fast_downward": FastDownwardPlanner}
