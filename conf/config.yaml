@@ -23,7 +23,8 @@ train:
   task_steps_per_iteration: null   # inline: the task trainer's own count (null: steps_per_iteration); under Ray every
                                    # trainer trains for the whole round (2 objects, 60 min: 46.0 % with 120, 65.0 % with null)
   batch_size: 128
-  p_new: 0.5                # probability of a new problem rather than one from Q_task
+  p_new: 0.5                # probability of a new problem rather than one from Q_task (2 objects, Ray, 60 min, the
+                            # README's 94.0 % configuration: 87.5 % with 0.25, one run)
   deviation_weight: 0.1     # weight of ||tau - tau_hat||_A^2 when feedback uses the motion policy
   checkpoint_every_s: 60
   temperature: 1.0          # lambda: task-policy sampling temperature in structured rollouts

@@ -432,7 +432,7 @@ class RayRuntime:
                      **{name: ray.get(self.datasets.size.remote(name)) for name in ("D_motion", "D_task", "D_neg")},
                      **{name: ray.get(q.size.remote()) for name, q in self.queues.items()},
                      **totals["rollouts"],
-                     # the task planners' calls answered from the plan cache (since this process started)
+                     # the task planners' calls answered from the plan cache (since the run or its last resume started)
                      "task_plan_cache_hits": sum(t["plan_cache_hits"] for t in self._task_stats),
                      "task_plan_calls": sum(t["plan_calls"] for t in self._task_stats),
                      **{f"steps_{k}": v["steps"] for k, v in zip(self.trainers, results[-len(self.trainers):])}, "fit_only": int(fitting)}
