@@ -16,13 +16,14 @@ policy of each ``--checkpoints`` file (rollout + deviation cost) vs cold, side b
 ``feedback=full policy=flat``), then the policy alone on ``--problems`` held-out problems (seeds from
 ``eval.seed_offset``), once per ``--objects`` count; the run directories stay under ``--run-dir``.
 
-``refit``: a run's task net refitted offline: for each ``--lrs`` rate, a fresh task net (``--hidden`` widths, else
-the run's) trained for ``--steps`` on the run's saved D_task and D_neg (its ``task_mix``, ``negative_weight`` and
-batch size), then the policy alone, with the run's own motion net, on ``--problems`` of the run's held-out
-problems: what the task net's training makes of the data the run gathered, without gathering it again.
-``--save DIR`` also writes each refitted policy as ``DIR/refit_lr<lr>.pt``, a checkpoint ``mode=eval`` reads.
-``--set KEY=VALUE`` changes dotted keys of the run's config for the refit, where they change only what the task
-net reads (e.g. ``domain.predicate_inputs=true``: the same data, the predicates' tests as inputs).
+``refit``: a run's task net (``--net task``) or motion net (``--net motion``) refitted offline: for each ``--lrs``
+rate, a fresh net (``--hidden`` widths, else the run's) trained for ``--steps`` on the run's saved D_task and D_neg
+(its ``task_mix``, ``negative_weight`` and batch size), or D_motion, then the policy alone, with the run's own other
+net, on ``--problems`` of the run's held-out problems: what the net's training makes of the data the run gathered,
+without gathering it again. ``--save DIR`` also writes each refitted policy as ``DIR/refit_<net>_lr<lr>.pt``, a
+checkpoint ``mode=eval`` reads. ``--set KEY=VALUE`` changes dotted keys of the run's config for the refit, where
+they change only what the refitted net reads (e.g. ``domain.predicate_inputs=true`` for the task net, the same data
+with the predicates' tests as inputs; ``domain.motion_fine_inputs={lidar:1.0}`` for stage 2).
 ``--ema DECAY`` also keeps a moving average of the weights during each fit and evaluates it beside the last
 iterate, on the same problems (``eval_averaged``; the saved policy is then the average).
 
@@ -225,12 +226,13 @@ def bench_learn(args) -> dict:
     return {"benchmark": "learn", "domain": args.domain, "minutes": args.minutes, "runs": runs}
 
 
-REFIT_TASK_INPUTS = ("obs_fine_scale", "obs_tests")  # PolicySpec fields only the task net reads
+REFIT_INPUTS = {"task": ("obs_fine_scale", "obs_tests"),  # PolicySpec fields only that net reads
+                "motion": ("motion_obs_fine_scale",)}
 
 
 def bench_refit(args) -> dict:
-    """Fresh task nets trained offline on a run's saved D_task / D_neg at each ``--lrs`` rate, each evaluated with
-    the run's motion net on the run's held-out problems (one JSON)."""
+    """Fresh nets of kind ``--net`` trained offline on a run's saved datasets at each ``--lrs`` rate, each evaluated
+    with the run's other net on the run's held-out problems (one JSON)."""
     from pathlib import Path
 
     import torch
@@ -243,7 +245,7 @@ def bench_refit(args) -> dict:
     from tamp_ocp.runtime.inline import make_datasets, write_policy_file
     from tamp_ocp.workers import PolicyTrainer, published_weights
 
-    run = Path(args.run or "")
+    run, kind = Path(args.run or ""), args.net
     if not (run / CHECKPOINT).is_file() or not (run / ".hydra" / "config.yaml").is_file():
         raise SystemExit(f"error: --run {str(run)!r} is not a run directory (it needs {CHECKPOINT} and .hydra/config.yaml, as run.py "
                          "mode=train writes them)")
@@ -251,47 +253,63 @@ def bench_refit(args) -> dict:
     cfg = OmegaConf.to_container(cfg, resolve=True)
     state = torch.load(run / CHECKPOINT, weights_only=False)
     if state["policy"] != "hierarchical":
-        raise SystemExit(f"error: {run} trained a {state['policy']} policy; refit needs a hierarchical one (a task net)")
+        raise SystemExit(f"error: {run} trained a {state['policy']} policy; refit needs a hierarchical one (a task and a motion net)")
     torch.set_num_threads(1)
     domain = build_domain(cfg)
-    # the task net's inputs may change (e.g. --set domain.predicate_inputs=true); what the motion net reads may not
+    # the refitted net's inputs may change (e.g. --set domain.predicate_inputs=true); what the kept net reads may not
     spec_dict = state["spec"] if not args.set else domain.policy_spec()
     spec = PolicySpec(**spec_dict)
-    other = [f for f in spec_differences(state["spec"], spec_dict) if f not in REFIT_TASK_INPUTS]
+    other = [f for f in spec_differences(state["spec"], spec_dict) if f not in REFIT_INPUTS[kind]]
     if other:
-        raise SystemExit(f"error: --set {' '.join(args.set)} changes the policy spec's {other}; refit keeps the run's motion net, so it may "
-                         f"only change the task net's inputs {REFIT_TASK_INPUTS}")
+        raise SystemExit(f"error: --set {' '.join(args.set)} changes the policy spec's {other}; refit --net {kind} keeps the run's other net, so "
+                         f"it may only change the {kind} net's inputs {REFIT_INPUTS[kind]}")
     train = cfg["train"]
-    d_task, _, d_neg = make_datasets(train.get("task_mix"), capacity=int(train.get("dataset_capacity", CAPACITY)))
-    d_task, d_neg = d_task.load(run / "datasets"), d_neg.load(run / "datasets")
-    motion = net_from_weights(spec, "motion", published_weights(state["trainers"]["motion"]))
-    hidden = tuple(args.hidden) if args.hidden else tuple(int(w) for w in cfg["policy"]["task_hidden"])
+    d_task, d_motion, d_neg = make_datasets(train.get("task_mix"), capacity=int(train.get("dataset_capacity", CAPACITY)))
+    kept_kind = "motion" if kind == "task" else "task"
+    kept = net_from_weights(spec, kept_kind, published_weights(state["trainers"][kept_kind]))
+    if kind == "task":
+        d_task, d_neg = d_task.load(run / "datasets"), d_neg.load(run / "datasets")
+        datasets = {"D_task": d_task.sizes(), "D_neg": d_neg.sizes()}
+    else:
+        d_motion = d_motion.load(run / "datasets")
+        datasets = {"D_motion": d_motion.sizes()}
+        separate = any(k.startswith("nets.1") for k in published_weights(state["trainers"]["motion"]))  # as the run's motion net
+    hidden = tuple(args.hidden) if args.hidden else tuple(int(w) for w in cfg["policy"][f"{kind}_hidden"])
     fits = []
     with Progress() as progress:
         for lr in args.lrs:
-            trainer = PolicyTrainer("task", spec, d_task, d_neg, lr=lr, batch_size=int(train["batch_size"]), hidden=hidden, seed=args.seed,
-                                    negative_weight=float(train.get("negative_weight", 1.0)), negative_blame=str(train.get("negative_blame", "choice")),
-                                    ema_decay=args.ema)
-            bar = progress.add_task(f"lr {lr:g}: {args.steps} steps", total=args.steps)
+            if kind == "task":
+                trainer = PolicyTrainer("task", spec, d_task, d_neg, lr=lr, batch_size=int(train["batch_size"]), hidden=hidden, seed=args.seed,
+                                        negative_weight=float(train.get("negative_weight", 1.0)),
+                                        negative_blame=str(train.get("negative_blame", "choice")), ema_decay=args.ema)
+            else:
+                trainer = PolicyTrainer("motion", spec, d_motion, lr=lr, batch_size=int(train["batch_size"]), hidden=hidden, seed=args.seed,
+                                        separate=separate, ema_decay=args.ema)
+            bar = progress.add_task(f"{kind} lr {lr:g}: {args.steps} steps", total=args.steps)
             t0 = time.perf_counter()
             while trainer.steps < args.steps:
                 trainer.step(min(1000, args.steps - trainer.steps))
                 progress.update(bar, completed=trainer.steps)
             train_s = time.perf_counter() - t0
-            evaluate = lambda net: evaluate_held_out(domain, hierarchical_policy(spec, net, motion), int(cfg["eval"]["seed_offset"]),  # noqa: E731
-                                                     args.problems, max_steps=int(cfg["eval"]["max_steps"]))
+
+            def evaluate(net):
+                task_net, motion_net = (net, kept) if kind == "task" else (kept, net)
+                return evaluate_held_out(domain, hierarchical_policy(spec, task_net, motion_net), int(cfg["eval"]["seed_offset"]), args.problems,
+                                         max_steps=int(cfg["eval"]["max_steps"]))
+
             result = evaluate(trainer.net)
-            fit = {"lr": lr, "hidden": list(hidden), "steps": args.steps, "final_loss": trainer.last_loss, "train_s": train_s, "eval": result}
+            fit = {"net": kind, "lr": lr, "hidden": list(hidden), "steps": args.steps, "final_loss": trainer.last_loss, "train_s": train_s,
+                   "eval": result}
             if args.ema is not None:
                 fit["ema_decay"], fit["eval_averaged"] = args.ema, evaluate(trainer.policy_net)
-                progress.console.print(f"lr {lr:g}, moving average ({args.ema:g}): success {fit['eval_averaged']['success_rate']:.1%}")
+                progress.console.print(f"{kind} lr {lr:g}, moving average ({args.ema:g}): success {fit['eval_averaged']['success_rate']:.1%}")
             if args.save:
-                fit["policy_file"] = str(write_policy_file(Path(args.save) / f"refit_lr{lr:g}.pt", "hierarchical", spec_dict,
-                                                           {"task": trainer.weights(), "motion": motion.state_dict()},
-                                                           refit={"run": str(run), "lr": lr, "steps": args.steps}))
+                weights = {kind: trainer.weights(), kept_kind: kept.state_dict()}
+                fit["policy_file"] = str(write_policy_file(Path(args.save) / f"refit_{kind}_lr{lr:g}.pt", "hierarchical", spec_dict, weights,
+                                                           refit={"run": str(run), "net": kind, "lr": lr, "steps": args.steps}))
             fits.append(fit)
-            progress.console.print(f"lr {lr:g}, task net {hidden}: success {result['success_rate']:.1%} on {args.problems} held-out problems")
-    return {"benchmark": "refit", "run": str(run), "dataset_rows": {"D_task": d_task.sizes(), "D_neg": d_neg.sizes()}, "fits": fits}
+            progress.console.print(f"{kind} lr {lr:g}, {kind} net {hidden}: success {result['success_rate']:.1%} on {args.problems} held-out problems")
+    return {"benchmark": "refit", "run": str(run), "net": kind, "dataset_rows": datasets, "fits": fits}
 
 
 def bench_policy(args) -> dict:
@@ -334,15 +352,16 @@ def main(argv=None):
     parser.add_argument("--minutes", type=float, default=60.0, help="learn: wall-clock training budget per run")
     parser.add_argument("--iterations", type=int, default=None, help="learn: or stop after this many iterations")
     parser.add_argument("--set", nargs="*", default=[], help="learn: Hydra overrides, e.g. feedback=full policy=hierarchical; "
-                        "refit: dotted keys of the run's config that change the task net's inputs, e.g. domain.predicate_inputs=true")
+                        "refit: dotted keys of the run's config that change the refitted net's inputs, e.g. domain.predicate_inputs=true (task) or domain.motion_fine_inputs.lidar=1.0 (motion)")
     parser.add_argument("--run-dir", default="out/bench_learn", help="learn: where the run directories go")
     parser.add_argument("--run", default=None, help="refit: a run directory (run.py mode=train) whose datasets to refit on")
+    parser.add_argument("--net", default="task", choices=["task", "motion"], help="refit: which net to refit (the other is the run's)")
     parser.add_argument("--steps", type=int, default=60000, help="refit: gradient steps per fit")
     parser.add_argument("--lrs", type=float, nargs="+", default=[2e-4, 1e-3], help="refit: learning rates, one fit each")
     parser.add_argument("--hidden", type=int, nargs="*", default=None, help="refit: task-net widths (default: the run's)")
     parser.add_argument("--seed", type=int, default=0, help="refit: initialisation seed")
     parser.add_argument("--ema", type=float, default=None, help="refit: also keep a moving average of the weights with this decay, evaluated beside the last iterate")
-    parser.add_argument("--save", default=None, help="refit: also write each refitted policy to DIR/refit_lr<lr>.pt (mode=eval reads it)")
+    parser.add_argument("--save", default=None, help="refit: also write each refitted policy to DIR/refit_<net>_lr<lr>.pt (mode=eval reads it)")
     parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)
     t0 = time.perf_counter()

@@ -26,9 +26,9 @@ def test_bench_learn_evaluates_the_trained_checkpoint_on_the_held_out_seeds(tmp_
     assert independent["success_rate"] == 0 and independent["failed_seeds"] == [1000000, 1000001]
 
 
-def test_bench_refit_trains_a_fresh_task_net_on_the_runs_datasets(tmp_path):
+def test_bench_refit_trains_a_fresh_net_on_the_runs_datasets(tmp_path):
     """bench refit on a tiny run.py run: its evaluation is the one ``run.py mode=eval`` gives on the policy file it
-    saves, which holds a new task net beside the run's own motion net; the rows it trained on are the run's."""
+    saves, which holds a new task (or motion) net beside the run's own other net; the rows it trained on are the run's."""
     import torch
 
     from tamp_ocp.data import Dataset
@@ -56,9 +56,32 @@ def test_bench_refit_trains_a_fresh_task_net_on_the_runs_datasets(tmp_path):
     # --set gave the refitted task net the predicates' tests as inputs (the run's own had none): 14 per object, 2 more
     assert len(saved["spec"]["obs_tests"]) == 16 and not trained["spec"]["obs_tests"]
     assert saved["trainers"]["task"]["net"]["body.0.weight"].shape[1] == trained["trainers"]["task"]["net"]["body.0.weight"].shape[1] + 16
+    # --net motion: a new motion net that also sees the LIDAR at 1 m, beside the run's own task net
+    subprocess.run([sys.executable, "-m", "tamp_ocp.bench", "refit", "--run", str(run_dir), "--net", "motion", "--steps", "30", "--lrs", "1e-3",
+                    "--problems", "2", "--save", str(tmp_path / "refit"), "--out", str(out), "--set", "domain.motion_fine_inputs.lidar=1.0"],
+                   cwd=ROOT, check=True, timeout=300, capture_output=True)
+    result = json.loads(out.read_text())
+    fit = result["fits"][0]
+    assert result["net"] == fit["net"] == "motion" and fit["policy_file"].endswith("refit_motion_lr0.001.pt")
+    assert result["dataset_rows"]["D_motion"] == Dataset("D_motion").load(run_dir / "datasets").sizes()
+    saved = torch.load(fit["policy_file"], weights_only=False)
+    for name, w in trained["trainers"]["task"]["net"].items():
+        assert torch.equal(saved["trainers"]["task"]["net"][name], w), name
+    lidar = [s for s in saved["spec"]["motion_obs_fine_scale"] if s > 0]
+    assert lidar == [1.0] * 39 and trained["spec"].get("motion_obs_fine_scale") is None
+    assert saved["trainers"]["motion"]["net"]["nets.0.0.weight"].shape[1] == trained["trainers"]["motion"]["net"]["nets.0.0.weight"].shape[1] + 39
+    subprocess.run([sys.executable, "run.py", "mode=eval", f"checkpoint={fit['policy_file']}", "eval.problems=2", *small,
+                    f"hydra.run.dir={tmp_path / 'eval_motion'}"], cwd=ROOT, check=True, timeout=300, capture_output=True)
+    independent = json.loads((tmp_path / "eval_motion" / "eval.json").read_text())
+    for key in ("success_rate", "mean_object_target_distance", "mean_steps", "failed_seeds"):
+        assert fit["eval"][key] == independent[key], key
     r = subprocess.run([sys.executable, "-m", "tamp_ocp.bench", "refit", "--run", str(run_dir), "--set", "domain.n_objects=2"], cwd=ROOT,
                        capture_output=True, text=True, timeout=120)
     assert r.returncode != 0 and "changes the policy spec's" in r.stderr and "obs_dim" in r.stderr
+    # the task net may not be refitted on inputs only the motion net reads (and the other way round)
+    r = subprocess.run([sys.executable, "-m", "tamp_ocp.bench", "refit", "--run", str(run_dir), "--set", "domain.motion_fine_inputs.lidar=1.0"],
+                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0 and "motion_obs_fine_scale" in r.stderr
     r = subprocess.run([sys.executable, "-m", "tamp_ocp.bench", "refit", "--run", str(tmp_path)], cwd=ROOT, capture_output=True, text=True,
                        timeout=120)
     assert r.returncode != 0 and "is not a run directory" in r.stderr

@@ -320,6 +320,30 @@ def test_task_net_sees_fine_scaled_displacements():
         dataclasses.replace(SPEC, obs_fine_scale=(0.5, 0.5))
 
 
+def test_stage_2_sees_the_slices_named_by_motion_fine_inputs_at_their_fine_scale():
+    """domain.motion_fine_inputs={lidar: 1.0} appends tanh(lidar / 1 m) to stage 2's input (the same first layer as a
+    hand-built input), and to no other network's; a slice the observation lacks is a ConfigError naming the slices."""
+    from tamp_ocp.errors import ConfigError
+
+    spec = PolicySpec(**make_domain("pick2d", n_objects=2, motion_fine_inputs={"lidar": 1.0}).policy_spec())
+    lidar = list(range(*observation_slices(2)["lidar"].indices(spec.obs_dim)))
+    assert spec.motion_fine_indices() == lidar and SPEC.motion_fine_indices() == []
+    obs = batch(3) * 3
+    choices = {"action": torch.tensor([0, 1, 2]), "object": torch.tensor([1, 0, 1]), "target": torch.tensor([3, 5, 7])}
+    params = AffineSelection(spec)(obs, choices)
+    net = MotionPolicyNet(spec, (16,))
+    onehot = torch.nn.functional.one_hot(choices["action"], 3).float()
+    x = torch.cat([obs / torch.tensor(spec.obs_scale), onehot, params / spec.param_scale, torch.tanh(params / spec.param_fine_scale),
+                   torch.tanh(obs[:, lidar] / 1.0)], -1)
+    assert torch.allclose(net(obs, choices["action"], params), net.to_world(obs, net.nets[0](x)), atol=1e-6)
+    assert net.nets[0][0].in_features == MotionPolicyNet(SPEC, (16,)).nets[0][0].in_features + 39
+    assert TaskPolicyNet(spec).body[0].in_features == TaskPolicyNet(SPEC).body[0].in_features
+    with pytest.raises(ConfigError, match="motion_fine_inputs.*grip_to_obj"):
+        make_domain("pick2d", n_objects=2, motion_fine_inputs={"lidars": 1.0})
+    with pytest.raises(ConfigError, match="motion_fine_inputs"):
+        make_domain("pick2d", n_objects=2, motion_fine_inputs={"lidar": None})
+
+
 def test_trainer_blames_the_culprit_heads_when_asked():
     """negative_blame='culprit' uses the D_neg row's <head>_culprit columns; 'choice' ignores them."""
     from tamp_ocp.data import Dataset

@@ -138,13 +138,18 @@ class AffineSelection(nn.Module):
 
 class MotionPolicyNet(_Scaled):
     """Stage 2: (observation, one-hot action, stage-1 parameters) → controls (B, control_dim), either one network
-    conditioned on the action or one network per action (``separate=True``)."""
+    conditioned on the action or one network per action (``separate=True``). It sees observation / obs_scale, the
+    action, params / param_scale, then tanh(params / param_fine_scale) and tanh(entry / fine scale) of the spec's
+    ``motion_obs_fine_scale`` entries where the spec sets them."""
 
     def __init__(self, spec: PolicySpec, hidden: tuple[int, ...] = (64, 64), separate: bool = False):
         super().__init__(spec)
         self.separate = separate
         n_act = spec.heads["action"]
-        inp = spec.obs_dim + n_act + spec.param_dim * (2 if spec.param_fine_scale else 1)
+        fine = spec.motion_fine_indices()
+        self.register_buffer("fine_index", torch.as_tensor(fine, dtype=torch.long), persistent=False)
+        self.register_buffer("fine_scale", torch.as_tensor([spec.motion_obs_fine_scale[i] for i in fine], dtype=torch.float32), persistent=False)
+        inp = spec.obs_dim + n_act + spec.param_dim * (2 if spec.param_fine_scale else 1) + len(fine)
         self.nets = nn.ModuleList([mlp(inp, spec.control_dim, hidden) for _ in range(n_act if separate else 1)])
 
     def forward(self, observation: torch.Tensor, action: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
@@ -152,6 +157,8 @@ class MotionPolicyNet(_Scaled):
         parts = [observation / self.obs_scale, onehot, params / self.spec.param_scale]
         if self.spec.param_fine_scale:
             parts.append(torch.tanh(params / self.spec.param_fine_scale))
+        if len(self.fine_index):
+            parts.append(torch.tanh(observation[..., self.fine_index] / self.fine_scale))
         x = torch.cat(parts, dim=-1)
         if not self.separate:
             return self.to_world(observation, self.nets[0](x))

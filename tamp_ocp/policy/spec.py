@@ -12,7 +12,8 @@ dividing the pick2d velocities by their limits (8 m/s) in the loss made the poli
 With ``param_fine_scale`` set, stage 2 also sees tanh(params / param_fine_scale): the last few decimetres of a
 transfer, where placing within an object's radius is decided, are then of order one too. ``obs_fine_scale`` does
 the same for observation entries (0: none) in the task policy, which decides transfer → place in those decimetres
-(stage 2 did not gain from them on pick2d, offline).
+(stage 2 did not gain from them on pick2d, offline). ``motion_obs_fine_scale`` does it for stage 2: e.g. the
+LIDAR within a metre or two, where steering around an object the robot must not push is decided.
 
 Frames: with ``heading_index`` set, the observation carries the robot's heading (cos, sin) there, and the
 networks predict the planar velocity (controls 0 and 1) in the robot frame; they return it rotated into the
@@ -71,6 +72,7 @@ class PolicySpec:
     heading_index: int | None = None  # observation index of cos(yaw), sin(yaw) following
     param_fine_scale: float | None = None  # also give stage 2 tanh(params / this): resolution near zero (m)
     obs_fine_scale: tuple[float, ...] | None = None  # (obs_dim,): also give the task net tanh(obs_i / this_i) where > 0
+    motion_obs_fine_scale: tuple[float, ...] | None = None  # (obs_dim,): the same for stage 2
     conditioned: dict[str, str] = field(default_factory=dict)  # head -> earlier head it has one row of logits per choice of
     binary_controls: tuple[int, ...] = ()  # control indices executed as their sign (±1)
     obs_tests: tuple[ThresholdTest, ...] = ()  # 0/1 inputs of the task net, after the fine entries
@@ -97,7 +99,7 @@ class PolicySpec:
                 raise ValueError(f"obs_tests: {t} reads outside the observation (obs_dim = {self.obs_dim})")
         if any(not 0 <= i < self.control_dim for i in self.binary_controls):
             raise ValueError(f"binary_controls {self.binary_controls}: indices of the controls, 0 ≤ i < control_dim = {self.control_dim}")
-        for name in ("obs_scale", "obs_fine_scale"):
+        for name in ("obs_scale", "obs_fine_scale", "motion_obs_fine_scale"):
             value = getattr(self, name)
             if value is not None and len(value) != self.obs_dim:
                 raise ValueError(f"{name} has {len(value)} entries, expected obs_dim = {self.obs_dim}")
@@ -105,6 +107,10 @@ class PolicySpec:
     def fine_indices(self) -> list[int]:
         """Observation entries the task net also sees at their fine scale."""
         return [i for i, s in enumerate(self.obs_fine_scale or ()) if s > 0]
+
+    def motion_fine_indices(self) -> list[int]:
+        """Observation entries stage 2 also sees at their fine scale."""
+        return [i for i, s in enumerate(self.motion_obs_fine_scale or ()) if s > 0]
 
     def task_input_dim(self) -> int:
         """Size of what the task net sees of one observation: obs_dim entries, one per fine entry, one per test."""

@@ -18,7 +18,7 @@ from tamp_ocp.domains.pick2d.sampler import Pick2DProblem, check_n_objects, samp
 from tamp_ocp.domains.pick2d.sim import Pick2DSim, Pick2DState, build_scene
 from tamp_ocp.domains.pick2d.symbolic import make_domain, obj_index, task_problem
 from tamp_ocp.domains.tracking import track
-from tamp_ocp.errors import OcpInfeasible
+from tamp_ocp.errors import ConfigError, OcpInfeasible
 from tamp_ocp.robot import build_planar_gripper_robot
 from tamp_ocp.task import Atom, GroundAction, check_literals, evaluate_state, ground_literals
 
@@ -37,6 +37,8 @@ class Pick2DDomain:
     binary_gripper: bool = True
     # the task net also sees the predicates' geometric tests on the observation (PolicySpec.obs_tests)
     predicate_inputs: bool = False
+    # stage 2 also sees tanh(entry / scale) of these observation slices, e.g. {"lidar": 1.0} (PolicySpec.motion_obs_fine_scale)
+    motion_fine_inputs: dict[str, float] | None = None
     name: str = "pick2d"
 
     def __post_init__(self):
@@ -45,6 +47,12 @@ class Pick2DDomain:
         self.symbolic = make_domain()
         if isinstance(self.ocp, dict):
             self.ocp = Pick2DOcpParams(**self.ocp)
+        if self.motion_fine_inputs:
+            fine = dict(self.motion_fine_inputs)
+            if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in fine.values()):
+                raise ConfigError("domain.motion_fine_inputs", fine, "slice names with scales in m", hint="e.g. domain.motion_fine_inputs={lidar: 1.0}")
+            self.motion_fine_inputs = {str(k): float(v) for k, v in fine.items()}
+            observation_fine_scale(self.n_objects, fine_scales=self.motion_fine_inputs)  # unknown slices raise ConfigError
         for name in self.horizons or {}:
             self.symbolic.action(name)  # unknown action names raise ConfigError listing the actions
 
@@ -129,7 +137,8 @@ class Pick2DDomain:
         the target head has a row per object, so the target is read for the chosen object), which heads each action
         uses, stage 1 as affine selections of the observation, the scales of the observation and of the parameters
         (m), where the heading is (planar controls in the robot frame), and the gripper command as a binary control
-        (``binary_gripper``); with ``predicate_inputs``, the predicates' tests as task-net inputs."""
+        (``binary_gripper``); with ``predicate_inputs``, the predicates' tests as task-net inputs; with
+        ``motion_fine_inputs``, those slices at their fine scale as stage-2 inputs."""
         sl = observation_slices(self.n_objects)
         g_obj, g_targ = sl["grip_to_obj"].start, sl["grip_to_targ"].start
         to_object = ((1.0, g_obj, "object", 2),)
@@ -141,7 +150,9 @@ class Pick2DDomain:
                 "obs_scale": observation_scale(self.n_objects).tolist(), "param_scale": DISPLACEMENT_SCALE,
                 "heading_index": sl["heading"].start, "conditioned": {"target": "object"}, "param_fine_scale": FINE_DISPLACEMENT_SCALE,
                 "obs_fine_scale": observation_fine_scale(self.n_objects).tolist(), "binary_controls": (self.gripper_dof,) if self.binary_gripper else (),
-                "obs_tests": predicate_tests(self.n_objects, self.layout) if self.predicate_inputs else []}
+                "obs_tests": predicate_tests(self.n_objects, self.layout) if self.predicate_inputs else [],
+                "motion_obs_fine_scale": (observation_fine_scale(self.n_objects, fine_scales=self.motion_fine_inputs).tolist()
+                                          if self.motion_fine_inputs else None)}
 
     def action_labels(self, action: str) -> dict[str, int]:
         """'transfer(obj1, targ4)' → {'action': 1, 'object': 1, 'target': 4} (unused heads get 0)."""

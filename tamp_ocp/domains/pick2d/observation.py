@@ -26,6 +26,7 @@ import numpy as np
 from tamp_ocp.domains.observations import entry_scales, named_slices
 from tamp_ocp.domains.pick2d.layout import N_TARGETS
 from tamp_ocp.domains.pick2d.sim import Pick2DState
+from tamp_ocp.errors import ConfigError
 from tamp_ocp.domains.pick2d.symbolic import (AT_RADII, COVERS_RADII, GRASP_MARGIN, IN_GRIPPER_HALF_DEPTH, IN_GRIPPER_HALF_WIDTH, OVER_RADII,
                                               SETTLED_SPEED, retreat_distance)
 
@@ -55,10 +56,17 @@ def observation_scale(n_objects: int, lidar_rays: int = 39) -> np.ndarray:
     return entry_scales(observation_slices(n_objects, lidar_rays), SLICE_SCALES)
 
 
-def observation_fine_scale(n_objects: int, lidar_rays: int = 39) -> np.ndarray:
-    """(obs_dim,) fine scale of each observation entry (m), 0 where the entry has none."""
-    return entry_scales(observation_slices(n_objects, lidar_rays), {name: FINE_DISPLACEMENT_SCALE if name in FINE_SLICES else 0.0
-                                                                    for name in SLICE_SCALES})
+def observation_fine_scale(n_objects: int, lidar_rays: int = 39, fine_scales: dict[str, float] | None = None) -> np.ndarray:
+    """(obs_dim,) fine scale of each observation entry (m), 0 where the entry has none: ``fine_scales`` per slice
+    name (default: the task net's, :data:`FINE_SLICES` at :data:`FINE_DISPLACEMENT_SCALE`)."""
+    if fine_scales is None:
+        fine_scales = dict.fromkeys(FINE_SLICES, FINE_DISPLACEMENT_SCALE)
+    unknown = sorted(set(fine_scales) - set(SLICE_SCALES))
+    if unknown:
+        raise ConfigError("domain.motion_fine_inputs", unknown, sorted(SLICE_SCALES), hint="keys are observation slices, values their fine scale in m")
+    if any(not float(v) > 0 for v in fine_scales.values()):
+        raise ConfigError("domain.motion_fine_inputs", dict(fine_scales), "scales > 0 (m)", hint="e.g. {lidar: 1.0}")
+    return entry_scales(observation_slices(n_objects, lidar_rays), {name: float(fine_scales.get(name, 0.0)) for name in SLICE_SCALES})
 
 
 def predicate_tests(n_objects: int, layout, lidar_rays: int = 39) -> list[dict]:
