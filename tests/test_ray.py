@@ -70,9 +70,13 @@ def test_more_actors_than_cpus_is_refused_with_the_fix(tmp_path):
 
 
 def test_ray_final_fit_rounds_only_train(tmp_path):
-    # 60 s with a 30-s final fit: the first round plans (it starts at 0 s), the rounds from 30 s on only train, the
-    # task net from its initial weights again
-    r = ray_train(tmp_path, "budget.minutes=1.0", "train.final_fit_minutes=0.5", "runtime.round_s=8", "train.final_fit_fresh_task=true")
+    # one planning round, then a resume whose budget ends 12 s later with the final fit begun: every resumed round only
+    # trains, the task net from its initial weights again (a first round's length on a loaded machine sets no phase)
+    r = ray_train(tmp_path, "budget.iterations=1", "runtime.round_s=8")
+    assert r.returncode == 0, r.stderr[-3000:]
+    elapsed_s = torch.load(tmp_path / "checkpoint.pt", weights_only=False)["elapsed_s"]
+    r = ray_train(tmp_path, f"resume={tmp_path}", f"budget.minutes={(elapsed_s + 12) / 60:.4f}", "runtime.round_s=8",
+                  f"train.final_fit_minutes={(elapsed_s + 11) / 60:.4f}", "train.final_fit_fresh_task=true")
     assert r.returncode == 0, r.stderr[-3000:]
     rows = list(csv.DictReader(open(tmp_path / "metrics.csv")))
     phases = [int(row["fit_only"]) for row in rows]
