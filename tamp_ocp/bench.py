@@ -23,7 +23,7 @@ net, on ``--problems`` of the run's held-out problems: what the net's training m
 without gathering it again. ``--save DIR`` also writes each refitted policy as ``DIR/refit_<net>_lr<lr>.pt``, a
 checkpoint ``mode=eval`` reads. ``--set KEY=VALUE`` changes dotted keys of the run's config for the refit, where
 they change only what the refitted net reads (e.g. ``domain.predicate_inputs=true`` for the task net, the same data
-with the predicates' tests as inputs; ``domain.motion_fine_inputs={lidar:1.0}`` for stage 2).
+with the predicates' tests as inputs; ``domain.motion_fine_inputs.lidar=1.0`` for stage 2).
 ``--ema DECAY`` also keeps a moving average of the weights during each fit and evaluates it beside the last
 iterate, on the same problems (``eval_averaged``; the saved policy is then the average).
 
