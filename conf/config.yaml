@@ -59,7 +59,7 @@ train:
                             # action, push the state 5 steps before to Q_task (the planner shows how to go around); not in
                             # the report; null: off (2 objects, Ray, 60 min, with q_task_ties=newest, 0.2 m and the README's
                             # best overrides: 94.0 % against 90.0 % without both; one run each; 0.1 m: 91.0 %, one run that
-                            # lost about 10 min of planning to the QP stalls of the README)
+                            # lost about 10 min of planning to the QP stalls of docs/learning_pick2d.md)
   final_fit_minutes: 0.0    # the last N minutes of budget.minutes only train (no planning, no rollouts); not in the report
                             # (2 objects, 60 min: 59.0 % with 10, 41.0 % with 20, 65.0 % with 0; +9 min after the hour: 80.0 %)
   final_fit_fresh_task: false  # the final fit starts the task net again from its initial weights (new Adam state and

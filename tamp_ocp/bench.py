@@ -23,7 +23,8 @@ net, on ``--problems`` of the run's held-out problems: what the net's training m
 without gathering it again. ``--save DIR`` also writes each refitted policy as ``DIR/refit_<net>_lr<lr>.pt``, a
 checkpoint ``mode=eval`` reads. ``--set KEY=VALUE`` changes dotted keys of the run's config for the refit, where
 they change only what the refitted net reads (e.g. ``domain.predicate_inputs=true`` for the task net, the same data
-with the predicates' tests as inputs; ``domain.motion_fine_inputs.lidar=1.0`` for stage 2).
+with the predicates' tests as inputs; ``domain.motion_fine_inputs.lidar=1.0`` for stage 2;
+``policy.separate_motion_nets=true`` for one stage-2 net per action).
 ``--ema DECAY`` also keeps a moving average of the weights during each fit and evaluates it beside the last
 iterate, on the same problems (``eval_averaged``; the saved policy is then the average).
 
@@ -273,7 +274,10 @@ def bench_refit(args) -> dict:
     else:
         d_motion = d_motion.load(run / "datasets")
         datasets = {"D_motion": d_motion.sizes()}
-        separate = any(k.startswith("nets.1") for k in published_weights(state["trainers"]["motion"]))  # as the run's motion net
+        # one net per action or one conditioned net: as the run's motion net unless --set policy.separate_motion_nets=…
+        separate = any(k.startswith("nets.1") for k in published_weights(state["trainers"]["motion"]))
+        if any(kv.split("=", 1)[0] == "policy.separate_motion_nets" for kv in args.set):
+            separate = bool(cfg["policy"]["separate_motion_nets"])
     hidden = tuple(args.hidden) if args.hidden else tuple(int(w) for w in cfg["policy"][f"{kind}_hidden"])
     fits = []
     with Progress() as progress:

@@ -56,10 +56,10 @@ def test_bench_refit_trains_a_fresh_net_on_the_runs_datasets(tmp_path):
     # --set gave the refitted task net the predicates' tests as inputs (the run's own had none): 14 per object, 2 more
     assert len(saved["spec"]["obs_tests"]) == 16 and not trained["spec"]["obs_tests"]
     assert saved["trainers"]["task"]["net"]["body.0.weight"].shape[1] == trained["trainers"]["task"]["net"]["body.0.weight"].shape[1] + 16
-    # --net motion: a new motion net that also sees the LIDAR at 1 m, beside the run's own task net
+    # --net motion: new motion nets, one per action, that also see the LIDAR at 1 m, beside the run's own task net
     subprocess.run([sys.executable, "-m", "tamp_ocp.bench", "refit", "--run", str(run_dir), "--net", "motion", "--steps", "30", "--lrs", "1e-3",
-                    "--problems", "2", "--save", str(tmp_path / "refit"), "--out", str(out), "--set", "domain.motion_fine_inputs.lidar=1.0"],
-                   cwd=ROOT, check=True, timeout=300, capture_output=True)
+                    "--problems", "2", "--save", str(tmp_path / "refit"), "--out", str(out), "--set", "domain.motion_fine_inputs.lidar=1.0",
+                    "policy.separate_motion_nets=true"], cwd=ROOT, check=True, timeout=300, capture_output=True)
     result = json.loads(out.read_text())
     fit = result["fits"][0]
     assert result["net"] == fit["net"] == "motion" and fit["policy_file"].endswith("refit_motion_lr0.001.pt")
@@ -70,6 +70,9 @@ def test_bench_refit_trains_a_fresh_net_on_the_runs_datasets(tmp_path):
     lidar = [s for s in saved["spec"]["motion_obs_fine_scale"] if s > 0]
     assert lidar == [1.0] * 39 and trained["spec"].get("motion_obs_fine_scale") is None
     assert saved["trainers"]["motion"]["net"]["nets.0.0.weight"].shape[1] == trained["trainers"]["motion"]["net"]["nets.0.0.weight"].shape[1] + 39
+    n_actions = saved["spec"]["heads"]["action"]
+    assert {k.split(".")[1] for k in saved["trainers"]["motion"]["net"]} == {str(i) for i in range(n_actions)} and n_actions > 1
+    assert {k.split(".")[1] for k in trained["trainers"]["motion"]["net"]} == {"0"}
     subprocess.run([sys.executable, "run.py", "mode=eval", f"checkpoint={fit['policy_file']}", "eval.problems=2", *small,
                     f"hydra.run.dir={tmp_path / 'eval_motion'}"], cwd=ROOT, check=True, timeout=300, capture_output=True)
     independent = json.loads((tmp_path / "eval_motion" / "eval.json").read_text())

@@ -6,7 +6,7 @@ StructuredRollout.step) → each PolicyTrainer takes ``train_steps`` gradient st
 With ``final_fit_s`` the last seconds of a wall budget only train: no planning and no rollouts, every trainer
 on the whole data the run gathered (``fit_only`` in the metrics). Not in the report. On 2-object pick2d a finished
 60-min run gained from 9 more minutes of it (65.0 → 80.0 % success), but inside the same hour the data it costs
-weighs more (59.0 % with the last 10 min fitting): the README has the figures. With ``final_fit_fresh_task`` the
+weighs more (59.0 % with the last 10 min fitting): docs/learning_pick2d.md has the figures. With ``final_fit_fresh_task`` the
 task trainer restarts (:meth:`PolicyTrainer.restart`) when the final fit begins, once per run, and fits the whole
 data anew; the motion trainer goes on. The weights it drops are kept as a snapshot first (``snapshots/``).
 Every ``checkpoint_every_s`` the datasets are saved, then ``checkpoint.pt`` is written atomically; a killed

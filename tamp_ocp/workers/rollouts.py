@@ -20,7 +20,7 @@ at which an action's post-conditions already held (:func:`~tamp_ocp.workers.plan
 the finished action, they contradicted their own negatives. With ``relabel_detours`` (not in the report) every
 action started in a symbolic state that the episode later starts an action in again is labelled with that later
 choice (:func:`relabel_detours`): labelled as followed, a goal-reaching episode that grasped an object lying on its
-own target, placed it back and then moved on teaches that loop (the figures, and why it is off: README). One that
+own target, placed it back and then moved on teaches that loop (the figures, and why it is off: docs/learning_pick2d.md). One that
 does not reach the goal pushes x_prev, the state of its last action transition (the report's §1.3: π_motion
 failed to execute, so query from the last step where both policies were trusted; its Algorithm 4 listing pushes the final x instead, which hands the planner the
 policy's wreckage, e.g. an object shoved beside a finger). With ``recovery_pushes`` = k it also pushes k states
