@@ -13,7 +13,7 @@ policy of each ``--checkpoints`` file (rollout + deviation cost) vs cold, side b
 ``policy``: hierarchical policy step latency at batch 1 on the CPU.
 
 ``learn``: the learning loop for ``--minutes`` of wall time (config ``conf/`` with ``--set`` overrides, e.g.
-``feedback=full policy=flat``), then the policy alone on ``--problems`` held-out problems (seeds from
+``feedback=none policy=flat``), then the policy alone on ``--problems`` held-out problems (seeds from
 ``eval.seed_offset``), once per ``--objects`` count; the run directories stay under ``--run-dir``.
 
 ``refit``: a run's task net (``--net task``) or motion net (``--net motion``) refitted offline: for each ``--lrs``

@@ -68,6 +68,11 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
         raise ConfigError("feedback", cfg["feedback"]["name"], FEEDBACK)
     if cfg["policy"]["name"] not in POLICIES:
         raise ConfigError("policy", cfg["policy"]["name"], POLICIES)
+    if cfg["policy"]["name"] == "flat" and cfg["feedback"]["name"] != "none":
+        # said, not dropped: a flat run asked for feedback would otherwise train as feedback=none under another name
+        raise ConfigError("feedback", cfg["feedback"]["name"], "none while policy=flat",
+                          hint="the flat baseline takes no feedback (structured rollouts need π_task, the OCP warm start a π_motion "
+                               "rollout): use feedback=none with policy=flat, or policy=hierarchical")
     t = cfg["train"]
     final_fit_min, budget_min = float(t.get("final_fit_minutes") or 0.0), (cfg.get("budget") or {}).get("minutes")
     if final_fit_min < 0 or (final_fit_min > 0 and budget_min is not None and final_fit_min >= float(budget_min)):

@@ -24,9 +24,10 @@ def run(*overrides, tmp_path):
     ("policy.task_lr=-1e-3", "a learning rate > 0"),
     ("train.ema_decay=1.0", "train.ema_decay=1.0 is not valid; valid: a decay in [0, 1)"),
     ("train.final_fit_fresh_task=true", "give train.final_fit_minutes=N too"),
+    ("policy=flat feedback=full", "valid: none while policy=flat"),
 ])
 def test_bad_config_values_name_the_valid_choices(override, expected, tmp_path):
-    r = run(override, tmp_path=tmp_path)
+    r = run(*override.split(), tmp_path=tmp_path)
     assert r.returncode == 2, r.stderr[-2000:]
     assert "error:" in r.stderr and expected in r.stderr
 
