@@ -7,3 +7,4 @@ predicate_inputs: false  # the task net also sees the predicates' geometric test
                          # 86.5 % with it, 89.5 % without; at 15/30/45 min 67.5/72.0/76.5 % against 59.0/78.5/84.0 %;
                          # adding the shove check and newest-first ties: 94.0 % with it and 94.0 % without)
 motion_fine_inputs: null  # stage 2 also sees tanh(entry / scale) of these observation slices, e.g. {lidar: 1.0}; not in the report
+                          # (2 objects: refits on one hour's data, three seeds, 71.0–86.5 % with the LIDAR at 1 m, 80.0–82.0 % without)
