@@ -239,7 +239,7 @@ def bench_refit(args) -> dict:
     import torch
     from omegaconf import OmegaConf
 
-    from tamp_ocp.config import build_domain
+    from tamp_ocp.config import build_domain, separate_motion_nets
     from tamp_ocp.data import CAPACITY
     from tamp_ocp.policy import PolicySpec, hierarchical_policy, net_from_weights, spec_differences
     from tamp_ocp.runtime import CHECKPOINT, evaluate_held_out
@@ -277,7 +277,7 @@ def bench_refit(args) -> dict:
         # one net per action or one conditioned net: as the run's motion net unless --set policy.separate_motion_nets=…
         separate = any(k.startswith("nets.1") for k in published_weights(state["trainers"]["motion"]))
         if any(kv.split("=", 1)[0] == "policy.separate_motion_nets" for kv in args.set):
-            separate = bool(cfg["policy"]["separate_motion_nets"])
+            separate = separate_motion_nets(cfg, domain)
     hidden = tuple(args.hidden) if args.hidden else tuple(int(w) for w in cfg["policy"][f"{kind}_hidden"])
     fits = []
     with Progress() as progress:

@@ -57,6 +57,13 @@ def check_mode(mode: str) -> str:
     return mode
 
 
+def separate_motion_nets(cfg: Any, domain) -> bool:
+    """``policy.separate_motion_nets``: one stage-2 net per action (True) or one conditioned on it; null: the domain's
+    choice (Appendix A: conditioned for pick2d, one per action for robosuite)."""
+    separate = cfg["policy"].get("separate_motion_nets")
+    return bool(getattr(domain, "separate_motion_nets", False) if separate is None else separate)
+
+
 def build_runtime(cfg: Any, domain, expert, out_dir):
     """The training runtime of ``cfg.runtime`` (inline only, for now)."""
     from tamp_ocp.runtime import RUNTIMES, InlineRuntime
@@ -85,8 +92,7 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
     if fresh_task and cfg["policy"]["name"] != "hierarchical":
         raise ConfigError("train.final_fit_fresh_task", True, "false for a policy without a task net",
                           hint=f"policy={cfg['policy']['name']} has no task net to restart: use policy=hierarchical")
-    separate = cfg["policy"].get("separate_motion_nets")
-    separate = bool(getattr(domain, "separate_motion_nets", False) if separate is None else separate)
+    separate = separate_motion_nets(cfg, domain)
     hidden = {k: tuple(int(w) for w in cfg["policy"][f"{k}_hidden"]) for k in ("task", "motion", "flat") if cfg["policy"].get(f"{k}_hidden")}
     lr = {k: float(cfg["policy"][f"{k}_lr"]) for k in ("task", "motion", "flat") if cfg["policy"].get(f"{k}_lr") is not None}
     for k, v in lr.items():

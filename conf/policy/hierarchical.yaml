@@ -1,6 +1,6 @@
 name: hierarchical
 separate_motion_nets: null    # null: the domain's choice (Appendix A): one network conditioned on the action for pick2d, one per action for robosuite
-                              # (pick2d, refits on one 2-object hour's data: one per action 83.5 / 77.5 %, one conditioned 86.5 / 79.0 / 71.0 %)
+                              # (pick2d, refits on one 2-object hour's data, stage 2 seeing the LIDAR, last iterate: one per action 83.5 / 77.5 %, one conditioned 86.5 / 79.0 / 71.0 %)
 task_hidden: [96, 96]         # Appendix A, 2d pick-place: task policy 2 × 96
 motion_hidden: [64, 64]       # stage 2: 2 × 64
 task_lr: null                 # Adam learning rate; null: Appendix A's 2e-4 (2 objects, Ray, 60 min: 74.5 % with 1e-3,
