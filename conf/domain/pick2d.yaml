@@ -3,7 +3,8 @@ n_objects: 1        # 1..5
 control_dt: 0.1     # s per control step = knot spacing of the OCPs
 ocp:                # the actions' OCP parameters (Pick2DOcpParams in tamp_ocp/domains/pick2d/actions.py)
   d_safe: 0.1       # m, robot (and held object) to walls and the objects not involved (2 objects, Ray, 60 min, the README's
-                    # best overrides, on a machine ~2.5x slower than its 94.0 % hour, one run each: 90.0 % with 0.25, 83.0 % with 0.1)
+                    # best overrides, on a machine ~2.5x slower than its 94.0 % hour, two pairs side by side: 90.0 and 86.0 %
+                    # with 0.25, 83.0 and 86.0 % with 0.1; within the spread of single runs)
   approach: 0.8     # m behind the object where moveto_and_grasp's straight approach starts
   retreat: 1.0      # m backed away after the release
 binary_gripper: true  # policies execute the gripper command as its sign (±1), as the planner commands it
