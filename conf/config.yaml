@@ -71,6 +71,10 @@ train:
                             # w̄ ← d·w̄ + (1 − d)·w after each step (e.g. 0.999); null: the last iterate; not in the report
                             # (2 objects, Ray, 60 min, task_lr 1e-3, planner labels, one run each: 83.0 % with 0.999, 75.5 %
                             # without; at 15/30/45 min 43.0/57.5/74.5 % against 57.0/59.5/79.5 %)
+  lr_decay_start: null      # fraction of the budget (budget.minutes, else budget.iterations) after which every trainer's rate
+                            # falls along a half cosine to lr_final_scale times policy.*_lr at the end; null: constant rates
+                            # (Appendix A); not in the report
+  lr_final_scale: 0.1
 resume: null        # RUN_DIR of a killed run to continue
 checkpoint: null    # mode=eval: a run directory or its checkpoint.pt
 eval:

@@ -104,6 +104,13 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
     capacity = int(t.get("dataset_capacity", CAPACITY))
     if capacity < 1:
         raise ConfigError("train.dataset_capacity", capacity, "an integer ≥ 1 (rows per source)", hint=f"e.g. {CAPACITY}")
+    decay_start = None if t.get("lr_decay_start") is None else float(t["lr_decay_start"])
+    if decay_start is not None and not 0.0 <= decay_start < 1.0:
+        raise ConfigError("train.lr_decay_start", decay_start, "a fraction of the budget in [0, 1)",
+                          hint="e.g. 0.5 (the rates fall over the budget's second half), or null for constant rates")
+    final_scale = float(t.get("lr_final_scale", 0.1))
+    if not 0.0 <= final_scale <= 1.0:
+        raise ConfigError("train.lr_final_scale", final_scale, "a factor in [0, 1]", hint="e.g. 0.1: the rates end at a tenth of policy.*_lr")
     ties = str(t.get("q_task_ties", "oldest"))
     if ties not in TIES:
         raise ConfigError("train.q_task_ties", ties, TIES, hint="newest: the planners answer the latest policies' states first")
@@ -118,7 +125,7 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
                   final_fit_s=60.0 * final_fit_min, task_mix=t.get("task_mix"), checkpoint_every_s=float(t["checkpoint_every_s"]),
                   snapshot_every_s=t.get("snapshot_every_s"), ema_decay=ema_decay, final_fit_fresh_task=fresh_task,
                   shove_tolerance=None if t.get("shove_tolerance") is None else float(t["shove_tolerance"]), q_task_ties=ties,
-                  dataset_capacity=capacity)
+                  dataset_capacity=capacity, lr_decay_start=decay_start, lr_final_scale=final_scale)
     if cfg["runtime"]["name"] == "ray":
         from tamp_ocp.runtime.ray_runtime import RayRuntime
 

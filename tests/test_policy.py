@@ -505,3 +505,40 @@ def test_a_restarted_trainer_starts_from_its_initial_weights():
     resumed = PolicyTrainer("task", SPEC, d_task, hidden=(16, 8), ema_decay=0.9)
     resumed.load_state(trainer.state())
     assert (resumed.steps, resumed.restarts) == (7, 1)
+
+
+def test_the_learning_rate_falls_along_a_half_cosine_over_the_budget_and_scales_adams_steps():
+    """lr_scale against the formula by hand (constant until the start, a half cosine to the final factor, clipped
+    past the budget); a trainer at scale 0.1 moves its weights by a tenth of the full-rate trainer's first Adam
+    step on the same batch (Adam's step is linear in the rate), and a resumed trainer keeps the scale set now."""
+    import math
+
+    from tamp_ocp.data import Dataset
+    from tamp_ocp.workers import PolicyTrainer, check_lr_decay, lr_scale
+
+    assert lr_scale(0.9, None) == 1.0 and lr_scale(0.0, 0.5, 0.1) == lr_scale(0.5, 0.5, 0.1) == 1.0
+    assert math.isclose(lr_scale(0.75, 0.5, 0.1), 0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi / 2)))  # 0.55, half way down
+    assert math.isclose(lr_scale(0.6, 0.2, 0.0), 0.5 * (1 + math.cos(math.pi * 0.5)))
+    assert math.isclose(lr_scale(1.0, 0.5, 0.1), 0.1) and math.isclose(lr_scale(1.7, 0.5, 0.1), 0.1)
+    for bad in ((1.0, 0.1), (-0.1, 0.1), (0.5, 1.5)):
+        with pytest.raises(ValueError, match="lr decay start|lr final scale"):
+            check_lr_decay(*bad)
+
+    d_task = Dataset("D_task")
+    d_task.extend(TensorDict({"observation": batch(4), "action": torch.tensor([0, 1, 2, 0]), "object": torch.tensor([1, 0, 1, 0]),
+                              "target": torch.tensor([3, 5, 7, 1])}, batch_size=[4]))
+    moved = {}
+    for scale in (1.0, 0.1):
+        trainer = PolicyTrainer("task", SPEC, d_task, batch_size=4, lr=1e-2, seed=3, weight_decay=0.0)
+        trainer.set_lr_scale(scale)
+        assert all(group["lr"] == pytest.approx(1e-2 * scale) for group in trainer.optimizer.param_groups)
+        before = trainer.weights()
+        torch.manual_seed(11)  # the same minibatch for both
+        trainer.step(1)
+        moved[scale] = {k: trainer.net.state_dict()[k] - v for k, v in before.items()}
+    for k, full in moved[1.0].items():
+        assert torch.allclose(moved[0.1][k], 0.1 * full, atol=1e-7)
+    resumed = PolicyTrainer("task", SPEC, d_task, batch_size=4, lr=1e-2)
+    resumed.set_lr_scale(0.25)
+    resumed.load_state(trainer.state())
+    assert all(group["lr"] == pytest.approx(2.5e-3) for group in resumed.optimizer.param_groups)

@@ -11,6 +11,7 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 import torch
 
 from tamp_ocp.data import Dataset
@@ -25,7 +26,7 @@ def ray_train(run_dir, *extra):
 
 
 def test_ray_rounds_supervise_roll_out_train_checkpoint_and_resume(tmp_path):
-    r = ray_train(tmp_path, "budget.iterations=2", "train.snapshot_every_s=1", "train.planner_labels=true")
+    r = ray_train(tmp_path, "budget.iterations=2", "train.snapshot_every_s=1", "train.planner_labels=true", "train.lr_decay_start=0.0")
     assert r.returncode == 0, r.stderr[-3000:]
     state = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
     assert state["iteration"] == 2 and set(state["trainers"]) == {"task", "motion"}
@@ -37,6 +38,9 @@ def test_ray_rounds_supervise_roll_out_train_checkpoint_and_resume(tmp_path):
         assert all(torch.equal(saved[k], v) for k, v in last["trainers"][kind]["net"].items())
     rows = list(csv.DictReader(open(tmp_path / "metrics.csv")))
     assert [int(row["round"]) for row in rows] == [1, 2]
+    # the trainer actors stepped round i of 2 at lr_scale(i / 2): 1, then half way down the cosine to 0.1
+    assert [float(row["lr_scale"]) for row in rows] == pytest.approx([1.0, 0.55])
+    assert state["trainers"]["task"]["optimizer"]["param_groups"][0]["lr"] == pytest.approx(0.55 * 2e-4)
     assert int(rows[0]["supervised_steps"]) > 0 and int(rows[0]["rollouts"]) == 0  # no weights yet in round 1
     assert int(rows[1]["rollouts"]) > 0
     saved = {name: len(Dataset(name).load(tmp_path / "datasets")) for name in ("D_task", "D_motion", "D_neg")}

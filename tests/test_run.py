@@ -23,6 +23,8 @@ def run(*overrides, tmp_path):
     ("train.final_fit_minutes=1.0", "< budget.minutes (1.0)"),  # the default budget is 1 min: nothing would plan
     ("policy.task_lr=-1e-3", "a learning rate > 0"),
     ("train.ema_decay=1.0", "train.ema_decay=1.0 is not valid; valid: a decay in [0, 1)"),
+    ("train.lr_decay_start=1.0", "train.lr_decay_start=1.0 is not valid; valid: a fraction of the budget in [0, 1)"),
+    ("train.lr_final_scale=2", "a factor in [0, 1]"),
     ("train.final_fit_fresh_task=true", "give train.final_fit_minutes=N too"),
     ("policy=flat feedback=full", "valid: none while policy=flat"),
 ])

@@ -157,6 +157,20 @@ def test_the_inline_runtime_publishes_the_moving_average(tmp_path):
         assert all(torch.equal(average[n], w) for n, w in rollout_net.state_dict().items())
 
 
+def test_the_inline_runtime_decays_the_rates_over_the_iterations(tmp_path):
+    """With lr_decay_start every trainer steps iteration i of N at lr_scale(i / N) times its rate (metrics.csv's
+    lr_scale column), and the rates configured per network keep their ratio."""
+    from tamp_ocp.workers import lr_scale
+
+    rt = near_runtime(tmp_path, feedback="none", lr={"task": 1e-3}, lr_decay_start=0.25, lr_final_scale=0.2)
+    rt.run(max_iterations=4, progress=False)
+    rows = list(csv.DictReader(open(tmp_path / "metrics.csv")))
+    expected = [lr_scale(i / 4, 0.25, 0.2) for i in range(4)]
+    assert [float(r["lr_scale"]) for r in rows] == pytest.approx(expected) and expected[0] == 1.0 > expected[3] > 0.2
+    for kind, rate in (("task", 1e-3), ("motion", 2e-4)):
+        assert rt.trainers[kind].optimizer.param_groups[0]["lr"] == pytest.approx(rate * expected[3])
+
+
 def test_a_resumed_run_keeps_its_rollout_and_label_counts(tmp_path):
     from tamp_ocp.workers import LABEL_COUNTS, ROLLOUT_COUNTS
 

@@ -31,7 +31,7 @@ from tamp_ocp.errors import CheckpointMismatch
 from tamp_ocp.policy import PolicySpec, motion_controls, net_from_weights, spec_differences
 from tamp_ocp.runtime.metrics import MetricsLog
 from tamp_ocp.workers import (LEARNING_RATE, ROLLOUT_COUNTS, MotionPlanner, PlannerLabeller, PolicyTrainer, PriorityQueue, ProblemSampler,
-                              TaskPlanner)
+                              TaskPlanner, check_lr_decay, lr_scale)
 
 CHECKPOINT = "checkpoint.pt"
 TASK_MIX = {"optimal": 1.0, "rollout": 1.0}  # D_task's default sampling weights: planner and structured-rollout labels
@@ -53,7 +53,7 @@ class InlineRuntime:
                  task_train_steps: int | None = None, keep_goals: bool = False, final_fit_s: float = 0.0,
                  relabel_detours: bool = False, lr: dict | None = None, planner_labels: bool = False, ema_decay: float | None = None,
                  final_fit_fresh_task: bool = False, shove_tolerance: float | None = None, q_task_ties: str = "oldest",
-                 dataset_capacity: int = CAPACITY):
+                 dataset_capacity: int = CAPACITY, lr_decay_start: float | None = None, lr_final_scale: float = 0.1):
         """``hidden``: {'task' | 'motion' | 'flat': hidden widths}; a network left out gets Appendix A's sizes.
         ``lr``: {'task' | 'motion' | 'flat': Adam learning rate}; a network left out gets Appendix A's 2e-4.
         ``task_train_steps``: gradient steps of the task trainer per iteration (None: ``train_steps``, as every trainer).
@@ -63,8 +63,12 @@ class InlineRuntime:
         ``final_fit_fresh_task``: the task net starts again from its initial weights when the final fit begins.
         ``shove_tolerance``: structured rollouts push the state before a shove of more than this (m) to Q_task (None: off).
         ``q_task_ties``: Q_task serves equal priorities 'oldest' or 'newest' first (:class:`PriorityQueue`).
-        ``dataset_capacity``: rows each dataset keeps per source (the oldest are overwritten)."""
+        ``dataset_capacity``: rows each dataset keeps per source (the oldest are overwritten).
+        ``lr_decay_start``, ``lr_final_scale``: every trainer's rate follows :func:`lr_scale` over the budget (the wall
+        budget, else the iterations; None: constant)."""
         hidden, lr = hidden or {}, lr or {}
+        check_lr_decay(lr_decay_start, lr_final_scale)
+        self.lr_decay = (lr_decay_start, lr_final_scale)
         self.domain, self.out_dir = domain, Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.policy, self.feedback, self.checkpoint_every_s = policy, feedback, checkpoint_every_s
@@ -172,6 +176,7 @@ class InlineRuntime:
                "task_plan_cache_hits": getattr(self.task_planner.planner, "cache_hits", 0),
                "task_plan_calls": getattr(self.task_planner.planner, "calls", 0)}
         row.update({f"loss_{k}": t.last_loss for k, t in self.trainers.items()})
+        row["lr_scale"] = next(iter(self.trainers.values())).lr_scale
         return row
 
     # -- the loop --------------------------------------------------------------------------------------
@@ -194,7 +199,9 @@ class InlineRuntime:
                     self.motion_planner.step()
                     if self.rollouts is not None and len(self.d_motion) and len(self.d_task) and self.iteration % self.rollout_every == 0:
                         self.rollouts.step()
+                scale = lr_scale(budget_progress(self.elapsed_s, budget_s, self.iteration, max_iterations), *self.lr_decay)
                 for k, t in self.trainers.items():
+                    t.set_lr_scale(scale)
                     t.step(self.steps_per_iteration[k])
                 if not self.fit_only:  # nothing runs the copies while the trainers only train
                     self._broadcast()
@@ -244,6 +251,16 @@ def checked_fresh_task(final_fit_fresh_task: bool, policy: str) -> bool:
     if final_fit_fresh_task and policy != "hierarchical":
         raise ValueError(f"final_fit_fresh_task=True restarts the task net: a {policy} policy has none")
     return bool(final_fit_fresh_task)
+
+
+def budget_progress(elapsed_s: float, budget_s: float | None, iteration: int, max_iterations: int | None) -> float:
+    """The fraction of the run's budget spent: of the wall budget where there is one (the one that ends the run
+    when both are given is not known in advance: the wall budget wins), else of the iterations."""
+    if budget_s is not None:
+        return elapsed_s / budget_s if budget_s > 0 else 1.0
+    if max_iterations:
+        return iteration / max_iterations
+    return 0.0
 
 
 def fit_only(elapsed_s: float, budget_s: float | None, final_fit_s: float) -> bool:

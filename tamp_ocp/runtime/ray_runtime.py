@@ -29,10 +29,10 @@ import torch
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.io import atomic_write_bytes
 from tamp_ocp.data import CAPACITY
-from tamp_ocp.runtime.inline import (CHECKPOINT, check_resumable, checked_final_fit, checked_fresh_task, fit_only, make_datasets,
+from tamp_ocp.runtime.inline import (CHECKPOINT, budget_progress, check_resumable, checked_final_fit, checked_fresh_task, fit_only, make_datasets,
                                     write_snapshot)
 from tamp_ocp.runtime.metrics import MetricsLog
-from tamp_ocp.workers import LEARNING_RATE, PlannerLabeller, count_columns
+from tamp_ocp.workers import LEARNING_RATE, PlannerLabeller, check_lr_decay, count_columns, lr_scale
 
 
 class _QueueActor:
@@ -253,14 +253,15 @@ class _TrainerActor:
                                      separate=separate, seed=seed, negative_weight=negative_weight, hidden=hidden,
                                      negative_blame=negative_blame, lr=lr, ema_decay=ema_decay)
 
-    def run_for(self, seconds: float, steps_per_call: int) -> dict:
+    def run_for(self, seconds: float, steps_per_call: int, rate_scale: float = 1.0) -> dict:
+        self.trainer.set_lr_scale(rate_scale)  # the driver's lr_scale for this round
         end = time.perf_counter() + seconds
         while time.perf_counter() < end:
             if len(self.trainer.dataset) == 0:
                 time.sleep(0.2)
                 continue
             self.trainer.step(steps_per_call)
-        return {"steps": self.trainer.steps, "loss": self.trainer.last_loss}
+        return {"steps": self.trainer.steps, "loss": self.trainer.last_loss, "lr_scale": self.trainer.lr_scale}
 
     def localise(self) -> None:
         """Sample from copies of its datasets in this actor from now on. For the final fit, when no worker writes
@@ -309,7 +310,7 @@ class RayRuntime:
                  snapshot_every_s: float | None = None, relabel_detours: bool = False, lr: dict | None = None, planner_labels: bool = False,
                  ema_decay: float | None = None, final_fit_fresh_task: bool = False, trainer_niceness: int = 0,
                  shove_tolerance: float | None = None, q_task_ties: str = "oldest",
-                 dataset_capacity: int = CAPACITY):
+                 dataset_capacity: int = CAPACITY, lr_decay_start: float | None = None, lr_final_scale: float = 0.1):
         """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy.
         ``hidden``: {'task' | 'motion' | 'flat': hidden widths} (Appendix A's sizes for a network left out).
         ``lr``: {'task' | 'motion' | 'flat': Adam learning rate} (Appendix A's 2e-4 for a network left out).
@@ -328,7 +329,11 @@ class RayRuntime:
         and the trainers take what is left (all of it in the final fit, when the others stop).
         ``shove_tolerance``: the rollout actors push the state before a shove of more than this (m) to Q_task (None: off).
         ``q_task_ties``: Q_task serves equal priorities 'oldest' or 'newest' first (:class:`PriorityQueue`).
-        ``dataset_capacity``: rows each dataset keeps per source (the oldest are overwritten)."""
+        ``dataset_capacity``: rows each dataset keeps per source (the oldest are overwritten).
+        ``lr_decay_start``, ``lr_final_scale``: the trainers' rates follow :func:`lr_scale` over the budget, set by
+        the driver at each round's start (None: constant)."""
+        check_lr_decay(lr_decay_start, lr_final_scale)
+        self.lr_decay = (lr_decay_start, lr_final_scale)
         if plans_ahead < 1:
             raise ConfigError("runtime.plans_ahead", plans_ahead, "an integer ≥ 1", hint="the motion planners need a plan waiting")
         if not 0 <= trainer_niceness <= 19:
@@ -403,11 +408,12 @@ class RayRuntime:
                 self.task_restarted = True
             planners = [] if fitting else self.task_planners + self.motion_planners
             workers = [] if fitting else self.rollout_workers
+            scale = lr_scale(budget_progress(time.perf_counter() - start, budget_s, self.iteration, max_iterations), *self.lr_decay)
             working = [a.run_for.remote(r) for a in planners + workers]
-            trained = ray.get([t.run_for.remote(r, self.train_steps) for t in self.trainers.values()])
+            trained = ray.get([t.run_for.remote(r, self.train_steps, scale) for t in self.trainers.values()])
             # a planner or rollout ends its round after its current plan or episode: train until the last one does
             while working and len(ray.wait(working, num_returns=len(working), timeout=0)[0]) < len(working):
-                trained = ray.get([t.run_for.remote(1.0, self.train_steps) for t in self.trainers.values()])
+                trained = ray.get([t.run_for.remote(1.0, self.train_steps, scale) for t in self.trainers.values()])
             results = ray.get(working) + trained
             motion = results[len(self.task_planners):len(planners)]
             rollouts = results[len(planners):len(planners) + len(workers)]
@@ -435,7 +441,8 @@ class RayRuntime:
                      # the task planners' calls answered from the plan cache (since the run or its last resume started)
                      "task_plan_cache_hits": sum(t["plan_cache_hits"] for t in self._task_stats),
                      "task_plan_calls": sum(t["plan_calls"] for t in self._task_stats),
-                     **{f"steps_{k}": v["steps"] for k, v in zip(self.trainers, results[-len(self.trainers):])}, "fit_only": int(fitting)}
+                     **{f"steps_{k}": v["steps"] for k, v in zip(self.trainers, results[-len(self.trainers):])}, "fit_only": int(fitting),
+                     "lr_scale": results[-1]["lr_scale"]}
             self.metrics_log.write(stats)
             if progress:
                 print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in stats.items()), flush=True)

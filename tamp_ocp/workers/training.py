@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import math
+
 import torch
 from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
@@ -11,6 +13,29 @@ from tamp_ocp.policy import (AffineSelection, FlatPolicyNet, MotionPolicyNet, Po
 
 
 LEARNING_RATE = 2e-4  # Appendix A, every network
+
+
+def lr_scale(progress: float, decay_start: float | None, final_scale: float = 0.1) -> float:
+    """The factor on a trainer's learning rate at ``progress`` (the fraction of the run's budget spent, clipped to
+    [0, 1]): 1 until ``decay_start`` (a fraction in [0, 1); None: 1 throughout), then a half cosine down to
+    ``final_scale`` at the end of the budget. Not in the report, which trains at a constant rate: with the data
+    still growing the rate stays up until the budget's last part, where a smaller step lets the weights settle
+    on the data gathered instead of wherever the last minibatches left them."""
+    if decay_start is None:
+        return 1.0
+    progress = min(max(float(progress), 0.0), 1.0)
+    if progress <= decay_start:
+        return 1.0
+    phase = (progress - decay_start) / (1.0 - decay_start)
+    return final_scale + (1.0 - final_scale) * 0.5 * (1.0 + math.cos(math.pi * phase))
+
+
+def check_lr_decay(decay_start: float | None, final_scale: float) -> None:
+    """Raise ValueError naming the bad value of a :func:`lr_scale` schedule."""
+    if decay_start is not None and not 0.0 <= decay_start < 1.0:
+        raise ValueError(f"lr decay start {decay_start}: a fraction of the budget in [0, 1) (e.g. 0.5), or None for a constant rate")
+    if not 0.0 <= final_scale <= 1.0:
+        raise ValueError(f"lr final scale {final_scale}: the factor on the rate at the budget's end, in [0, 1] (e.g. 0.1)")
 
 
 class PolicyTrainer:
@@ -23,7 +48,9 @@ class PolicyTrainer:
     ``ema_decay`` (in [0, 1), None: off) keeps an exponential moving average of the weights (Polyak averaging,
     ``torch.optim.swa_utils``): after every step ``w̄ ← d·w̄ + (1 − d)·w``. The average is what :meth:`weights`
     publishes and a checkpoint's policy reads (:func:`published_weights`); the optimiser keeps stepping the raw
-    weights. Not in the report: constant-rate Adam leaves the last iterate wherever the minibatch noise put it."""
+    weights. Not in the report: constant-rate Adam leaves the last iterate wherever the minibatch noise put it.
+
+    :meth:`set_lr_scale` multiplies the configured rate (the runtimes follow :func:`lr_scale` over the budget)."""
 
     def __init__(self, kind: str, spec: PolicySpec, dataset, negatives=None, lr: float = LEARNING_RATE, weight_decay: float = 1e-4,
                  batch_size: int = 128, hidden=None, separate: bool = False, seed: int = 0, negative_weight: float = 1.0,
@@ -44,6 +71,7 @@ class PolicyTrainer:
             raise ValueError(f"ema_decay={ema_decay}: the average's decay must be in [0, 1) (e.g. 0.999), or None for no average")
         self.hidden, self.separate, self.seed = hidden, separate, seed
         self.lr, self.weight_decay, self.ema_decay = float(lr), weight_decay, ema_decay
+        self.lr_scale = 1.0
         self._initialise()
         self.version = 0
         self.steps = 0
@@ -58,7 +86,7 @@ class PolicyTrainer:
             self.net = MotionPolicyNet(self.spec, self.hidden or (64, 64), separate=self.separate)
         else:
             self.net = FlatPolicyNet(self.spec, self.hidden or (96, 96))
-        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=self.lr, weight_decay=self.weight_decay)
+        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=self.lr * self.lr_scale, weight_decay=self.weight_decay)
         self.averaged = None if self.ema_decay is None else AveragedModel(self.net, multi_avg_fn=get_ema_multi_avg_fn(self.ema_decay),
                                                                            use_buffers=True)
 
@@ -72,6 +100,14 @@ class PolicyTrainer:
             self._initialise()
         self.restarts += 1
         self.version += 1
+
+    def set_lr_scale(self, scale: float) -> None:
+        """Step at ``scale`` times the configured rate from now on (:func:`lr_scale`)."""
+        if not scale >= 0:
+            raise ValueError(f"lr scale {scale}: a factor ≥ 0 on the configured rate")
+        self.lr_scale = float(scale)
+        for group in self.optimizer.param_groups:
+            group["lr"] = self.lr * self.lr_scale
 
     def loss(self, batch) -> torch.Tensor:
         labels = {h: batch[h] for h in self.spec.heads}
@@ -130,8 +166,7 @@ class PolicyTrainer:
             self.averaged.module.load_state_dict(state.get("averaged", state["net"]))
             self.averaged.n_averaged.fill_(int(state.get("n_averaged", 1)))
         self.optimizer.load_state_dict(state["optimizer"])
-        for group in self.optimizer.param_groups:  # the saved groups carry the old run's rate: the one configured now wins
-            group["lr"] = self.lr
+        self.set_lr_scale(self.lr_scale)  # the saved groups carry the old run's rate: the one configured now wins
         self.version, self.steps, self.restarts = state["version"], state["steps"], state.get("restarts", 0)
 
     def weights(self) -> dict:
