@@ -73,7 +73,8 @@ train:
                             # without; at 15/30/45 min 43.0/57.5/74.5 % against 57.0/59.5/79.5 %)
   lr_decay_start: null      # fraction of the budget (budget.minutes, else budget.iterations) after which every trainer's rate
                             # falls along a half cosine to lr_final_scale times policy.*_lr at the end; null: constant rates
-                            # (Appendix A); not in the report
+                            # (Appendix A); not in the report (2 objects, Ray, 60 min, niceness 5, d_safe 0.25, one pair:
+                            # 93.0 % with 0.5, 94.5 % without)
   lr_final_scale: 0.1
 resume: null        # RUN_DIR of a killed run to continue
 checkpoint: null    # mode=eval: a run directory or its checkpoint.pt
