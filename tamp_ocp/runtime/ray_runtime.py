@@ -261,7 +261,7 @@ class _TrainerActor:
                 time.sleep(0.2)
                 continue
             self.trainer.step(steps_per_call)
-        return {"steps": self.trainer.steps, "loss": self.trainer.last_loss, "lr_scale": self.trainer.lr_scale}
+        return {"steps": self.trainer.steps, "loss": self.trainer.last_loss}
 
     def localise(self) -> None:
         """Sample from copies of its datasets in this actor from now on. For the final fit, when no worker writes
@@ -442,7 +442,7 @@ class RayRuntime:
                      "task_plan_cache_hits": sum(t["plan_cache_hits"] for t in self._task_stats),
                      "task_plan_calls": sum(t["plan_calls"] for t in self._task_stats),
                      **{f"steps_{k}": v["steps"] for k, v in zip(self.trainers, results[-len(self.trainers):])}, "fit_only": int(fitting),
-                     "lr_scale": results[-1]["lr_scale"]}
+                     "lr_scale": scale}
             self.metrics_log.write(stats)
             if progress:
                 print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in stats.items()), flush=True)
