@@ -14,6 +14,7 @@ from tamp_ocp.ocp import SOLVERS
 from tamp_ocp.task import make_planner
 from tamp_ocp.tamp import TampExpert, solver_options
 from tamp_ocp.workers.queues import TIES
+from tamp_ocp.workers.rollouts import checked_shove_tolerance, checked_stall_steps
 
 MODES = ("plan", "train", "eval")
 FEEDBACK = ("none", "motion", "task", "full")
@@ -114,6 +115,9 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
     ties = str(t.get("q_task_ties", "oldest"))
     if ties not in TIES:
         raise ConfigError("train.q_task_ties", ties, TIES, hint="newest: the planners answer the latest policies' states first")
+    shove_tolerance, shove_measure = t.get("shove_tolerance"), str(t.get("shove_measure", "open_fingers"))
+    shove_tolerance = checked_shove_tolerance(domain, None if shove_tolerance is None else float(shove_tolerance), shove_measure)
+    stall_steps = checked_stall_steps(domain, t.get("stall_steps"))
     # what both runtimes take from the same keys
     common = dict(policy=cfg["policy"]["name"], feedback=cfg["feedback"]["name"], seed=int(cfg["seed"]), batch_size=int(t["batch_size"]),
                   train_steps=int(t["steps_per_iteration"]), deviation_weight=float(t["deviation_weight"]), separate_motion_nets=separate,
@@ -124,7 +128,7 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
                   relabel_detours=bool(t.get("relabel_detours", False)), planner_labels=bool(t.get("planner_labels", False)),
                   final_fit_s=60.0 * final_fit_min, task_mix=t.get("task_mix"), checkpoint_every_s=float(t["checkpoint_every_s"]),
                   snapshot_every_s=t.get("snapshot_every_s"), ema_decay=ema_decay, final_fit_fresh_task=fresh_task,
-                  shove_tolerance=None if t.get("shove_tolerance") is None else float(t["shove_tolerance"]), q_task_ties=ties,
+                  shove_tolerance=shove_tolerance, shove_measure=shove_measure, stall_steps=stall_steps, q_task_ties=ties,
                   dataset_capacity=capacity, lr_decay_start=decay_start, lr_final_scale=final_scale)
     if cfg["runtime"]["name"] == "ray":
         from tamp_ocp.runtime.ray_runtime import RayRuntime

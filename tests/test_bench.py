@@ -22,6 +22,8 @@ def test_bench_learn_evaluates_the_trained_checkpoint_on_the_held_out_seeds(tmp_
     for key in ("success_rate", "mean_object_target_distance", "mean_steps", "failed_seeds", "pushed_distance"):
         assert run["eval"][key] == independent[key], key
     assert len(independent["pushed_distance"]) == 2 and min(independent["pushed_distance"]) >= 0
+    # with open fingers nothing is held, so the unheld travel includes the open-finger travel
+    assert all(u >= p - 1e-9 for u, p in zip(independent["unheld_distance"], independent["pushed_distance"]))
     # 15 steps cannot finish a pick and place: both held-out problems (eval.seed_offset onwards) are failures
     assert independent["success_rate"] == 0 and independent["failed_seeds"] == [1000000, 1000001]
 

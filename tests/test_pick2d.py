@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from tamp_ocp.domains import make_domain
-from tamp_ocp.domains.pick2d import Pick2DProblem, Pick2DSim, observation, observation_slices, sample_problem
+from tamp_ocp.domains.pick2d import Pick2DProblem, Pick2DSim, Pick2DState, observation, observation_slices, sample_problem
 from tamp_ocp.domains.pick2d.symbolic import at, covers, handempty, holding, occupied, over, retreated
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.robot.kinematics import forward_kinematics, frame_placement
@@ -217,7 +217,6 @@ def test_predicate_tests_match_the_predicates():
     holding, at and covers = within their radius ∧ ¬in_gripper; each conjunction seen both true and false."""
     import torch
 
-    from tamp_ocp.domains.pick2d import Pick2DState
     from tamp_ocp.domains.pick2d.symbolic import in_gripper
     from tamp_ocp.policy import PolicySpec
     from tamp_ocp.policy.networks import ThresholdTests
@@ -264,3 +263,39 @@ def test_pushed_distance_counts_object_travel_with_open_fingers_only():
             [0, 0, 0, o, 3.0, 0, 5, 5], [0, 0, 0, o, 3.0, 0, 5, 5.25]]  # released, then obj1 shoved
     assert domain.pushed_distance(np.array(rows)) == pytest.approx(1.25)
     assert domain.pushed_distance(np.array(rows[:1])) == 0.0
+
+
+def test_held_objects_is_the_holding_predicate_on_configurations():
+    """held_objects on configuration rows against the symbolic holding(state, o) on the same states: random
+    robot poses about obj0 and random openings, both outcomes seen."""
+    domain = make_domain("pick2d", n_objects=2)
+    L, rng = domain.layout, np.random.default_rng(0)
+    rows, expected = [], []
+    for _ in range(300):
+        objects = rng.uniform(-5, 5, size=(2, 2))
+        yaw = rng.uniform(-np.pi, np.pi)
+        grip = objects[0] + rng.normal(scale=0.2, size=2)
+        robot = np.array([*(grip - L.robot.grip_offset * np.array([np.cos(yaw), np.sin(yaw)])), yaw,
+                          rng.uniform(L.robot.gripper_closed, L.robot.gripper_open)])
+        state = Pick2DState(robot, np.zeros(3), objects, np.array([0, 1]), L.targets, L)
+        rows.append(np.r_[robot, objects.ravel()])
+        expected.append([holding(state, f"obj{i}") for i in range(2)])
+    held = domain.held_objects(np.array(rows))
+    assert held.shape == (300, 2) and np.array_equal(held, np.array(expected))
+    assert held[:, 0].any() and not held[:, 0].all()
+
+
+def test_unheld_distance_also_counts_an_object_dragged_with_closed_fingers():
+    """Hand-made rows (x, y, yaw, opening, obj0 xy, obj1 xy): obj0 nudged 0.1 m with open fingers, then held and
+    carried 2 m while it pushes obj1 ahead of it, then released and obj1 shoved 0.5 m: the open-fingers measure
+    counts 0.1 + 0.25 m (the step at which the fingers open is not open at both ends), the unheld one 0.1 + 2 + 0.5 m;
+    the robot's excursion is the 2 m it drove."""
+    domain = make_domain("pick2d", n_objects=2)
+    o, c, g = domain.layout.robot.gripper_open, domain.layout.robot.gripper_closed, domain.layout.robot.grip_offset
+    rows = np.array([[0, 0, 0, o, g, 0, g + 0.7, 0], [0, 0, 0, o, g + 0.1, 0, g + 0.7, 0], [0, 0, 0, c, g + 0.1, 0, g + 0.7, 0],
+                     [1, 0, 0, c, 1 + g + 0.1, 0, 1 + g + 0.7, 0], [2, 0, 0, c, 2 + g + 0.1, 0, 2 + g + 0.7, 0],
+                     [2, 0, 0, o, 2 + g + 0.1, 0, 2 + g + 0.7, 0.25], [2, 0, 0, o, 2 + g + 0.1, 0, 2 + g + 0.7, 0.5]])
+    assert domain.held_objects(rows).tolist() == [[False, False]] * 2 + [[True, False]] * 3 + [[False, False]] * 2
+    assert domain.pushed_distance(rows) == pytest.approx(0.35)
+    assert domain.unheld_distance(rows) == pytest.approx(2.6)
+    assert domain.robot_excursion(rows) == pytest.approx(2.0) and domain.robot_excursion(rows[:2]) == 0.0

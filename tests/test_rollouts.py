@@ -10,7 +10,8 @@ from tamp_ocp.envs import DomainEnv
 from tamp_ocp.policy import PolicySpec, TaskPolicyNet
 from tamp_ocp.workers import PriorityQueue, StructuredRollout, structured_step
 from tamp_ocp.errors import ConfigError
-from tamp_ocp.workers.rollouts import SHOVE_LEAD_STEPS, checked_shove_tolerance, recovery_indices, relabel_detours, relabel_redundant
+from tamp_ocp.workers.rollouts import (SHOVE_LEAD_STEPS, STALL_RADIUS, checked_shove_tolerance, checked_stall_steps, recovery_indices, relabel_detours,
+                                      relabel_redundant)
 
 GRASP, TRANSFER = (0, 0, 0), (1, 0, 3)
 
@@ -158,6 +159,73 @@ def test_a_shove_pushes_the_state_lead_steps_before_it_once_per_action():
         checked_shove_tolerance(domain, 0.0)
     with pytest.raises(ConfigError, match="pushed_distance"):
         checked_shove_tolerance(object(), 0.2)
+
+
+def test_the_unheld_measure_sees_a_shove_with_closed_fingers():
+    """The robot drives up into the object with its fingers closed: the open-fingers measure sees no shove, the
+    unheld one (every object's travel while it is not held) sees one, pushed once at the shoves' priority."""
+    domain = make_domain("pick2d", n_objects=1)
+    spec = PolicySpec(**domain.policy_spec())
+    closed = domain.layout.robot.gripper_closed
+    problem = domain.problem_from_configuration(np.array([0.0, -6.0, 0.0, closed, 0.0, -4.5]), np.array([3]))
+    drive = lambda obs, labels: torch.tensor([[0.0, 2.0, 0.0, 1.0]]).expand(obs.shape[0], 4)  # noqa: E731  (2 m/s up, closed)
+    for measure, shoves in (("open_fingers", 0), ("unheld", 1)):
+        torch.manual_seed(0)
+        q_task, d_task, d_neg = PriorityQueue("Q_task"), Dataset("D_task"), Dataset("D_neg", mix={"negative": 1.0})
+        worker = StructuredRollout(domain, DomainEnv(domain, problems=[problem]), TaskPolicyNet(spec), drive, q_task, d_task, d_neg,
+                                   temperature=0.5, max_steps=20, shove_tolerance=0.2, shove_measure=measure)
+        try:
+            assert worker.step() is False
+        finally:
+            worker.shutdown()
+        confs = worker.last_episode["configuration"].numpy()
+        assert confs[-1, 5] - problem.objects[0, 1] > 0.5 and domain.pushed_distance(confs) == 0.0  # shoved, fingers closed
+        items = [q_task.pop() for _ in range(len(q_task))]
+        assert worker.shoves == shoves and sum(it.priority > 0.5 for it in items) == shoves, measure
+    with pytest.raises(ConfigError, match="shove_measure"):
+        checked_shove_tolerance(domain, 0.2, "closed_fingers")
+
+
+def test_a_stall_pushes_the_state_where_the_robot_stood_still_once_per_action():
+    """π_motion drives up for 5 steps (away from the object), then stops for good inside an action whose
+    post-conditions never hold: the first step whose last stall_steps + 1 configurations (read back from the episode)
+    stay within STALL_RADIUS is pushed, once, above x_prev; without stall_steps it is not."""
+    domain = make_domain("pick2d", n_objects=1)
+    spec = PolicySpec(**domain.policy_spec())
+    problem = domain.problem_from_configuration(np.array([0.0, -6.0, 0.0, domain.layout.robot.gripper_open, 5.0, -4.0]), np.array([3]))
+    calls = []
+
+    def drive_then_stop(obs, labels):
+        calls.append(1)
+        up = 2.0 if len(calls) <= 5 else 0.0
+        return torch.tensor([[0.0, up, 0.0, -1.0]]).expand(obs.shape[0], 4)
+
+    n = 6
+    for stall_steps in (n, None):
+        torch.manual_seed(0)
+        calls.clear()
+        q_task, d_task, d_neg = PriorityQueue("Q_task"), Dataset("D_task"), Dataset("D_neg", mix={"negative": 1.0})
+        worker = StructuredRollout(domain, DomainEnv(domain, problems=[problem]), TaskPolicyNet(spec), drive_then_stop, q_task, d_task, d_neg,
+                                   temperature=0.5, max_steps=20, stall_steps=stall_steps)
+        try:
+            assert worker.step() is False
+        finally:
+            worker.shutdown()
+        assert len(set(worker.policy.log["labels"])) == 1  # one action all episode (its post never holds)
+        confs = worker.last_episode["configuration"].numpy()
+        items = [q_task.pop() for _ in range(len(q_task))]
+        if stall_steps is None:
+            assert worker.stalls == 0 and all(it.priority <= 0.5 for it in items)
+            continue
+        window = lambda t: np.abs(confs[t - n:t + 1, :4] - confs[t - n, :4]).max()  # noqa: E731
+        stalled = next(t for t in range(n, len(confs)) if window(t) < STALL_RADIUS)
+        assert worker.stalls == 1 and confs[stalled, 1] - problem.robot_q[1] > 0.5  # pushed once, after the drive
+        assert items[0].priority > max(it.priority for it in items[1:])
+        assert np.allclose(items[0].problem.robot_q, confs[stalled, :4], atol=1e-5)
+    with pytest.raises(ConfigError, match="stall_steps"):
+        checked_stall_steps(domain, 1)
+    with pytest.raises(ConfigError, match="robot_excursion"):
+        checked_stall_steps(object(), 20)
 
 
 def test_recovery_pushes_add_states_from_inside_the_failed_action():

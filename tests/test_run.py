@@ -26,6 +26,8 @@ def run(*overrides, tmp_path):
     ("train.lr_decay_start=1.0", "train.lr_decay_start=1.0 is not valid; valid: a fraction of the budget in [0, 1)"),
     ("train.lr_final_scale=2", "a factor in [0, 1]"),
     ("train.final_fit_fresh_task=true", "give train.final_fit_minutes=N too"),
+    ("train.stall_steps=1", "a whole number of control steps >= 2"),
+    ("train.shove_measure=closed", "valid: open_fingers or unheld"),
     ("policy=flat feedback=full", "valid: none while policy=flat"),
 ])
 def test_bad_config_values_name_the_valid_choices(override, expected, tmp_path):

@@ -29,9 +29,10 @@ def evaluate(domain, policy, problems, max_steps: int = 300) -> dict:
     """Success rate, mean remaining object–target distance (m), mean steps, and the indices of the problems
     that failed (``failed``), over one episode per problem. Where the domain measures it
     (``domain.pushed_distance``), also how far objects were shoved with open fingers (m; ``pushed_distance``: one
-    per problem), the mean over failures and successes, and how many episodes pushed more than 0.5 m."""
+    per problem), the mean over failures and successes, and how many episodes pushed more than 0.5 m; likewise
+    (``unheld_distance``) every object's travel while it was not held, closed-finger drags included."""
     env = DomainEnv(domain, max_steps=max_steps, problems=problems)
-    successes, distances, steps, pushed = [], [], [], []
+    successes, distances, steps, pushed, unheld = [], [], [], [], []
     with torch.no_grad():
         for _ in problems:
             td = env.rollout(max_steps, policy=policy, break_when_any_done=True)
@@ -41,6 +42,7 @@ def evaluate(domain, policy, problems, max_steps: int = 300) -> dict:
             if hasattr(domain, "pushed_distance"):
                 configurations = torch.cat([td["configuration"], td["next", "configuration"][-1:]]).numpy()
                 pushed.append(domain.pushed_distance(configurations))
+                unheld.append(domain.unheld_distance(configurations))
     result = {"success_rate": float(np.mean(successes)), "mean_object_target_distance": float(np.mean(distances)),
               "mean_steps": float(np.mean(steps)), "problems": len(problems), "max_steps": max_steps,
               "failed": [i for i, ok in enumerate(successes) if not ok]}
@@ -49,6 +51,8 @@ def evaluate(domain, policy, problems, max_steps: int = 300) -> dict:
         result.update({"pushed_distance": pushed, "pushed_over_0.5m": {"failed": int((p[~ok] > 0.5).sum()), "succeeded": int((p[ok] > 0.5).sum())},
                        "mean_pushed_distance": {"failed": float(p[~ok].mean()) if (~ok).any() else None,
                                                 "succeeded": float(p[ok].mean()) if ok.any() else None}})
+        u = np.array(unheld)
+        result.update({"unheld_distance": unheld, "unheld_over_0.5m": {"failed": int((u[~ok] > 0.5).sum()), "succeeded": int((u[ok] > 0.5).sum())}})
     return result
 
 

@@ -184,7 +184,8 @@ class _RolloutActor:
 
     def __init__(self, make_expert, spec: dict, queues: dict, datasets, seed: int, temperature: float, eta: float,
                  max_steps: int, random_feedback: bool, recovery_pushes: int = 0, keep_goals: bool = False,
-                 relabel_detours: bool = False, planner_labels: bool = False, shove_tolerance: float | None = None):
+                 relabel_detours: bool = False, planner_labels: bool = False, shove_tolerance: float | None = None,
+                 shove_measure: str = "open_fingers", stall_steps: int | None = None):
         torch.set_num_threads(1)
         from tamp_ocp.policy import PolicySpec
 
@@ -194,6 +195,7 @@ class _RolloutActor:
         self.sinks = (RemoteQueue(queues["Q_task"]), RemoteDataset(datasets, "D_task"), RemoteDataset(datasets, "D_neg"))
         self.temperature, self.eta, self.random_feedback, self.recovery_pushes = temperature, eta, random_feedback, recovery_pushes
         self.keep_goals, self.relabel_detours, self.shove_tolerance = keep_goals, relabel_detours, shove_tolerance
+        self.shove_measure, self.stall_steps = shove_measure, stall_steps
         self.worker = None  # built with the first weights
         self.counts = {}  # a resumed run's saved counts, set on the worker once it is built
 
@@ -215,7 +217,8 @@ class _RolloutActor:
             self.worker = StructuredRollout(self.domain, env, self.task_net, motion_controls(self.spec, self.motion_net), *self.sinks,
                                             self.temperature, self.eta, self.max_steps, random_feedback=self.random_feedback,
                                             recovery_pushes=self.recovery_pushes, seed=self.seed, keep_goals=self.keep_goals,
-                                            relabel_detours=self.relabel_detours, labeller=labeller, shove_tolerance=self.shove_tolerance)
+                                            relabel_detours=self.relabel_detours, labeller=labeller, shove_tolerance=self.shove_tolerance,
+                                            shove_measure=self.shove_measure, stall_steps=self.stall_steps)
             self.worker.restore_counts(self.counts)
         else:  # the first call built the networks from these weights
             self.task_net.load_state_dict(task_weights)
@@ -310,7 +313,8 @@ class RayRuntime:
                  snapshot_every_s: float | None = None, relabel_detours: bool = False, lr: dict | None = None, planner_labels: bool = False,
                  ema_decay: float | None = None, final_fit_fresh_task: bool = False, trainer_niceness: int = 0,
                  shove_tolerance: float | None = None, q_task_ties: str = "oldest",
-                 dataset_capacity: int = CAPACITY, lr_decay_start: float | None = None, lr_final_scale: float = 0.1):
+                 dataset_capacity: int = CAPACITY, lr_decay_start: float | None = None, lr_final_scale: float = 0.1,
+                 shove_measure: str = "open_fingers", stall_steps: int | None = None):
         """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy.
         ``hidden``: {'task' | 'motion' | 'flat': hidden widths} (Appendix A's sizes for a network left out).
         ``lr``: {'task' | 'motion' | 'flat': Adam learning rate} (Appendix A's 2e-4 for a network left out).
@@ -327,7 +331,9 @@ class RayRuntime:
         the trainers, which step without pause, take a share of the CPU equal to a planner's each (2 cores, 5 busy
         actors: two fifths); a higher niceness hands most of it to the planners and rollouts that make the data,
         and the trainers take what is left (all of it in the final fit, when the others stop).
-        ``shove_tolerance``: the rollout actors push the state before a shove of more than this (m) to Q_task (None: off).
+        ``shove_tolerance``: the rollout actors push the state before a shove of more than this (m) to Q_task (None: off),
+        the travel measured as ``shove_measure`` says; ``stall_steps``: they push the state where the robot has stood
+        still this many steps inside an unfinished action (None: off; both as :class:`StructuredRollout`).
         ``q_task_ties``: Q_task serves equal priorities 'oldest' or 'newest' first (:class:`PriorityQueue`).
         ``dataset_capacity``: rows each dataset keeps per source (the oldest are overwritten).
         ``lr_decay_start``, ``lr_final_scale``: the trainers' rates follow :func:`lr_scale` over the budget, set by
@@ -383,7 +389,7 @@ class RayRuntime:
             R = ray.remote(num_cpus=1)(_RolloutActor)
             self.rollout_workers = [R.remote(make_expert, spec, self.queues, self.datasets, seed + 200 + i, temperature, eta,
                                              rollout_max_steps, random_task_feedback, recovery_pushes, keep_goals, relabel_detours,
-                                             planner_labels, shove_tolerance)
+                                             planner_labels, shove_tolerance, shove_measure, stall_steps)
                                     for i in range(rollout_workers)]
         self.iteration, self.elapsed_s = 0, 0.0
         self.metrics_log = MetricsLog(self.out_dir, step_key="round")

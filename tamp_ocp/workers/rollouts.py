@@ -33,11 +33,19 @@ also has the mid-condition that the objects it does not hold stay where they are
 fingers open (the domain's ``pushed_distance``) exceeds the tolerance inside one action, the state
 ``SHOVE_LEAD_STEPS`` steps before (at most back to the action's start) goes to Q_task, once per action: the state
 π_motion drove itself into on its way to the shove, from which the planner's solution shows how to go around
-(DAgger-like; no negative: the task choice was not wrong). The objects' displacement is not a symbolic atom, so this
-check reads the env's ``configuration`` key. Pre/post-conditions are read from the env's ``symbolic`` key. This structure is enforced in training only, never
+(DAgger-like; no negative: the task choice was not wrong). ``shove_measure`` says what counts as travel:
+``open_fingers`` (the objects' travel while the fingers are open) or ``unheld`` (every object's travel while it is
+not held: a transfer that drags the other object along with closed fingers is a shove too; the domain's
+``unheld_distance``). With ``stall_steps`` = N (``train.stall_steps``; not in the report) every action also has the
+mid-condition that the robot moves: once it has stayed within ``STALL_RADIUS`` of where it was N steps before
+while the action's post-conditions do not hold (the domain's ``robot_excursion``; e.g. a learnt grasp that halts a
+metre short of its object and waits out the episode), the current state goes to Q_task, once per action, at the
+shoves' priority: the planner's solution from where π_motion stopped shows how to go on. The objects'
+displacement and the robot's are not symbolic atoms, so these checks read the env's ``configuration`` key.
+Pre/post-conditions are read from the env's ``symbolic`` key. This structure is enforced in training only, never
 in evaluation. The same mistake on consecutive steps is pushed once, and at most ``max_pushes`` states per episode
-go to Q_task besides the failed episode's x_prev and recovery states, the shoves' first and at a higher priority
-(a full Q_task refuses; refusals are counted).
+go to Q_task besides the failed episode's x_prev and recovery states, the shoves' and stalls' first and at a higher
+priority (a full Q_task refuses; refusals are counted).
 """
 
 from __future__ import annotations
@@ -58,8 +66,10 @@ from tamp_ocp.workers.planning import ProblemItem
 from tamp_ocp.workers.queues import PriorityQueue, QueueFull
 
 SHOVE_LEAD_STEPS = 5  # a shove's push goes this many steps back (0.5 s of control): before the fingers met the object
-# Q_task priorities of the rollouts' pushes: below a failed refinement's replan (1.0, planning.py), a shove above the
-# others: the planners answer fewer states than the rollouts push, and a shove is π_motion's own mistake
+SHOVE_MEASURES = {"open_fingers": "pushed_distance", "unheld": "unheld_distance"}  # train.shove_measure → domain method
+STALL_RADIUS = 0.1  # m (rad for the yaw): a robot that stayed this close to where it was stall_steps ago has stalled
+# Q_task priorities of the rollouts' pushes: below a failed refinement's replan (1.0, planning.py), a shove or stall
+# above the others: the planners answer fewer states than the rollouts push, and both are π_motion's own mistakes
 ROLLOUT_PRIORITY, SHOVE_PRIORITY = 0.5, 0.75
 
 
@@ -136,10 +146,14 @@ class StructuredPolicy(nn.Module):
     Decisions, negatives and pushes of the current batch are kept in ``self.log`` for the worker to drain."""
 
     def __init__(self, domain, atoms, task_net, motion_policy, temperature: float = 1.0, eta: float = 0.5, max_resample: int = 5, seed: int = 0,
-                 keep_goals: bool = False, shove_tolerance: float | None = None):
+                 keep_goals: bool = False, shove_tolerance: float | None = None, shove_measure: str = "open_fingers",
+                 stall_steps: int | None = None):
         super().__init__()
-        self.shove_tolerance = checked_shove_tolerance(domain, shove_tolerance)
+        self.shove_tolerance = checked_shove_tolerance(domain, shove_tolerance, shove_measure)
+        self._shove_travel = getattr(domain, SHOVE_MEASURES[shove_measure]) if self.shove_tolerance is not None else None
         self._recent, self._travel, self._shoved = deque(maxlen=SHOVE_LEAD_STEPS + 1), 0.0, False
+        self.stall_steps = checked_stall_steps(domain, stall_steps)
+        self._window, self._stalled = deque(maxlen=(self.stall_steps or 0) + 1), False
         self.domain, self.task_net, self.motion_policy = domain, task_net, motion_policy
         self.temperature, self.eta, self.max_resample, self.keep_goals = temperature, eta, max_resample, keep_goals
         self.atoms = list(atoms)
@@ -179,11 +193,22 @@ class StructuredPolicy(nn.Module):
             self._recent.clear()
             self._travel, self._shoved = 0.0, False
         elif self._recent:
-            self._travel += self.domain.pushed_distance(np.stack([self._recent[-1].numpy(), conf.numpy()]))
+            self._travel += self._shove_travel(np.stack([self._recent[-1].numpy(), conf.numpy()]))
         self._recent.append(conf.clone())
         if not self._shoved and self._travel > self.shove_tolerance:
             self._shoved = True
-            self.log["push"].append((index, self._recent[0].clone(), True))
+            self.log["push"].append((index, self._recent[0].clone(), "shove"))
+
+    def _watch_for_stalls(self, conf: torch.Tensor, index: int, new_action: bool, finished: bool) -> None:
+        """The robot moves while an action runs (module docstring); ``finished``: its post-conditions hold."""
+        if new_action:
+            self._window.clear()
+            self._stalled = False
+        self._window.append(conf.clone())
+        if (not self._stalled and not finished and len(self._window) == self._window.maxlen
+                and self.domain.robot_excursion(torch.stack(list(self._window)).numpy()) < STALL_RADIUS):
+            self._stalled = True
+            self.log["push"].append((index, conf.clone(), "stall"))
 
     def _propose(self, obs: torch.Tensor, k: int) -> tuple:
         temp = max(self.temperature * self.eta**k, 1e-3)
@@ -206,15 +231,18 @@ class StructuredPolicy(nn.Module):
                 for which in d.push:
                     key = (which, self.current, d.action)
                     if key != self._last_push:  # the same mistake on consecutive steps is one problem, not many
-                        self.log["push"].append((index, conf.clone() if which == "x" else self.x_prev.clone(), False))
+                        self.log["push"].append((index, conf.clone() if which == "x" else self.x_prev.clone(), None))
                     self._last_push = key
                 if not d.push:
                     self._last_push = None
                 if "x" in d.push and d.action != self.current:
                     self.x_prev, self.x_prev_index = conf.clone(), index
                 self.current, redundant = d.action, d.redundant
+            new_action = int(td["step"]) == 0 or self.current != previous
             if self.shove_tolerance is not None:
-                self._watch_for_shoves(conf, index, new_action=int(td["step"]) == 0 or self.current != previous)
+                self._watch_for_shoves(conf, index, new_action)
+            if self.stall_steps is not None:
+                self._watch_for_stalls(conf, index, new_action, finished=redundant)
             labels = {h: torch.tensor([v]) for h, v in zip(self.heads, self.current)}
             td["action"] = self.motion_policy(obs.unsqueeze(0), labels)[0].to(torch.float32)
         self.log["labels"].append(self.current)
@@ -225,19 +253,36 @@ class StructuredPolicy(nn.Module):
 
 
 # metrics column → StructuredRollout's counter; with a labeller its LABEL_COUNTS too (StructuredRollout.counts)
-ROLLOUT_COUNTS = {"rollouts": "episodes", "rollout_successes": "successes", "refused_pushes": "refused_pushes", "rollout_shoves": "shoves"}
+ROLLOUT_COUNTS = {"rollouts": "episodes", "rollout_successes": "successes", "refused_pushes": "refused_pushes", "rollout_shoves": "shoves",
+                  "rollout_stalls": "stalls"}
 
 
-def checked_shove_tolerance(domain, tolerance: float | None) -> float | None:
-    """``train.shove_tolerance`` checked against the domain: a distance > 0 (m) on a domain that measures shoves."""
+def checked_shove_tolerance(domain, tolerance: float | None, measure: str = "open_fingers") -> float | None:
+    """``train.shove_tolerance`` and ``train.shove_measure`` checked against the domain: a distance > 0 (m) on a
+    domain that measures shoves, with one of :data:`SHOVE_MEASURES`."""
+    if measure not in SHOVE_MEASURES:
+        raise ConfigError("train.shove_measure", measure, " or ".join(SHOVE_MEASURES), hint="e.g. train.shove_measure=unheld")
     if tolerance is None:
         return None
     if not tolerance > 0:
         raise ConfigError("train.shove_tolerance", tolerance, "a distance > 0 (m)", hint="e.g. 0.2, or null to turn the check off")
-    if not hasattr(domain, "pushed_distance"):
+    if not hasattr(domain, SHOVE_MEASURES[measure]):
         raise ConfigError("train.shove_tolerance", tolerance, f"null for domain {type(domain).__name__}",
-                          hint="the check needs the domain's pushed_distance (pick2d has it)")
+                          hint=f"the check needs the domain's {SHOVE_MEASURES[measure]} (pick2d has it)")
     return float(tolerance)
+
+
+def checked_stall_steps(domain, steps: int | None) -> int | None:
+    """``train.stall_steps`` checked against the domain: a whole number of control steps ≥ 2 on a domain that
+    measures the robot's excursion."""
+    if steps is None:
+        return None
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 2:
+        raise ConfigError("train.stall_steps", steps, "a whole number of control steps >= 2", hint="e.g. 20 (2 s on pick2d), or null to turn the check off")
+    if not hasattr(domain, "robot_excursion"):
+        raise ConfigError("train.stall_steps", steps, f"null for domain {type(domain).__name__}",
+                          hint="the check needs the domain's robot_excursion (pick2d has it)")
+    return int(steps)
 
 
 def count_columns(labelled: bool) -> list[str]:
@@ -250,7 +295,8 @@ class StructuredRollout:
 
     def __init__(self, domain, env, task_net, motion_policy, q_task: PriorityQueue, d_task, d_neg, temperature: float = 1.0,
                  eta: float = 0.5, max_steps: int = 300, random_feedback: bool = False, max_pushes: int = 4, recovery_pushes: int = 0,
-                 seed: int = 0, keep_goals: bool = False, relabel_detours: bool = False, labeller=None, shove_tolerance: float | None = None):
+                 seed: int = 0, keep_goals: bool = False, relabel_detours: bool = False, labeller=None, shove_tolerance: float | None = None,
+                 shove_measure: str = "open_fingers", stall_steps: int | None = None):
         """``labeller``: a :class:`~tamp_ocp.workers.planner_labels.PlannerLabeller` (``train.planner_labels``): every
         episode, goal-reaching or not, labels D_task with the planner's choices at its states instead of the actions
         followed (``relabel_detours`` and the redundant-step relabelling then do not apply: it covers both)."""
@@ -260,12 +306,12 @@ class StructuredRollout:
         self.random_feedback = random_feedback
         self.rng = np.random.default_rng(seed)
         self.policy = StructuredPolicy(domain, env.atoms, task_net, motion_policy, temperature, eta, seed=seed, keep_goals=keep_goals,
-                                       shove_tolerance=shove_tolerance)
+                                       shove_tolerance=shove_tolerance, shove_measure=shove_measure, stall_steps=stall_steps)
         env.max_steps = max_steps
         self.collector = Collector(env, self.policy, frames_per_batch=max_steps, total_frames=-1, reset_at_each_iter=True)
         self._iterator = iter(self.collector)
         self.max_pushes, self.recovery_pushes, self.relabel_detours, self.labeller = max_pushes, recovery_pushes, relabel_detours, labeller
-        self.episodes = self.successes = self.refused_pushes = self.shoves = 0
+        self.episodes = self.successes = self.refused_pushes = self.shoves = self.stalls = 0
         self.last_episode = None
 
     def _push(self, configuration: torch.Tensor, goal: torch.Tensor, priority: float = ROLLOUT_PRIORITY) -> None:
@@ -293,18 +339,19 @@ class StructuredRollout:
                 labels = relabel_detours(labels, [tuple(row) for row in episode["symbolic"].tolist()])
             labels = relabel_redundant(labels, self.policy.log["redundant"][:end])
         # the batch's steps after ``end`` belong to the next episode (cut short by the reset): not this goal's
-        pushed = [(conf, shove) for index, conf, shove in self.policy.log["push"] if index < end]
-        shoves, others = [c for c, shove in pushed if shove], [c for c, shove in pushed if not shove]
-        self.shoves += len(shoves)
-        shoves = shoves[:self.max_pushes]  # shoves first: they are π_motion's own mistakes
-        room = self.max_pushes - len(shoves)
+        pushed = [(conf, kind) for index, conf, kind in self.policy.log["push"] if index < end]
+        mids, others = [c for c, kind in pushed if kind], [c for c, kind in pushed if kind is None]
+        self.shoves += sum(kind == "shove" for _, kind in pushed)
+        self.stalls += sum(kind == "stall" for _, kind in pushed)
+        mids = mids[:self.max_pushes]  # shoves and stalls first: they are π_motion's own mistakes
+        room = self.max_pushes - len(mids)
         if len(others) > room:  # keep an even spread over the episode
             others = [others[int(i)] for i in np.linspace(0, len(others) - 1, room)] if room else []
         if self.random_feedback:  # the report's baseline: as many random visited states instead of the structured ones
-            for i in self.rng.choice(end, size=min(len(shoves) + len(others), end), replace=False):
+            for i in self.rng.choice(end, size=min(len(mids) + len(others), end), replace=False):
                 self._push(episode["configuration"][int(i)], goal)
         else:
-            for conf in shoves:
+            for conf in mids:
                 self._push(conf, goal, SHOVE_PRIORITY)
             for conf in others:
                 self._push(conf, goal)

@@ -16,7 +16,8 @@ from tamp_ocp.domains.pick2d.observation import (DISPLACEMENT_SCALE, FINE_DISPLA
                                                  observation_slices, predicate_tests)
 from tamp_ocp.domains.pick2d.sampler import Pick2DProblem, check_n_objects, sample_problem
 from tamp_ocp.domains.pick2d.sim import Pick2DSim, Pick2DState, build_scene
-from tamp_ocp.domains.pick2d.symbolic import make_domain, obj_index, task_problem
+from tamp_ocp.domains.pick2d.symbolic import (GRASP_MARGIN, IN_GRIPPER_HALF_DEPTH, IN_GRIPPER_HALF_WIDTH, make_domain, obj_index,
+                                              task_problem)
 from tamp_ocp.domains.tracking import track
 from tamp_ocp.errors import ConfigError, OcpInfeasible
 from tamp_ocp.robot import build_planar_gripper_robot
@@ -209,6 +210,34 @@ class Pick2DDomain:
         travel = np.linalg.norm(np.diff(objects, axis=0), axis=2).sum(axis=1)  # (T - 1,)
         is_open = c[:, self.gripper_dof] > 0.8 * self.layout.robot.gripper_open
         return float(travel[is_open[:-1] & is_open[1:]].sum())
+
+    def held_objects(self, configurations: np.ndarray) -> np.ndarray:
+        """(T, n) bool: object i held at row t of :meth:`configuration` rows (T, 4 + 2n), the ``holding`` predicate's
+        test (centre in the box between the fingers, fingers closed to within the grasp margin of its radius)."""
+        c = np.atleast_2d(np.asarray(configurations, float))
+        objects = c[:, self.robot.nq:].reshape(len(c), -1, 2)
+        d = objects - c[:, None, :2]
+        cos, sin = np.cos(c[:, 2])[:, None], np.sin(c[:, 2])[:, None]
+        along = cos * d[..., 0] + sin * d[..., 1] - self.layout.robot.grip_offset
+        across = -sin * d[..., 0] + cos * d[..., 1]
+        closed = c[:, self.gripper_dof] <= self.layout.object_radius + GRASP_MARGIN
+        return (np.abs(along) <= IN_GRIPPER_HALF_DEPTH) & (np.abs(across) <= IN_GRIPPER_HALF_WIDTH) & closed[:, None]
+
+    def unheld_distance(self, configurations: np.ndarray) -> float:
+        """Travel (m, summed over objects and steps) of every object over the steps at which it is held at neither
+        end (:meth:`held_objects`): :meth:`pushed_distance` plus what the robot or the object it carries bulldozes
+        with closed fingers (a transfer that drags the other object along)."""
+        c = np.asarray(configurations, float)
+        objects = c[:, self.robot.nq:].reshape(len(c), -1, 2)
+        travel = np.linalg.norm(np.diff(objects, axis=0), axis=2)  # (T - 1, n)
+        held = self.held_objects(c)
+        return float(travel[~held[:-1] & ~held[1:]].sum())
+
+    def robot_excursion(self, configurations: np.ndarray) -> float:
+        """How far the robot got from the first of :meth:`configuration` rows (T, 4 + 2n): the largest deviation of x,
+        y (m), yaw (rad) or the finger opening (m) over the rows. Near 0 over a second or more: the robot is stuck."""
+        q = np.asarray(configurations, float)[:, :self.robot.nq]
+        return float(np.abs(q - q[0]).max())
 
     def state_summary(self, state: Pick2DState) -> dict:
         """What result.json reports of the final state."""
