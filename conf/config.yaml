@@ -64,7 +64,8 @@ train:
                             # (every object's travel while it is not held: also the other object dragged along by a transfer)
   stall_steps: null         # structured rollouts: once the robot has stayed within 0.1 m (rad) of where it was this many steps
                             # before inside an action whose post-conditions do not hold, push that state to Q_task; not in
-                            # the report; null: off
+                            # the report; null: off (2 objects, Ray, 60 min, one pair: 93.5 % with 20 and shove_measure=unheld,
+                            # 94.0 % without both)
   final_fit_minutes: 0.0    # the last N minutes of budget.minutes only train (no planning, no rollouts); not in the report
                             # (2 objects, 60 min: 59.0 % with 10, 41.0 % with 20, 65.0 % with 0; +9 min after the hour: 80.0 %)
   final_fit_fresh_task: false  # the final fit starts the task net again from its initial weights (new Adam state and

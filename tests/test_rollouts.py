@@ -120,29 +120,34 @@ def test_a_failed_episode_pushes_the_state_of_its_last_action_transition():
     assert items and all(np.allclose(it.problem.robot_q[:3], problem.robot_q[:3], atol=1e-3) for it in items)
 
 
+def one_failed_episode(domain, problem, motion, max_steps: int = 20, **rollout_options):
+    """One structured-rollout episode of ``max_steps`` that misses the goal, from ``problem`` with the scripted
+    ``motion`` policy and an untrained task net: the worker, the configurations the collector recorded and Q_task's
+    items in the order it serves them."""
+    torch.manual_seed(0)
+    q_task, d_task, d_neg = PriorityQueue("Q_task"), Dataset("D_task"), Dataset("D_neg", mix={"negative": 1.0})
+    worker = StructuredRollout(domain, DomainEnv(domain, problems=[problem]), TaskPolicyNet(PolicySpec(**domain.policy_spec())), motion,
+                               q_task, d_task, d_neg, temperature=0.5, max_steps=max_steps, **rollout_options)
+    try:
+        assert worker.step() is False
+    finally:
+        worker.shutdown()
+    return worker, worker.last_episode["configuration"].numpy(), [q_task.pop() for _ in range(len(q_task))]
+
+
 def test_a_shove_pushes_the_state_lead_steps_before_it_once_per_action():
     """The robot drives up into the object with its fingers open (facing along x, so a finger's side meets it): the
     object's travel, summed from the episode the collector recorded, first exceeds the tolerance at step t; the state
     pushed is the one SHOVE_LEAD_STEPS before t, pushed once though the shove goes on, and before the x_prev pushes
     (the episode's start). Without the tolerance only x_prev is pushed."""
     domain = make_domain("pick2d", n_objects=1)
-    spec = PolicySpec(**domain.policy_spec())
     opening = domain.layout.robot.gripper_open
     problem = domain.problem_from_configuration(np.array([0.0, -6.0, 0.0, opening, 0.0, -4.5]), np.array([3]))
     drive = lambda obs, labels: torch.tensor([[0.0, 2.0, 0.0, -1.0]]).expand(obs.shape[0], 4)  # noqa: E731  (2 m/s up, open)
     tolerance = 0.2
     for shove_tolerance in (tolerance, None):
-        torch.manual_seed(0)
-        q_task, d_task, d_neg = PriorityQueue("Q_task"), Dataset("D_task"), Dataset("D_neg", mix={"negative": 1.0})
-        worker = StructuredRollout(domain, DomainEnv(domain, problems=[problem]), TaskPolicyNet(spec), drive, q_task, d_task, d_neg,
-                                   temperature=0.5, max_steps=20, shove_tolerance=shove_tolerance)
-        try:
-            assert worker.step() is False
-        finally:
-            worker.shutdown()
+        worker, confs, items = one_failed_episode(domain, problem, drive, shove_tolerance=shove_tolerance)
         assert len(set(worker.policy.log["labels"])) == 1  # one action all episode (its post never holds)
-        confs = worker.last_episode["configuration"].numpy()
-        items = [q_task.pop() for _ in range(len(q_task))]
         if shove_tolerance is None:
             assert worker.shoves == 0 and items and all(np.allclose(it.problem.objects, problem.objects) for it in items)
             continue
@@ -165,22 +170,12 @@ def test_the_unheld_measure_sees_a_shove_with_closed_fingers():
     """The robot drives up into the object with its fingers closed: the open-fingers measure sees no shove, the
     unheld one (every object's travel while it is not held) sees one, pushed once at the shoves' priority."""
     domain = make_domain("pick2d", n_objects=1)
-    spec = PolicySpec(**domain.policy_spec())
     closed = domain.layout.robot.gripper_closed
     problem = domain.problem_from_configuration(np.array([0.0, -6.0, 0.0, closed, 0.0, -4.5]), np.array([3]))
     drive = lambda obs, labels: torch.tensor([[0.0, 2.0, 0.0, 1.0]]).expand(obs.shape[0], 4)  # noqa: E731  (2 m/s up, closed)
     for measure, shoves in (("open_fingers", 0), ("unheld", 1)):
-        torch.manual_seed(0)
-        q_task, d_task, d_neg = PriorityQueue("Q_task"), Dataset("D_task"), Dataset("D_neg", mix={"negative": 1.0})
-        worker = StructuredRollout(domain, DomainEnv(domain, problems=[problem]), TaskPolicyNet(spec), drive, q_task, d_task, d_neg,
-                                   temperature=0.5, max_steps=20, shove_tolerance=0.2, shove_measure=measure)
-        try:
-            assert worker.step() is False
-        finally:
-            worker.shutdown()
-        confs = worker.last_episode["configuration"].numpy()
+        worker, confs, items = one_failed_episode(domain, problem, drive, shove_tolerance=0.2, shove_measure=measure)
         assert confs[-1, 5] - problem.objects[0, 1] > 0.5 and domain.pushed_distance(confs) == 0.0  # shoved, fingers closed
-        items = [q_task.pop() for _ in range(len(q_task))]
         assert worker.shoves == shoves and sum(it.priority > 0.5 for it in items) == shoves, measure
     with pytest.raises(ConfigError, match="shove_measure"):
         checked_shove_tolerance(domain, 0.2, "closed_fingers")
@@ -191,7 +186,6 @@ def test_a_stall_pushes_the_state_where_the_robot_stood_still_once_per_action():
     post-conditions never hold: the first step whose last stall_steps + 1 configurations (read back from the episode)
     stay within STALL_RADIUS is pushed, once, above x_prev; without stall_steps it is not."""
     domain = make_domain("pick2d", n_objects=1)
-    spec = PolicySpec(**domain.policy_spec())
     problem = domain.problem_from_configuration(np.array([0.0, -6.0, 0.0, domain.layout.robot.gripper_open, 5.0, -4.0]), np.array([3]))
     calls = []
 
@@ -202,18 +196,9 @@ def test_a_stall_pushes_the_state_where_the_robot_stood_still_once_per_action():
 
     n = 6
     for stall_steps in (n, None):
-        torch.manual_seed(0)
         calls.clear()
-        q_task, d_task, d_neg = PriorityQueue("Q_task"), Dataset("D_task"), Dataset("D_neg", mix={"negative": 1.0})
-        worker = StructuredRollout(domain, DomainEnv(domain, problems=[problem]), TaskPolicyNet(spec), drive_then_stop, q_task, d_task, d_neg,
-                                   temperature=0.5, max_steps=20, stall_steps=stall_steps)
-        try:
-            assert worker.step() is False
-        finally:
-            worker.shutdown()
+        worker, confs, items = one_failed_episode(domain, problem, drive_then_stop, stall_steps=stall_steps)
         assert len(set(worker.policy.log["labels"])) == 1  # one action all episode (its post never holds)
-        confs = worker.last_episode["configuration"].numpy()
-        items = [q_task.pop() for _ in range(len(q_task))]
         if stall_steps is None:
             assert worker.stalls == 0 and all(it.priority <= 0.5 for it in items)
             continue
