@@ -206,17 +206,22 @@ class Pick2DDomain:
         :meth:`configuration` rows (T, 4 + 2n): how far the robot shoved objects it did not hold. A held object
         has the fingers closed on it; a step counts as open when the opening exceeds 80 % of ``gripper_open``."""
         c = np.asarray(configurations, float)
-        objects = c[:, self.robot.nq:].reshape(len(c), -1, 2)
-        travel = np.linalg.norm(np.diff(objects, axis=0), axis=2).sum(axis=1)  # (T - 1,)
         is_open = c[:, self.gripper_dof] > 0.8 * self.layout.robot.gripper_open
-        return float(travel[is_open[:-1] & is_open[1:]].sum())
+        return float(self._object_travel(c)[is_open[:-1] & is_open[1:]].sum())
+
+    def _object_positions(self, c: np.ndarray) -> np.ndarray:
+        """(T, n, 2) object positions (m) of :meth:`configuration` rows (T, 4 + 2n)."""
+        return c[:, self.robot.nq:].reshape(len(c), -1, 2)
+
+    def _object_travel(self, c: np.ndarray) -> np.ndarray:
+        """(T − 1, n) distance (m) each object moved from one :meth:`configuration` row to the next."""
+        return np.linalg.norm(np.diff(self._object_positions(c), axis=0), axis=2)
 
     def held_objects(self, configurations: np.ndarray) -> np.ndarray:
         """(T, n) bool: object i held at row t of :meth:`configuration` rows (T, 4 + 2n), the ``holding`` predicate's
         test (centre in the box between the fingers, fingers closed to within the grasp margin of its radius)."""
         c = np.atleast_2d(np.asarray(configurations, float))
-        objects = c[:, self.robot.nq:].reshape(len(c), -1, 2)
-        d = objects - c[:, None, :2]
+        d = self._object_positions(c) - c[:, None, :2]
         cos, sin = np.cos(c[:, 2])[:, None], np.sin(c[:, 2])[:, None]
         along = cos * d[..., 0] + sin * d[..., 1] - self.layout.robot.grip_offset
         across = -sin * d[..., 0] + cos * d[..., 1]
@@ -228,10 +233,8 @@ class Pick2DDomain:
         end (:meth:`held_objects`): :meth:`pushed_distance` plus what the robot or the object it carries bulldozes
         with closed fingers (a transfer that drags the other object along)."""
         c = np.asarray(configurations, float)
-        objects = c[:, self.robot.nq:].reshape(len(c), -1, 2)
-        travel = np.linalg.norm(np.diff(objects, axis=0), axis=2)  # (T - 1, n)
         held = self.held_objects(c)
-        return float(travel[~held[:-1] & ~held[1:]].sum())
+        return float(self._object_travel(c)[~held[:-1] & ~held[1:]].sum())
 
     def robot_excursion(self, configurations: np.ndarray) -> float:
         """How far the robot got from the first of :meth:`configuration` rows (T, 4 + 2n): the largest deviation of x,
