@@ -14,3 +14,7 @@ predicate_inputs: false  # the task net also sees the predicates' geometric test
                          # adding the shove check and newest-first ties: 94.0 % with it and 94.0 % without)
 motion_fine_inputs: null  # stage 2 also sees tanh(entry / scale) of these observation slices, e.g. {lidar: 1.0}; not in the report
                           # (2 objects: refits on one hour's data, three seeds, 71.0–86.5 % with the LIDAR at 1 m, 80.0–82.0 % without)
+plan_order: planner  # the order of a task plan's objects: planner (Fast Downward's, nearly always obj0 first) | clear_legs (the
+                     # valid order whose straight legs are shortest and keep 1.2 m from the other objects) | unblocked_legs
+                     # (the planner's unless another's legs keep the 1.2 m better); not in the report; see
+                     # tamp_ocp/domains/pick2d/plan_order.py

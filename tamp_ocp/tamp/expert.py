@@ -74,6 +74,13 @@ class TampResult:
                 [a.action for a in ok for _ in range(len(a.observations))])
 
 
+def plan_task(domain, planner, sim, state, facts=()) -> list[GroundAction]:
+    """The task planner's plan from ``state`` (of ``sim``) with the discovered ``facts``, in the domain's order of
+    its objects (``domain.order_plan``). Raises PlanningFailed or InvalidPlan where there is none."""
+    problem = domain.task_problem(state, facts)
+    return domain.order_plan(domain.configuration(sim, state), problem, planner.plan(problem))
+
+
 @dataclass
 class TampExpert:
     """``domain``: a domain object (e.g. :class:`~tamp_ocp.domains.pick2d.Pick2DDomain`); ``planner``: a
@@ -102,7 +109,7 @@ class TampExpert:
         while True:
             try:
                 tp = time.perf_counter()
-                plan = self.planner.plan(self.domain.task_problem(state, facts))
+                plan = plan_task(self.domain, self.planner, sim, state, facts)
                 planning_s += time.perf_counter() - tp
             except (PlanningFailed, InvalidPlan) as e:
                 planning_s += time.perf_counter() - tp

@@ -15,7 +15,8 @@ between them. An action whose execution stalls (the symbolic state unchanged for
 horizon, in control steps, its post-conditions still not met: e.g. an object released beside its target, the
 fingers backed away) has ended without them, and the planner, which would have replanned there, labels the rest.
 Every other step gets the action followed next if that one is good at the step's state, else the first action of
-the planner's plan from it. Plans are cached by (symbolic state, goal).
+the planner's plan from it, with the objects in the domain's order (``domain.order_plan`` at the step's
+configuration: pick2d's ``plan_order``). Plans are cached by (symbolic state, goal).
 """
 
 from __future__ import annotations
@@ -39,26 +40,26 @@ class PlannerLabeller:
         self.stall_horizons = stall_horizons
         self.objects = domain.symbol_objects()
         self.cache_size = cache_size
-        self._plans: OrderedDict = OrderedDict()  # (state, goal) → (plan length, first action labels) or None
+        self._plans: OrderedDict = OrderedDict()  # (state, goal) → (plan length, first action labels, problem, plan) or None
         self._good: OrderedDict = OrderedDict()  # (labels, state, goal) → good(); asked at every step of a segment
         self.plans = self.planning_failures = self.relabelled = self.rows = 0
 
     # -- the planner's view ------------------------------------------------------------------------------
     def _plan(self, state: frozenset, goal: frozenset):
-        """(length, first action as labels) of the planner's plan from ``state``; (0, None) where the goal holds;
-        None where it finds none."""
+        """(length, first action as labels, problem, plan) of the planner's plan from ``state``; (0, None, None, [])
+        where the goal holds; None where it finds none."""
         key = (state, goal)
         if key in self._plans:
             self._plans.move_to_end(key)
             return self._plans[key]
         if goal <= state:
-            value = (0, None)
+            value = (0, None, None, [])
         else:
             problem = Problem(self.domain.symbolic, self.objects, state, tuple(Literal(a) for a in sorted(goal)), name="planner_labels")
             self.plans += 1
             try:
                 plan = self.planner.plan(problem)
-                value = (len(plan), self._labels(plan[0]))
+                value = (len(plan), self._labels(plan[0]), problem, plan)
             except (PlanningFailed, InvalidPlan):
                 self.planning_failures += 1
                 value = None
@@ -66,6 +67,16 @@ class PlannerLabeller:
         if len(self._plans) > self.cache_size:
             self._plans.popitem(last=False)
         return value
+
+    def _first_labels(self, best, configuration) -> tuple | None:
+        """The first action's labels of the plan ``best`` (a :meth:`_plan` value) in the domain's order at
+        ``configuration`` (None: the planner's order); None where there is no plan or the goal holds."""
+        if best is None or best[1] is None:
+            return None
+        if configuration is None:
+            return best[1]
+        _, labels, problem, plan = best
+        return self._labels(self.domain.order_plan(configuration, problem, plan)[0])
 
     def _labels(self, action) -> tuple:
         labels = self.domain.action_labels(str(action))
@@ -100,9 +111,12 @@ class PlannerLabeller:
         return best is not None and after is not None and after[0] + 1 <= best[0]
 
     # -- an episode ----------------------------------------------------------------------------------------
-    def label_episode(self, followed: list[tuple], symbolic: torch.Tensor, goal_atoms: torch.Tensor) -> list[tuple]:
+    def label_episode(self, followed: list[tuple], symbolic: torch.Tensor, goal_atoms: torch.Tensor,
+                      configurations: torch.Tensor | None = None) -> list[tuple]:
         """Labels (one tuple per step) for an episode that followed ``followed`` through the symbolic states
-        ``symbolic`` (T, n_atoms) bool, towards the atoms ``goal_atoms`` (n_atoms,) bool (the env's keys)."""
+        ``symbolic`` (T, n_atoms) bool, towards the atoms ``goal_atoms`` (n_atoms,) bool (the env's keys);
+        ``configurations`` (T, n_conf), the env's ``configuration`` key, orders the planner's objects (None: the
+        planner's order)."""
         states = [frozenset(a for a, v in zip(self.atoms, row) if v) for row in symbolic.tolist()]
         goal = frozenset(a for a, g in zip(self.atoms, goal_atoms.tolist()) if g)
         starts = [t for t in range(len(followed)) if t == 0 or followed[t] != followed[t - 1]]
@@ -117,8 +131,8 @@ class PlannerLabeller:
                 elif following is not None and self.good(following, states[t], goal):
                     out.append(following)
                 else:
-                    best = self._plan(states[t], goal)
-                    out.append(best[1] if best is not None and best[1] is not None else followed[t])
+                    best = self._first_labels(self._plan(states[t], goal), None if configurations is None else configurations[t].numpy())
+                    out.append(best if best is not None else followed[t])
         self.rows += len(out)
         self.relabelled += sum(str(self._ground(a)) != str(self._ground(b)) for a, b in zip(out, followed))  # heads an action uses
         return out

@@ -22,7 +22,7 @@ from tensordict import TensorDict
 
 from tamp_ocp.errors import InvalidPlan, PlanningFailed
 from tamp_ocp.ocp import costs
-from tamp_ocp.tamp import TampExpert
+from tamp_ocp.tamp import TampExpert, plan_task
 from tamp_ocp.workers.queues import PriorityQueue
 
 
@@ -70,7 +70,7 @@ class TaskPlanner:
         item = self.sampler.next()
         state = self.domain.reset(self.sim, item.problem)
         try:
-            item.plan = self.planner.plan(self.domain.task_problem(state, item.facts))
+            item.plan = plan_task(self.domain, self.planner, self.sim, state, item.facts)
         except (PlanningFailed, InvalidPlan):
             self.failures += 1
             return False

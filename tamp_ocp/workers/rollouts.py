@@ -333,7 +333,7 @@ class StructuredRollout:
         self.episodes += 1
         labels = self.policy.log["labels"][:end]
         if self.labeller is not None:
-            labels = self.labeller.label_episode(labels, episode["symbolic"], episode["goal_atoms"][0])
+            labels = self.labeller.label_episode(labels, episode["symbolic"], episode["goal_atoms"][0], episode["configuration"])
         else:
             if self.relabel_detours and success:
                 labels = relabel_detours(labels, [tuple(row) for row in episode["symbolic"].tolist()])

@@ -14,6 +14,7 @@ from tamp_ocp.domains.pick2d.actions import Pick2DOcpParams, build_ocp, controls
 from tamp_ocp.domains.pick2d.layout import MAX_OBJECTS, N_TARGETS, TARGETS, Pick2DLayout
 from tamp_ocp.domains.pick2d.observation import (DISPLACEMENT_SCALE, FINE_DISPLACEMENT_SCALE, observation, observation_fine_scale, observation_scale,
                                                  observation_slices, predicate_tests)
+from tamp_ocp.domains.pick2d.plan_order import LENGTH_WEIGHTS, check_plan_order, order_by_clear_legs
 from tamp_ocp.domains.pick2d.sampler import Pick2DProblem, check_n_objects, sample_problem
 from tamp_ocp.domains.pick2d.sim import Pick2DSim, Pick2DState, build_scene
 from tamp_ocp.domains.pick2d.symbolic import (GRASP_MARGIN, IN_GRIPPER_HALF_DEPTH, IN_GRIPPER_HALF_WIDTH, make_domain, obj_index,
@@ -40,10 +41,13 @@ class Pick2DDomain:
     predicate_inputs: bool = False
     # stage 2 also sees tanh(entry / scale) of these observation slices, e.g. {"lidar": 1.0} (PolicySpec.motion_obs_fine_scale)
     motion_fine_inputs: dict[str, float] | None = None
+    # the order of the task plans' objects: Fast Downward's, or one with clearer straight legs (plan_order.py)
+    plan_order: str = "planner"
     name: str = "pick2d"
 
     def __post_init__(self):
         self.n_objects = check_n_objects(self.n_objects)
+        self.plan_order = check_plan_order(self.plan_order)
         self.robot = build_planar_gripper_robot(self.layout.robot)
         self.symbolic = make_domain()
         if isinstance(self.ocp, dict):
@@ -84,6 +88,14 @@ class Pick2DDomain:
 
     def task_problem(self, state: Pick2DState, facts=()):
         return task_problem(self.symbolic, self.symbolic_state(state, facts), state.goal, N_TARGETS)
+
+    def order_plan(self, configuration: np.ndarray, problem, plan: list[GroundAction]) -> list[GroundAction]:
+        """The task planner's ``plan`` for ``problem``, from the state of :meth:`configuration` row ``configuration``
+        (4 + 2n,), in the order of ``plan_order`` (see plan_order.py)."""
+        if self.plan_order == "planner":
+            return plan
+        c = np.asarray(configuration, float)
+        return order_by_clear_legs(problem, plan, c[:2], self._object_positions(c[None])[0], LENGTH_WEIGHTS[self.plan_order])
 
     def failed_post(self, action: GroundAction, state: Pick2DState) -> list:
         return check_literals(self.symbolic, ground_literals(self.symbolic, action, "post"), state)

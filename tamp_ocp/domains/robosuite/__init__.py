@@ -76,6 +76,10 @@ class RobosuiteDomain:
     def task_problem(self, state: RobosuiteState, facts=()):
         return task_problem(self.symbolic, self.names, self.symbolic_state(state, facts))
 
+    def order_plan(self, configuration: np.ndarray, problem, plan: list[GroundAction]) -> list[GroundAction]:
+        """The task planner's ``plan`` as it is (pick2d may reorder its objects; see its ``plan_order``)."""
+        return plan
+
     def failed_post(self, action: GroundAction, state: RobosuiteState) -> list:
         return check_literals(self.symbolic, ground_literals(self.symbolic, action, "post"), state)
 
