@@ -17,4 +17,5 @@ motion_fine_inputs: null  # stage 2 also sees tanh(entry / scale) of these obser
 plan_order: planner  # the order of a task plan's objects: planner (Fast Downward's, nearly always obj0 first) | clear_legs (the
                      # valid order whose straight legs are shortest and keep 1.2 m from the other objects) | unblocked_legs
                      # (the planner's unless another's legs keep the 1.2 m better); not in the report; see
-                     # tamp_ocp/domains/pick2d/plan_order.py
+                     # tamp_ocp/domains/pick2d/plan_order.py (2 objects, Ray, 60 min, the README's best overrides, one
+                     # run each: 93.0 % with clear_legs, 94.0 % with unblocked_legs, 94.0 % the evening before with planner)
