@@ -292,6 +292,33 @@ def test_planner_labels_relabel_a_detour_and_keep_an_equally_short_choice():
         assert labeller.label_episode([first] * 4, td["symbolic"].expand(4, -1), td["goal_atoms"]) == [first] * 4
 
 
+def test_planner_label_ties_planner_relabel_an_equally_short_choice_to_the_planners_own():
+    """Both objects off their targets: either grasp begins a shortest plan. With ties='planner' an episode that
+    grasps either is labelled with the first action of the TAMP expert's task plan (plan_task, the planner's own
+    order), so the two episodes' labels agree; a bad ties value is refused by name."""
+    from tamp_ocp.domains.pick2d import Pick2DProblem
+    from tamp_ocp.task import make_planner
+    from tamp_ocp.tamp import plan_task
+    from tamp_ocp.workers import PlannerLabeller
+
+    domain = make_domain("pick2d", n_objects=2)
+    planner = make_planner("fast_downward")
+    both_off = Pick2DProblem(np.array([0.0, -5.0, 0.0]), np.array([[-4.0, -6.0], [4.0, -6.0]]), np.array([3, 6]))
+    sim = domain.make_sim()
+    expert_first = str(plan_task(domain, planner, sim, domain.reset(sim, both_off))[0])
+    env = DomainEnv(domain, problems=[both_off])
+    td = env.reset()
+    heads = PolicySpec(**domain.policy_spec()).heads
+    labeller = PlannerLabeller(domain, planner, env.atoms, heads, ties="planner")
+    grasps = [(0, 0, 0), (0, 1, 0)]
+    labels = [labeller.label_episode([first] * 4, td["symbolic"].expand(4, -1), td["goal_atoms"]) for first in grasps]
+    assert labels[0] == labels[1] and len(set(labels[0])) == 1
+    assert str(domain.ground_action(dict(zip(heads, labels[0][0])))) == expert_first
+    assert labeller.relabelled == 4 and labeller.rows == 8  # one episode kept, the other relabelled
+    with pytest.raises(ValueError, match="followed"):
+        PlannerLabeller(domain, planner, env.atoms, heads, ties="shortest")
+
+
 def test_with_planner_labels_a_failed_episode_labels_d_task_with_the_planners_choices():
     """1 object, a motion policy that stands still, a task policy that only ever proposes transfer(obj0, targ3)
     (followed from the first step, where nothing is checked): the episode misses the goal, yet every step goes to

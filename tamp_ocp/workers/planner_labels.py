@@ -17,6 +17,13 @@ fingers backed away) has ended without them, and the planner, which would have r
 Every other step gets the action followed next if that one is good at the step's state, else the first action of
 the planner's plan from it, with the objects in the domain's order (``domain.order_plan`` at the step's
 configuration: pick2d's ``plan_order``). Plans are cached by (symbolic state, goal).
+
+``ties='planner'`` (``train.planner_label_ties``) keeps an action followed only where it is the planner's own first
+action there, in the domain's order, not merely as short: the labels become a function of the symbolic state (and,
+under a geometric ``plan_order``, the configuration) instead of the history that chose between equal alternatives.
+The default ``'followed'`` keeps every equally short choice, so the same state can be labelled with either object,
+whichever the rollout happened to take; a task net fitted to both ranks them nearly equal there, and the policy alone
+switched between them every few steps in 2-object failures (approaching obj0, obj1, obj0, ...).
 """
 
 from __future__ import annotations
@@ -28,15 +35,21 @@ import torch
 from tamp_ocp.errors import InvalidPlan, PlanningFailed
 from tamp_ocp.task import Literal, Problem, apply, ground_literals, missing_literals
 
+# which action a step keeps where the action followed is as short as the planner's (module docstring)
+LABEL_TIES = ("followed", "planner")
+
 
 class PlannerLabeller:
     """``domain``: the rollout's domain (its ``symbolic`` schemas, ``symbol_objects``, ``ground_action``,
     ``action_labels``, ``steps_per_knot``); ``planner``: a task planner (``plan(Problem) -> list[GroundAction]``);
     ``atoms``: the env's atom order (``DomainEnv.atoms``); ``heads``: the policy's head order (labels are tuples in
-    that order); ``stall_horizons``: see the module docstring."""
+    that order); ``stall_horizons``, ``ties`` (one of LABEL_TIES): see the module docstring."""
 
-    def __init__(self, domain, planner, atoms, heads, stall_horizons: float = 2.0, cache_size: int = 20_000):
-        self.domain, self.planner, self.atoms, self.heads = domain, planner, list(atoms), list(heads)
+    def __init__(self, domain, planner, atoms, heads, stall_horizons: float = 2.0, cache_size: int = 20_000,
+                 ties: str = "followed"):
+        if ties not in LABEL_TIES:
+            raise ValueError(f"planner label ties {ties!r}: expected one of {LABEL_TIES}")
+        self.domain, self.planner, self.atoms, self.heads, self.ties = domain, planner, list(atoms), list(heads), ties
         self.stall_horizons = stall_horizons
         self.objects = domain.symbol_objects()
         self.cache_size = cache_size
@@ -104,6 +117,17 @@ class PlannerLabeller:
                 self._good.popitem(last=False)
         return self._good[key]
 
+    def _keeps(self, labels: tuple, state: frozenset, goal: frozenset, configuration) -> bool:
+        """Whether a step at ``state`` keeps the action ``labels`` rather than take the planner's: it is ``good``
+        and, with ``ties='planner'``, the planner's first action at ``configuration`` (the env's ``configuration``
+        row, or None: the planner's order)."""
+        if not self.good(labels, state, goal):
+            return False
+        if self.ties == "followed":
+            return True
+        first = self._first_labels(self._plan(state, goal), configuration)
+        return first is not None and str(self._ground(first)) == str(self._ground(labels))
+
     def _shortest_start(self, labels: tuple, state: frozenset, goal: frozenset) -> bool:
         best = self._plan(state, goal)
         successor = apply(Problem(self.domain.symbolic, self.objects, state, ()), self._ground(labels), state)
@@ -120,18 +144,19 @@ class PlannerLabeller:
         states = [frozenset(a for a, v in zip(self.atoms, row) if v) for row in symbolic.tolist()]
         goal = frozenset(a for a, g in zip(self.atoms, goal_atoms.tolist()) if g)
         starts = [t for t in range(len(followed)) if t == 0 or followed[t] != followed[t - 1]]
+        conf = (lambda t: None) if configurations is None else (lambda t: configurations[t].numpy())
         out = []
         for start, end in zip(starts, starts[1:] + [len(followed)]):
             action, following = followed[start], followed[end] if end < len(followed) else None
-            agreed, changed = self.good(action, states[start], goal), start
+            agreed, changed = self._keeps(action, states[start], goal, conf(start)), start
             for t in range(start, end):
                 changed = t if states[t] != states[changed] else changed
                 if agreed and not self._literals_hold(action, "post", states[t]) and t - changed <= self._patience(action):
                     out.append(action)
-                elif following is not None and self.good(following, states[t], goal):
+                elif following is not None and self._keeps(following, states[t], goal, conf(t)):
                     out.append(following)
                 else:
-                    best = self._first_labels(self._plan(states[t], goal), None if configurations is None else configurations[t].numpy())
+                    best = self._first_labels(self._plan(states[t], goal), conf(t))
                     out.append(best if best is not None else followed[t])
         self.rows += len(out)
         self.relabelled += sum(str(self._ground(a)) != str(self._ground(b)) for a, b in zip(out, followed))  # heads an action uses
