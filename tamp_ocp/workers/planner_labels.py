@@ -98,6 +98,10 @@ class PlannerLabeller:
     def _ground(self, labels: tuple):
         return self.domain.ground_action(dict(zip(self.heads, labels)))
 
+    def _same_action(self, a: tuple, b: tuple) -> bool:
+        """Whether the labels ``a`` and ``b`` ground to one action (they may differ in heads it does not use)."""
+        return str(self._ground(a)) == str(self._ground(b))
+
     def _literals_hold(self, labels: tuple, which: str, state: frozenset) -> bool:
         sym = self.domain.symbolic
         lits = [l for l in ground_literals(sym, self._ground(labels), which) if not sym.predicates[l.atom.predicate].discovered]
@@ -126,7 +130,7 @@ class PlannerLabeller:
         if self.ties == "followed":
             return True
         first = self._first_labels(self._plan(state, goal), configuration)
-        return first is not None and str(self._ground(first)) == str(self._ground(labels))
+        return first is not None and self._same_action(first, labels)
 
     def _shortest_start(self, labels: tuple, state: frozenset, goal: frozenset) -> bool:
         best = self._plan(state, goal)
@@ -159,7 +163,7 @@ class PlannerLabeller:
                     best = self._first_labels(self._plan(states[t], goal), conf(t))
                     out.append(best if best is not None else followed[t])
         self.rows += len(out)
-        self.relabelled += sum(str(self._ground(a)) != str(self._ground(b)) for a, b in zip(out, followed))  # heads an action uses
+        self.relabelled += sum(not self._same_action(a, b) for a, b in zip(out, followed))
         return out
 
 
