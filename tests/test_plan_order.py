@@ -66,6 +66,38 @@ def test_unblocked_legs_reorders_only_for_a_blocked_leg(planner):
                       "unblocked_legs": ["moveto_and_grasp(obj0)", "moveto_and_grasp(obj1)"]}
 
 
+def test_unblocked_object_legs_orders_by_the_objects_alone(planner):
+    """BLOCKED's intrusion is on the robot's way to obj0, so unblocked_legs takes obj1 first from the robot's
+    start and obj0 first from beyond obj0: the order flips as the robot moves. unblocked_object_legs leaves that leg
+    out and keeps the planner's obj0 first from everywhere. With obj1 on obj0's way to its target (an object → target
+    leg), it takes obj1 first from everywhere."""
+    on_transfer = Pick2DProblem(np.array([0.0, -5.0, 0.0]), np.array([[0.0, -5.0], [-0.5, -1.5]]), np.array([3, 5]))
+    assert segment_distance(on_transfer.objects[1], on_transfer.objects[0], TARGETS[3]) < 0.2
+    robots = ([0.0, -5.0, 0.0], [6.0, -5.0, 0.0], [3.0, -2.0, 0.0], [-5.0, -6.0, 1.0])
+    firsts = {}
+    for order in ("unblocked_legs", "unblocked_object_legs"):
+        domain = make_domain("pick2d", n_objects=2, plan_order=order)
+        sim = domain.make_sim()
+        for name, p in (("blocked", BLOCKED), ("on_transfer", on_transfer)):
+            starts = [Pick2DProblem(np.array(r), p.objects, p.goal) for r in robots]
+            firsts[order, name] = [str(plan_task(domain, planner, sim, domain.reset(sim, s))[0]) for s in starts]
+    assert firsts["unblocked_legs", "blocked"][:2] == ["moveto_and_grasp(obj1)", "moveto_and_grasp(obj0)"]
+    assert firsts["unblocked_object_legs", "blocked"] == ["moveto_and_grasp(obj0)"] * len(robots)
+    assert firsts["unblocked_object_legs", "on_transfer"] == ["moveto_and_grasp(obj1)"] * len(robots)
+
+
+def test_straight_leg_cost_without_the_robot_leg_by_hand():
+    """robot_leg=False drops exactly the robot → first object leg: what is left is the other legs' own costs."""
+    plan = [GroundAction("moveto_and_grasp", ("obj0",)), GroundAction("transfer", ("obj0", "targ3")), GroundAction("place_and_retreat", ("obj0", "targ3")),
+            GroundAction("moveto_and_grasp", ("obj1",)), GroundAction("transfer", ("obj1", "targ5")), GroundAction("place_and_retreat", ("obj1", "targ5"))]
+    robot, objects = BLOCKED.robot_q[:2], BLOCKED.objects
+    legs = [(objects[0], TARGETS[3], objects[1]), (TARGETS[3], objects[1], TARGETS[3]), (objects[1], TARGETS[5], TARGETS[3])]
+    by_hand = sum(np.linalg.norm(b - a) + 10.0 * leg_intrusion(other, a, b) for a, b, other in legs)
+    assert straight_leg_cost(plan, robot, objects, robot_leg=False) == pytest.approx(by_hand)
+    first = np.linalg.norm(objects[0] - robot) + 10.0 * leg_intrusion(objects[1], robot, objects[0])
+    assert straight_leg_cost(plan, robot, objects) == pytest.approx(by_hand + first)
+
+
 def test_clear_legs_never_returns_an_order_the_symbolic_domain_rejects(planner):
     """obj1 lies beside targ4, obj0's goal (covers: occupied), and the robot stands by obj0: taking obj0 first has
     the shorter legs, but its transfer cannot start while targ4 is occupied. The plan moves obj1 first."""

@@ -16,6 +16,7 @@ motion_fine_inputs: null  # stage 2 also sees tanh(entry / scale) of these obser
                           # (2 objects: refits on one hour's data, three seeds, 71.0–86.5 % with the LIDAR at 1 m, 80.0–82.0 % without)
 plan_order: planner  # the order of a task plan's objects: planner (Fast Downward's, nearly always obj0 first) | clear_legs (the
                      # valid order whose straight legs are shortest and keep 1.2 m from the other objects) | unblocked_legs
-                     # (the planner's unless another's legs keep the 1.2 m better); not in the report; see
+                     # (the planner's unless another's legs keep the 1.2 m better) | unblocked_object_legs (as
+                     # unblocked_legs without the robot → first object leg: the order follows the objects alone); not in the report; see
                      # tamp_ocp/domains/pick2d/plan_order.py (2 objects, Ray, 60 min, the README's best overrides, one
                      # run each: 93.0 % with clear_legs, 94.0 % with unblocked_legs, 94.0 % the evening before with planner)

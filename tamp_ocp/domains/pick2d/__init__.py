@@ -14,7 +14,7 @@ from tamp_ocp.domains.pick2d.actions import Pick2DOcpParams, build_ocp, controls
 from tamp_ocp.domains.pick2d.layout import MAX_OBJECTS, N_TARGETS, TARGETS, Pick2DLayout
 from tamp_ocp.domains.pick2d.observation import (DISPLACEMENT_SCALE, FINE_DISPLACEMENT_SCALE, observation, observation_fine_scale, observation_scale,
                                                  observation_slices, predicate_tests)
-from tamp_ocp.domains.pick2d.plan_order import LENGTH_WEIGHTS, check_plan_order, order_by_clear_legs
+from tamp_ocp.domains.pick2d.plan_order import LEG_COSTS, check_plan_order, order_by_clear_legs
 from tamp_ocp.domains.pick2d.sampler import Pick2DProblem, check_n_objects, sample_problem
 from tamp_ocp.domains.pick2d.sim import Pick2DSim, Pick2DState, build_scene
 from tamp_ocp.domains.pick2d.symbolic import (GRASP_MARGIN, IN_GRIPPER_HALF_DEPTH, IN_GRIPPER_HALF_WIDTH, make_domain, obj_index,
@@ -95,7 +95,7 @@ class Pick2DDomain:
         if self.plan_order == "planner":
             return plan
         c = np.asarray(configuration, float)
-        return order_by_clear_legs(problem, plan, c[:2], self._object_positions(c[None])[0], LENGTH_WEIGHTS[self.plan_order])
+        return order_by_clear_legs(problem, plan, c[:2], self._object_positions(c[None])[0], *LEG_COSTS[self.plan_order])
 
     def failed_post(self, action: GroundAction, state: Pick2DState) -> list:
         return check_literals(self.symbolic, ground_literals(self.symbolic, action, "post"), state)
