@@ -55,6 +55,10 @@ train:
                             # function of the symbolic state, not of which equal choice the rollout took); see
                             # tamp_ocp/workers/planner_labels.py (2 objects, Ray, 60 min, one run each: 93.0 % with it,
                             # 95.0 % with it and domain.plan_order=unblocked_legs, against 94.0 % for each without)
+  planner_label_negatives: keep  # drop: a structured rollout's negative is dropped where the planner labels that step
+                            # with the very action it rejects (Alg. 4 rejects a switch to the planner's choice while
+                            # the action followed is unfinished); keep: every negative, as the report; see
+                            # tamp_ocp/workers/planner_labels.py
   dataset_capacity: 200000  # rows per source that D_task, D_motion and D_neg keep (the oldest are overwritten; feedback=none,
                             # 2 objects, Ray: 200k D_motion rows at 54 min); a resume may change it (a smaller one keeps the newest)
   q_task_ties: oldest       # Q_task serves equal priorities oldest | newest first; structured rollouts push ~6x faster than the

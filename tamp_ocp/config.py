@@ -13,7 +13,7 @@ from tamp_ocp.errors import ConfigError
 from tamp_ocp.ocp import SOLVERS
 from tamp_ocp.task import make_planner
 from tamp_ocp.tamp import TampExpert, solver_options
-from tamp_ocp.workers.planner_labels import LABEL_TIES
+from tamp_ocp.workers.planner_labels import LABEL_NEGATIVES, LABEL_TIES
 from tamp_ocp.workers.queues import TIES
 from tamp_ocp.workers.rollouts import checked_shove_tolerance, checked_stall_steps
 
@@ -123,6 +123,10 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
     if label_ties not in LABEL_TIES:
         raise ConfigError("train.planner_label_ties", label_ties, LABEL_TIES,
                           hint="planner: a rollout step keeps the action followed only where it is the planner's own first action")
+    label_negatives = str(t.get("planner_label_negatives", "keep"))
+    if label_negatives not in LABEL_NEGATIVES:
+        raise ConfigError("train.planner_label_negatives", label_negatives, LABEL_NEGATIVES,
+                          hint="drop: a rollout's negative is dropped where the planner labels that step with the action it rejects")
     # what both runtimes take from the same keys
     common = dict(policy=cfg["policy"]["name"], feedback=cfg["feedback"]["name"], seed=int(cfg["seed"]), batch_size=int(t["batch_size"]),
                   train_steps=int(t["steps_per_iteration"]), deviation_weight=float(t["deviation_weight"]), separate_motion_nets=separate,
@@ -131,7 +135,7 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
                   negative_weight=float(t.get("negative_weight", 1.0)), recovery_pushes=int(t.get("recovery_pushes", 0)), hidden=hidden, lr=lr,
                   negative_blame=str(t.get("negative_blame", "choice")), keep_goals=bool(t.get("keep_goals", False)),
                   relabel_detours=bool(t.get("relabel_detours", False)), planner_labels=bool(t.get("planner_labels", False)),
-                  planner_label_ties=label_ties,
+                  planner_label_ties=label_ties, planner_label_negatives=label_negatives,
                   final_fit_s=60.0 * final_fit_min, task_mix=t.get("task_mix"), checkpoint_every_s=float(t["checkpoint_every_s"]),
                   snapshot_every_s=t.get("snapshot_every_s"), ema_decay=ema_decay, final_fit_fresh_task=fresh_task,
                   shove_tolerance=shove_tolerance, shove_measure=shove_measure, stall_steps=stall_steps, q_task_ties=ties,

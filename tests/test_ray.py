@@ -26,7 +26,8 @@ def ray_train(run_dir, *extra):
 
 
 def test_ray_rounds_supervise_roll_out_train_checkpoint_and_resume(tmp_path):
-    r = ray_train(tmp_path, "budget.iterations=2", "train.snapshot_every_s=1", "train.planner_labels=true", "train.lr_decay_start=0.0")
+    r = ray_train(tmp_path, "budget.iterations=2", "train.snapshot_every_s=1", "train.planner_labels=true", "train.lr_decay_start=0.0",
+                  "train.planner_label_ties=planner", "train.planner_label_negatives=drop")
     assert r.returncode == 0, r.stderr[-3000:]
     state = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
     assert state["iteration"] == 2 and set(state["trainers"]) == {"task", "motion"}

@@ -319,6 +319,45 @@ def test_planner_label_ties_planner_relabel_an_equally_short_choice_to_the_plann
         PlannerLabeller(domain, planner, env.atoms, heads, ties="shortest")
 
 
+def test_planner_label_negatives_drop_the_rejections_of_the_planners_own_choice():
+    """Both objects off their targets, a motion policy that stands still: the episode follows grasp(obj1) from its
+    first step, then proposes grasp(obj0), the TAMP expert's first action (plan_task), every step; Alg. 4 rejects
+    each proposal (obj1 not grasped) as a negative, where the labels (ties='planner') say obj0. 'keep' writes all 9
+    to D_neg, 'drop' none, and counts them; a bad value is refused by name."""
+    from tamp_ocp.domains.pick2d import Pick2DProblem
+    from tamp_ocp.task import make_planner
+    from tamp_ocp.tamp import plan_task
+    from tamp_ocp.workers import PlannerLabeller
+
+    domain = make_domain("pick2d", n_objects=2)
+    planner = make_planner("fast_downward")
+    spec = PolicySpec(**domain.policy_spec())
+    both_off = Pick2DProblem(np.array([0.0, -5.0, 0.0]), np.array([[-4.0, -6.0], [4.0, -6.0]]), np.array([3, 6]))
+    sim = domain.make_sim()
+    assert str(plan_task(domain, planner, sim, domain.reset(sim, both_off))[0]) == "moveto_and_grasp(obj0)"
+    grasp0, grasp1 = (0, 0, 0), (0, 1, 0)
+    still = lambda obs, labels: torch.zeros(obs.shape[0], 4)  # noqa: E731
+    written = {}
+    for negatives in ("keep", "drop"):
+        q_task, d_task, d_neg = PriorityQueue("Q_task"), Dataset("D_task", mix={"rollout": 1.0}), Dataset("D_neg", mix={"negative": 1.0})
+        env = DomainEnv(domain, problems=[both_off])
+        labeller = PlannerLabeller(domain, planner, env.atoms, spec.heads, ties="planner", negatives=negatives)
+        worker = StructuredRollout(domain, env, TaskPolicyNet(spec), still, q_task, d_task, d_neg, max_steps=10, labeller=labeller)
+        proposals = iter([grasp1])  # then grasp0 for ever
+        worker.policy._propose = lambda obs, k, proposals=proposals: next(proposals, grasp0)
+        try:
+            worker.step()
+        finally:
+            worker.shutdown()
+        assert worker.policy.log["labels"][:10] == [grasp1] * 10
+        assert [n[1] for n in worker.policy.log["negatives"]] == [grasp0] * 9
+        assert d_task.sample(32)["object"].eq(0).all()  # every step labelled grasp(obj0)
+        written[negatives] = (len(d_neg), labeller.dropped_negatives)
+    assert written == {"keep": (9, 0), "drop": (0, 9)}
+    with pytest.raises(ValueError, match="keep"):
+        PlannerLabeller(domain, planner, env.atoms, spec.heads, negatives="some")
+
+
 def test_with_planner_labels_a_failed_episode_labels_d_task_with_the_planners_choices():
     """1 object, a motion policy that stands still, a task policy that only ever proposes transfer(obj0, targ3)
     (followed from the first step, where nothing is checked): the episode misses the goal, yet every step goes to

@@ -28,6 +28,8 @@ def run(*overrides, tmp_path):
     ("train.final_fit_fresh_task=true", "give train.final_fit_minutes=N too"),
     ("train.stall_steps=1", "a whole number of control steps >= 2"),
     ("train.shove_measure=closed", "valid: open_fingers or unheld"),
+    ("train.planner_label_ties=equal", "valid: followed, planner"),
+    ("train.planner_label_negatives=some", "valid: drop, keep"),
     ("policy=flat feedback=full", "valid: none while policy=flat"),
 ])
 def test_bad_config_values_name_the_valid_choices(override, expected, tmp_path):

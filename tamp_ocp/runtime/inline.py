@@ -54,13 +54,14 @@ class InlineRuntime:
                  relabel_detours: bool = False, lr: dict | None = None, planner_labels: bool = False, ema_decay: float | None = None,
                  final_fit_fresh_task: bool = False, shove_tolerance: float | None = None, q_task_ties: str = "oldest",
                  dataset_capacity: int = CAPACITY, lr_decay_start: float | None = None, lr_final_scale: float = 0.1,
-                 shove_measure: str = "open_fingers", stall_steps: int | None = None, planner_label_ties: str = "followed"):
+                 shove_measure: str = "open_fingers", stall_steps: int | None = None, planner_label_ties: str = "followed",
+                 planner_label_negatives: str = "keep"):
         """``hidden``: {'task' | 'motion' | 'flat': hidden widths}; a network left out gets Appendix A's sizes.
         ``lr``: {'task' | 'motion' | 'flat': Adam learning rate}; a network left out gets Appendix A's 2e-4.
         ``task_train_steps``: gradient steps of the task trainer per iteration (None: ``train_steps``, as every trainer).
         ``final_fit_s``: the last seconds of a wall budget train only (0: none; no effect without a wall budget).
         ``planner_labels``: structured rollouts label D_task with the task planner's choices (:class:`PlannerLabeller`);
-        ``planner_label_ties``: its ``ties``.
+        ``planner_label_ties``, ``planner_label_negatives``: its ``ties`` and ``negatives``.
         ``ema_decay``: every trainer publishes a moving average of its weights (None: the last iterate; :class:`PolicyTrainer`).
         ``final_fit_fresh_task``: the task net starts again from its initial weights when the final fit begins.
         ``shove_tolerance``: structured rollouts push the state before a shove of more than this (m) to Q_task (None: off),
@@ -111,7 +112,8 @@ class InlineRuntime:
             self._rollout_motion_net = copy.deepcopy(self.trainers["motion"].net)
             motion = motion_controls(self.spec, self._rollout_motion_net)
             env = DomainEnv(domain, max_steps=rollout_max_steps, seed=seed + 7)
-            labeller = PlannerLabeller(domain, expert.planner, env.atoms, self.spec.heads, ties=planner_label_ties) if planner_labels else None
+            labeller = PlannerLabeller(domain, expert.planner, env.atoms, self.spec.heads, ties=planner_label_ties,
+                                       negatives=planner_label_negatives) if planner_labels else None
             self.rollouts = StructuredRollout(domain, env, self._rollout_task_net, motion,
                                               self.q_task, self.d_task, self.d_neg, temperature, eta, rollout_max_steps,
                                               random_feedback=random_task_feedback, recovery_pushes=recovery_pushes, seed=seed,

@@ -185,7 +185,8 @@ class _RolloutActor:
     def __init__(self, make_expert, spec: dict, queues: dict, datasets, seed: int, temperature: float, eta: float,
                  max_steps: int, random_feedback: bool, recovery_pushes: int = 0, keep_goals: bool = False,
                  relabel_detours: bool = False, planner_labels: bool = False, shove_tolerance: float | None = None,
-                 shove_measure: str = "open_fingers", stall_steps: int | None = None, planner_label_ties: str = "followed"):
+                 shove_measure: str = "open_fingers", stall_steps: int | None = None, planner_label_ties: str = "followed",
+                 planner_label_negatives: str = "keep"):
         torch.set_num_threads(1)
         from tamp_ocp.policy import PolicySpec
 
@@ -196,6 +197,7 @@ class _RolloutActor:
         self.temperature, self.eta, self.random_feedback, self.recovery_pushes = temperature, eta, random_feedback, recovery_pushes
         self.keep_goals, self.relabel_detours, self.shove_tolerance = keep_goals, relabel_detours, shove_tolerance
         self.shove_measure, self.stall_steps, self.label_ties = shove_measure, stall_steps, planner_label_ties
+        self.label_negatives = planner_label_negatives
         self.worker = None  # built with the first weights
         self.counts = {}  # a resumed run's saved counts, set on the worker once it is built
 
@@ -213,7 +215,8 @@ class _RolloutActor:
 
             self.task_net, self.motion_net = net_from_weights(self.spec, "task", task_weights), net_from_weights(self.spec, "motion", motion_weights)
             env = DomainEnv(self.domain, max_steps=self.max_steps, seed=self.seed + 7)
-            labeller = (PlannerLabeller(self.domain, self.planner, env.atoms, self.spec.heads, ties=self.label_ties)
+            labeller = (PlannerLabeller(self.domain, self.planner, env.atoms, self.spec.heads, ties=self.label_ties,
+                                        negatives=self.label_negatives)
                         if self.planner is not None else None)
             self.worker = StructuredRollout(self.domain, env, self.task_net, motion_controls(self.spec, self.motion_net), *self.sinks,
                                             self.temperature, self.eta, self.max_steps, random_feedback=self.random_feedback,
@@ -315,7 +318,8 @@ class RayRuntime:
                  ema_decay: float | None = None, final_fit_fresh_task: bool = False, trainer_niceness: int = 0,
                  shove_tolerance: float | None = None, q_task_ties: str = "oldest",
                  dataset_capacity: int = CAPACITY, lr_decay_start: float | None = None, lr_final_scale: float = 0.1,
-                 shove_measure: str = "open_fingers", stall_steps: int | None = None, planner_label_ties: str = "followed"):
+                 shove_measure: str = "open_fingers", stall_steps: int | None = None, planner_label_ties: str = "followed",
+                 planner_label_negatives: str = "keep"):
         """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy.
         ``hidden``: {'task' | 'motion' | 'flat': hidden widths} (Appendix A's sizes for a network left out).
         ``lr``: {'task' | 'motion' | 'flat': Adam learning rate} (Appendix A's 2e-4 for a network left out).
@@ -325,7 +329,7 @@ class RayRuntime:
         ``plans_ahead``: plans per motion planner the task planners keep waiting in Q_motion (≥ 1).
         ``snapshot_every_s``: also keep the policy weights every N s (``snapshots/``, for ``bench accel``).
         ``planner_labels``: the rollout actors label D_task with the task planner's choices (``PlannerLabeller``);
-        ``planner_label_ties``: its ``ties``.
+        ``planner_label_ties``, ``planner_label_negatives``: its ``ties`` and ``negatives``.
         ``ema_decay``: the trainers publish a moving average of their weights (None: the last iterate; ``PolicyTrainer``).
         ``final_fit_fresh_task``: the task trainer restarts from its initial weights when the final fit begins (once;
         the weights it drops are kept as a snapshot first).
@@ -391,7 +395,8 @@ class RayRuntime:
             R = ray.remote(num_cpus=1)(_RolloutActor)
             self.rollout_workers = [R.remote(make_expert, spec, self.queues, self.datasets, seed + 200 + i, temperature, eta,
                                              rollout_max_steps, random_task_feedback, recovery_pushes, keep_goals, relabel_detours,
-                                             planner_labels, shove_tolerance, shove_measure, stall_steps, planner_label_ties)
+                                             planner_labels, shove_tolerance, shove_measure, stall_steps, planner_label_ties,
+                                             planner_label_negatives)
                                     for i in range(rollout_workers)]
         self.iteration, self.elapsed_s = 0, 0.0
         self.metrics_log = MetricsLog(self.out_dir, step_key="round")

@@ -227,7 +227,7 @@ class StructuredPolicy(nn.Module):
                                     lambda a: self._pre_holds(a, sym, td["goal_atoms"]), self.max_resample)
                 for neg in d.negatives:
                     blamed = culprit_heads(self.task_spec, dict(zip(self.heads, self.current)), dict(zip(self.heads, neg)))
-                    self.log["negatives"].append((obs.clone(), neg, blamed))
+                    self.log["negatives"].append((obs.clone(), neg, blamed, index))
                 for which in d.push:
                     key = (which, self.current, d.action)
                     if key != self._last_push:  # the same mistake on consecutive steps is one problem, not many
@@ -356,11 +356,13 @@ class StructuredRollout:
             for conf in others:
                 self._push(conf, goal)
         negs = self.policy.log["negatives"]
+        if self.labeller is not None:
+            negs = [negs[i] for i in self.labeller.kept_negatives([(t, a) for _, a, _, t in negs], labels)]
         if negs:
             heads = self.policy.heads
-            self.d_neg.extend(TensorDict({"observation": torch.stack([o for o, _, _ in negs]),
-                                          **{h: torch.tensor([a[i] for _, a, _ in negs]) for i, h in enumerate(heads)},
-                                          **{f"{h}_culprit": torch.tensor([c[h] for _, _, c in negs]) for h in heads}},
+            self.d_neg.extend(TensorDict({"observation": torch.stack([o for o, _, _, _ in negs]),
+                                          **{h: torch.tensor([a[i] for _, a, _, _ in negs]) for i, h in enumerate(heads)},
+                                          **{f"{h}_culprit": torch.tensor([c[h] for _, _, c, _ in negs]) for h in heads}},
                                          batch_size=[len(negs)]), "negative")
         if success:
             self.successes += 1
