@@ -58,7 +58,8 @@ train:
   planner_label_negatives: keep  # drop: a structured rollout's negative is dropped where the planner labels that step
                             # with the very action it rejects (Alg. 4 rejects a switch to the planner's choice while
                             # the action followed is unfinished); keep: every negative, as the report; see
-                            # tamp_ocp/workers/planner_labels.py
+                            # tamp_ocp/workers/planner_labels.py (2 objects, Ray, 60 min, with ties=planner and
+                            # domain.plan_order=unblocked_object_legs, one run each: 89.0 % with drop, 92.5 % with keep)
   dataset_capacity: 200000  # rows per source that D_task, D_motion and D_neg keep (the oldest are overwritten; feedback=none,
                             # 2 objects, Ray: 200k D_motion rows at 54 min); a resume may change it (a smaller one keeps the newest)
   q_task_ties: oldest       # Q_task serves equal priorities oldest | newest first; structured rollouts push ~6x faster than the

@@ -19,4 +19,5 @@ plan_order: planner  # the order of a task plan's objects: planner (Fast Downwar
                      # (the planner's unless another's legs keep the 1.2 m better) | unblocked_object_legs (as
                      # unblocked_legs without the robot → first object leg: the order follows the objects alone); not in the report; see
                      # tamp_ocp/domains/pick2d/plan_order.py (2 objects, Ray, 60 min, the README's best overrides, one
-                     # run each: 93.0 % with clear_legs, 94.0 % with unblocked_legs, 94.0 % the evening before with planner)
+                     # run each: 93.0 % with clear_legs, 94.0 % with unblocked_legs, 94.0 % the evening before with planner;
+                     # with train.planner_label_ties=planner: 95.0 % unblocked_legs, 92.5 % unblocked_object_legs)
