@@ -259,7 +259,7 @@ def test_keep_goals_rejects_grasping_an_object_on_its_own_target():
         policy.current, policy.x_prev = place0, td["configuration"].clone()
         policy(td.clone().set("step", torch.tensor(1)))
         assert policy.current == followed
-        assert [a for _, a, _ in policy.log["negatives"]] == ([grasp0] if keep_goals else [])
+        assert [a for _, a, _, _ in policy.log["negatives"]] == ([grasp0] if keep_goals else [])
 
 
 def test_planner_labels_relabel_a_detour_and_keep_an_equally_short_choice():
