@@ -165,7 +165,8 @@ class StructuredPolicy(nn.Module):
         self.clear_log()
 
     def clear_log(self) -> None:
-        """Empty what the steps since the last call decided (the worker drains it once per batch)."""
+        """Empty what the steps since the last call decided (the worker drains it once per batch). ``negatives``
+        holds (observation, rejected action, culprit heads, step index in the batch) tuples."""
         self.log = {"negatives": [], "push": [], "labels": [], "redundant": [], "x_prev": [], "x_prev_index": []}
 
     def _holds(self, action: tuple, which: str, symbolic: torch.Tensor) -> bool:
