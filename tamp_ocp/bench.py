@@ -227,7 +227,7 @@ def bench_learn(args) -> dict:
     return {"benchmark": "learn", "domain": args.domain, "minutes": args.minutes, "runs": runs}
 
 
-REFIT_INPUTS = {"task": ("obs_fine_scale", "obs_tests"),  # PolicySpec fields only that net reads
+REFIT_INPUTS = {"task": ("obs_fine_scale", "obs_tests", "task_obs_index"),  # PolicySpec fields only that net reads
                 "motion": ("motion_obs_fine_scale",)}
 
 

@@ -344,6 +344,39 @@ def test_stage_2_sees_the_slices_named_by_motion_fine_inputs_at_their_fine_scale
         make_domain("pick2d", n_objects=2, motion_fine_inputs={"lidar": None})
 
 
+def test_the_task_net_reads_only_the_slices_named_by_task_inputs():
+    """domain.task_inputs without velocity and lidar: the task net's first layer is the named slices' sizes + the fine
+    entries wide, its logits do not move when velocity and lidar do (they do with all slices) but do when a named
+    slice moves; the raw part is the named entries over their scale, as a hand-built input; stage 2 is unchanged;
+    an unknown or empty list is a ConfigError naming the slices."""
+    from tamp_ocp.errors import ConfigError
+
+    named = ["goal", "grip_to_obj", "obj_to_targ", "grip_to_targ", "heading", "gripper"]
+    spec = PolicySpec(**make_domain("pick2d", n_objects=2, task_inputs=named).policy_spec())
+    sl = observation_slices(2)
+    kept = [i for name in named for i in range(*sl[name].indices(spec.obs_dim))]
+    assert spec.task_raw_indices() == sorted(kept) and SPEC.task_raw_indices() == list(range(SPEC.obs_dim))
+    net, full = TaskPolicyNet(spec), TaskPolicyNet(SPEC)
+    assert net.body[0].in_features == 2 * 8 + 2 * 2 + 2 * 2 + 8 * 2 + 2 + 1 + len(SPEC.fine_indices())
+    assert full.body[0].in_features - net.body[0].in_features == 3 + 39
+    x = torch.cat([batch(4)[:, kept] / torch.tensor(spec.obs_scale)[kept], torch.tanh(batch(4)[:, spec.fine_indices()] / torch.tensor(spec.obs_fine_scale)[spec.fine_indices()])], -1)
+    assert torch.allclose(net.inputs(batch(4)), x)
+    obs = batch(4)
+    moved = obs.clone()
+    moved[:, sl["velocity"]] += 2.0
+    moved[:, sl["lidar"]] -= 1.0
+    assert all(torch.equal(a, b) for a, b in zip(net(obs), net(moved)))
+    assert not all(torch.equal(a, b) for a, b in zip(full(obs), full(moved)))
+    shifted = obs.clone()
+    shifted[:, sl["grip_to_obj"]] += 0.3
+    assert not all(torch.equal(a, b) for a, b in zip(net(obs), net(shifted)))
+    assert MotionPolicyNet(spec, (16,)).nets[0][0].in_features == MotionPolicyNet(SPEC, (16,)).nets[0][0].in_features
+    with pytest.raises(ConfigError, match="task_inputs.*grip_to_obj"):
+        make_domain("pick2d", n_objects=2, task_inputs=["goal", "speed"])
+    with pytest.raises(ConfigError, match="task_inputs"):
+        make_domain("pick2d", n_objects=2, task_inputs=[])
+
+
 def test_trainer_blames_the_culprit_heads_when_asked():
     """negative_blame='culprit' uses the D_neg row's <head>_culprit columns; 'choice' ignores them."""
     from tamp_ocp.data import Dataset

@@ -14,6 +14,10 @@ predicate_inputs: false  # the task net also sees the predicates' geometric test
                          # adding the shove check and newest-first ties: 94.0 % with it and 94.0 % without)
 motion_fine_inputs: null  # stage 2 also sees tanh(entry / scale) of these observation slices, e.g. {lidar: 1.0}; not in the report
                           # (2 objects: refits on one hour's data, three seeds, 71.0–86.5 % with the LIDAR at 1 m, 80.0–82.0 % without)
+task_inputs: null  # the observation slices the task net sees raw (null: all of them), e.g. [goal, grip_to_obj, obj_to_targ,
+                   # grip_to_targ, heading, gripper] leaves out velocity and lidar, which change with every control: on the
+                   # failed episodes of a 2-object hour, putting back the previous step's velocity alone undid most of the
+                   # task net's step-to-step switches; the report's task net sees the goal and the displacements only
 plan_order: planner  # the order of a task plan's objects: planner (Fast Downward's, nearly always obj0 first) | clear_legs (the
                      # valid order whose straight legs are shortest and keep 1.2 m from the other objects) | unblocked_legs
                      # (the planner's unless another's legs keep the 1.2 m better) | unblocked_object_legs (as

@@ -76,11 +76,12 @@ class ThresholdTests(nn.Module):
 class TaskPolicyNet(_Scaled):
     """observation (B, obs_dim) → one raw logits tensor per head (B, spec.logit_sizes()[h]): n_choices, or one row
     per choice of the conditioning head (:func:`tamp_ocp.policy.heads.head_logits` picks the row). The body sees
-    observation / obs_scale, then tanh(entry / fine scale) of the spec's fine entries, then the spec's threshold
-    tests as 0/1."""
+    observation / obs_scale at the spec's raw entries (``task_obs_index``; all by default), then tanh(entry / fine
+    scale) of the spec's fine entries, then the spec's threshold tests as 0/1 (these two read the whole observation)."""
 
     def __init__(self, spec: PolicySpec, hidden: tuple[int, ...] = (96, 96)):
         super().__init__(spec)
+        self.register_buffer("raw_index", torch.as_tensor(spec.task_raw_indices(), dtype=torch.long), persistent=False)
         fine = spec.fine_indices()
         self.register_buffer("fine_index", torch.as_tensor(fine, dtype=torch.long), persistent=False)
         self.register_buffer("fine_scale", torch.as_tensor([spec.obs_fine_scale[i] for i in fine], dtype=torch.float32), persistent=False)
@@ -89,7 +90,7 @@ class TaskPolicyNet(_Scaled):
 
     def inputs(self, observation: torch.Tensor) -> torch.Tensor:
         """observation (B, obs_dim) → (B, spec.task_input_dim())."""
-        parts = [observation / self.obs_scale]
+        parts = [observation / self.obs_scale if self.spec.task_obs_index is None else observation[..., self.raw_index] / self.obs_scale[self.raw_index]]
         if len(self.fine_index):
             parts.append(torch.tanh(observation[..., self.fine_index] / self.fine_scale))
         if self.tests is not None:

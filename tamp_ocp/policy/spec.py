@@ -76,6 +76,7 @@ class PolicySpec:
     conditioned: dict[str, str] = field(default_factory=dict)  # head -> earlier head it has one row of logits per choice of
     binary_controls: tuple[int, ...] = ()  # control indices executed as their sign (±1)
     obs_tests: tuple[ThresholdTest, ...] = ()  # 0/1 inputs of the task net, after the fine entries
+    task_obs_index: tuple[int, ...] | None = None  # observation entries the task net sees raw, ascending (None: all)
 
     def logit_sizes(self) -> list[int]:
         """Raw output size of each head: n_h, or n_h · n_cond for a head conditioned on head cond."""
@@ -99,6 +100,10 @@ class PolicySpec:
                 raise ValueError(f"obs_tests: {t} reads outside the observation (obs_dim = {self.obs_dim})")
         if any(not 0 <= i < self.control_dim for i in self.binary_controls):
             raise ValueError(f"binary_controls {self.binary_controls}: indices of the controls, 0 ≤ i < control_dim = {self.control_dim}")
+        if self.task_obs_index is not None:
+            self.task_obs_index = tuple(int(i) for i in self.task_obs_index)
+            if not self.task_obs_index or list(self.task_obs_index) != sorted(set(self.task_obs_index)) or not 0 <= self.task_obs_index[0] <= self.task_obs_index[-1] < self.obs_dim:
+                raise ValueError(f"task_obs_index: ascending distinct indices 0 ≤ i < obs_dim = {self.obs_dim}, at least one (None: all); got {self.task_obs_index}")
         for name in ("obs_scale", "obs_fine_scale", "motion_obs_fine_scale"):
             value = getattr(self, name)
             if value is not None and len(value) != self.obs_dim:
@@ -112,9 +117,13 @@ class PolicySpec:
         """Observation entries stage 2 also sees at their fine scale."""
         return [i for i, s in enumerate(self.motion_obs_fine_scale or ()) if s > 0]
 
+    def task_raw_indices(self) -> list[int]:
+        """Observation entries the task net sees raw (scaled by obs_scale): ``task_obs_index``, or all."""
+        return list(range(self.obs_dim)) if self.task_obs_index is None else list(self.task_obs_index)
+
     def task_input_dim(self) -> int:
-        """Size of what the task net sees of one observation: obs_dim entries, one per fine entry, one per test."""
-        return self.obs_dim + len(self.fine_indices()) + len(self.obs_tests)
+        """Size of what the task net sees of one observation: one per raw entry, one per fine entry, one per test."""
+        return len(self.task_raw_indices()) + len(self.fine_indices()) + len(self.obs_tests)
 
 
 def spec_differences(saved: dict, current: dict) -> list[str]:

@@ -41,6 +41,9 @@ class Pick2DDomain:
     predicate_inputs: bool = False
     # stage 2 also sees tanh(entry / scale) of these observation slices, e.g. {"lidar": 1.0} (PolicySpec.motion_obs_fine_scale)
     motion_fine_inputs: dict[str, float] | None = None
+    # the observation slices the task net sees raw, e.g. all but velocity and lidar, which change with every control
+    # (PolicySpec.task_obs_index); None: all
+    task_inputs: list[str] | None = None
     # the order of the task plans' objects: Fast Downward's, or one with clearer straight legs (plan_order.py)
     plan_order: str = "planner"
     name: str = "pick2d"
@@ -58,6 +61,13 @@ class Pick2DDomain:
                 raise ConfigError("domain.motion_fine_inputs", fine, "slice names with scales in m", hint="e.g. domain.motion_fine_inputs={lidar: 1.0}")
             self.motion_fine_inputs = {str(k): float(v) for k, v in fine.items()}
             observation_fine_scale(self.n_objects, fine_scales=self.motion_fine_inputs)  # unknown slices raise ConfigError
+        if self.task_inputs is not None:
+            self.task_inputs = list(self.task_inputs) if not isinstance(self.task_inputs, str) else [self.task_inputs]
+            names = list(observation_slices(self.n_objects))
+            unknown = [n for n in self.task_inputs if n not in names]
+            if unknown or not self.task_inputs:
+                raise ConfigError("domain.task_inputs", self.task_inputs, names,
+                                  hint="a list of observation slices, e.g. domain.task_inputs=[goal,grip_to_obj,obj_to_targ,grip_to_targ,heading,gripper]; null: all")
         for name in self.horizons or {}:
             self.symbolic.action(name)  # unknown action names raise ConfigError listing the actions
 
@@ -151,7 +161,8 @@ class Pick2DDomain:
         uses, stage 1 as affine selections of the observation, the scales of the observation and of the parameters
         (m), where the heading is (planar controls in the robot frame), and the gripper command as a binary control
         (``binary_gripper``); with ``predicate_inputs``, the predicates' tests as task-net inputs; with
-        ``motion_fine_inputs``, those slices at their fine scale as stage-2 inputs."""
+        ``motion_fine_inputs``, those slices at their fine scale as stage-2 inputs; with ``task_inputs``, the task
+        net's raw entries are those slices' only."""
         sl = observation_slices(self.n_objects)
         g_obj, g_targ = sl["grip_to_obj"].start, sl["grip_to_targ"].start
         to_object = ((1.0, g_obj, "object", 2),)
@@ -165,7 +176,9 @@ class Pick2DDomain:
                 "obs_fine_scale": observation_fine_scale(self.n_objects).tolist(), "binary_controls": (self.gripper_dof,) if self.binary_gripper else (),
                 "obs_tests": predicate_tests(self.n_objects, self.layout) if self.predicate_inputs else [],
                 "motion_obs_fine_scale": (observation_fine_scale(self.n_objects, fine_scales=self.motion_fine_inputs).tolist()
-                                          if self.motion_fine_inputs else None)}
+                                          if self.motion_fine_inputs else None),
+                "task_obs_index": (sorted(i for name in self.task_inputs for i in range(sl[name].start, sl[name].stop))
+                                   if self.task_inputs is not None else None)}
 
     def action_labels(self, action: str) -> dict[str, int]:
         """'transfer(obj1, targ4)' → {'action': 1, 'object': 1, 'target': 4} (unused heads get 0)."""
