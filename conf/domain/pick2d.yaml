@@ -17,7 +17,9 @@ motion_fine_inputs: null  # stage 2 also sees tanh(entry / scale) of these obser
 task_inputs: null  # the observation slices the task net sees raw (null: all of them), e.g. [goal, grip_to_obj, obj_to_targ,
                    # grip_to_targ, heading, gripper] leaves out velocity and lidar, which change with every control: on the
                    # failed episodes of a 2-object hour, putting back the previous step's velocity alone undid most of the
-                   # task net's step-to-step switches; the report's task net sees the goal and the displacements only
+                   # task net's step-to-step switches; the report's task net sees the goal and the displacements only.
+                   # Measured (2 objects, Ray, 60 min, the README's best overrides, side by side): 80.0 % without
+                   # velocity and lidar, 96.0 % with all slices; the switching moved to the other slices
 plan_order: planner  # the order of a task plan's objects: planner (Fast Downward's, nearly always obj0 first) | clear_legs (the
                      # valid order whose straight legs are shortest and keep 1.2 m from the other objects) | unblocked_legs
                      # (the planner's unless another's legs keep the 1.2 m better) | unblocked_object_legs (as
