@@ -41,8 +41,8 @@ class Pick2DDomain:
     predicate_inputs: bool = False
     # stage 2 also sees tanh(entry / scale) of these observation slices, e.g. {"lidar": 1.0} (PolicySpec.motion_obs_fine_scale)
     motion_fine_inputs: dict[str, float] | None = None
-    # the observation slices the task net sees raw, e.g. all but velocity and lidar, which change with every control
-    # (PolicySpec.task_obs_index); None: all
+    # the observation slices the task net sees raw (PolicySpec.task_obs_index); None: all. Without velocity and lidar,
+    # 2 objects lost 16 points in an hour (docs/learning_pick2d.md)
     task_inputs: list[str] | None = None
     # the order of the task plans' objects: Fast Downward's, or one with clearer straight legs (plan_order.py)
     plan_order: str = "planner"
