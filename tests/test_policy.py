@@ -359,9 +359,10 @@ def test_the_task_net_reads_only_the_slices_named_by_task_inputs():
     net, full = TaskPolicyNet(spec), TaskPolicyNet(SPEC)
     assert net.body[0].in_features == 2 * 8 + 2 * 2 + 2 * 2 + 8 * 2 + 2 + 1 + len(SPEC.fine_indices())
     assert full.body[0].in_features - net.body[0].in_features == 3 + 39
-    x = torch.cat([batch(4)[:, kept] / torch.tensor(spec.obs_scale)[kept], torch.tanh(batch(4)[:, spec.fine_indices()] / torch.tensor(spec.obs_fine_scale)[spec.fine_indices()])], -1)
-    assert torch.allclose(net.inputs(batch(4)), x)
     obs = batch(4)
+    fine = spec.fine_indices()
+    x = torch.cat([obs[:, kept] / torch.tensor(spec.obs_scale)[kept], torch.tanh(obs[:, fine] / torch.tensor(spec.obs_fine_scale)[fine])], -1)
+    assert torch.allclose(net.inputs(obs), x)
     moved = obs.clone()
     moved[:, sl["velocity"]] += 2.0
     moved[:, sl["lidar"]] -= 1.0

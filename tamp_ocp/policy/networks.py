@@ -81,7 +81,9 @@ class TaskPolicyNet(_Scaled):
 
     def __init__(self, spec: PolicySpec, hidden: tuple[int, ...] = (96, 96)):
         super().__init__(spec)
-        self.register_buffer("raw_index", torch.as_tensor(spec.task_raw_indices(), dtype=torch.long), persistent=False)
+        # None: every entry, read without a gather (this runs at every rollout step)
+        self.register_buffer("raw_index", None if spec.task_obs_index is None else torch.as_tensor(spec.task_obs_index, dtype=torch.long), persistent=False)
+        self.register_buffer("raw_scale", self.obs_scale if self.raw_index is None else self.obs_scale[self.raw_index], persistent=False)
         fine = spec.fine_indices()
         self.register_buffer("fine_index", torch.as_tensor(fine, dtype=torch.long), persistent=False)
         self.register_buffer("fine_scale", torch.as_tensor([spec.obs_fine_scale[i] for i in fine], dtype=torch.float32), persistent=False)
@@ -90,7 +92,8 @@ class TaskPolicyNet(_Scaled):
 
     def inputs(self, observation: torch.Tensor) -> torch.Tensor:
         """observation (B, obs_dim) → (B, spec.task_input_dim())."""
-        parts = [observation / self.obs_scale if self.spec.task_obs_index is None else observation[..., self.raw_index] / self.obs_scale[self.raw_index]]
+        raw = observation if self.raw_index is None else observation[..., self.raw_index]
+        parts = [raw / self.raw_scale]
         if len(self.fine_index):
             parts.append(torch.tanh(observation[..., self.fine_index] / self.fine_scale))
         if self.tests is not None:
