@@ -15,7 +15,7 @@ from tamp_ocp.task import make_planner
 from tamp_ocp.tamp import TampExpert, solver_options
 from tamp_ocp.workers.planner_labels import LABEL_NEGATIVES, LABEL_TIES
 from tamp_ocp.workers.queues import TIES
-from tamp_ocp.workers.rollouts import checked_shove_tolerance, checked_stall_steps
+from tamp_ocp.workers.rollouts import checked_free_rollouts, checked_shove_tolerance, checked_stall_steps
 
 MODES = ("plan", "train", "eval")
 FEEDBACK = ("none", "motion", "task", "full")
@@ -119,6 +119,7 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
     shove_tolerance, shove_measure = t.get("shove_tolerance"), str(t.get("shove_measure", "open_fingers"))
     shove_tolerance = checked_shove_tolerance(domain, None if shove_tolerance is None else float(shove_tolerance), shove_measure)
     stall_steps = checked_stall_steps(domain, t.get("stall_steps"))
+    free_rollouts = checked_free_rollouts(t.get("free_rollouts", 0.0), bool(t.get("planner_labels", False)))
     label_ties = str(t.get("planner_label_ties", "followed"))
     if label_ties not in LABEL_TIES:
         raise ConfigError("train.planner_label_ties", label_ties, LABEL_TIES,
@@ -135,7 +136,7 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
                   negative_weight=float(t.get("negative_weight", 1.0)), recovery_pushes=int(t.get("recovery_pushes", 0)), hidden=hidden, lr=lr,
                   negative_blame=str(t.get("negative_blame", "choice")), keep_goals=bool(t.get("keep_goals", False)),
                   relabel_detours=bool(t.get("relabel_detours", False)), planner_labels=bool(t.get("planner_labels", False)),
-                  planner_label_ties=label_ties, planner_label_negatives=label_negatives,
+                  planner_label_ties=label_ties, planner_label_negatives=label_negatives, free_rollouts=free_rollouts,
                   final_fit_s=60.0 * final_fit_min, task_mix=t.get("task_mix"), checkpoint_every_s=float(t["checkpoint_every_s"]),
                   snapshot_every_s=t.get("snapshot_every_s"), ema_decay=ema_decay, final_fit_fresh_task=fresh_task,
                   shove_tolerance=shove_tolerance, shove_measure=shove_measure, stall_steps=stall_steps, q_task_ties=ties,

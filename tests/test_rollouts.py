@@ -413,3 +413,63 @@ def test_planner_labels_end_a_stalled_place():
     labels = labeller.label_episode([place0] * 22, torch.stack([held_over] * 2 + [beside] * 20), td["goal_atoms"])
     assert labels[:17] == [place0] * 17
     assert all(a[0] == 0 for a in labels[17:])  # moveto_and_grasp
+
+
+class _AlternatingTaskNet(torch.nn.Module):
+    """A scripted task net: grasp, target 0, and the object alternating 1, 0, 1, … from one call to the next."""
+
+    def __init__(self, spec):
+        super().__init__()
+        self.shapes, self.calls = TaskPolicyNet(spec), 0
+
+    def forward(self, obs):
+        raw = [torch.zeros_like(lg) for lg in self.shapes(obs)]
+        raw[0][..., 0] = 10.0  # action: moveto_and_grasp
+        raw[1][..., (self.calls + 1) % 2] = 10.0  # object
+        self.calls += 1
+        return tuple(raw)
+
+
+def test_a_free_rollout_runs_the_argmax_without_alg4s_rules_and_writes_planner_labels_only():
+    """Both objects off their targets, a motion policy that stands still, a task net that switches objects at every
+    call. Structured (free_rollouts=0), Alg. 4 holds the first grasp and rejects the switches as negatives; free
+    (free_rollouts=1), the episode switches at every step as evaluation would, writes no negative and pushes nothing,
+    and all 10 steps go to D_task labelled grasp(obj0), the TAMP expert's first action (plan_task). Free episodes are
+    counted apart; without planner labels the option is refused by name."""
+    from tamp_ocp.domains.pick2d import Pick2DProblem
+    from tamp_ocp.task import make_planner
+    from tamp_ocp.tamp import plan_task
+    from tamp_ocp.workers import PlannerLabeller
+
+    domain = make_domain("pick2d", n_objects=2)
+    planner = make_planner("fast_downward")
+    spec = PolicySpec(**domain.policy_spec())
+    both_off = Pick2DProblem(np.array([0.0, -5.0, 0.0]), np.array([[-4.0, -6.0], [4.0, -6.0]]), np.array([3, 6]))
+    sim = domain.make_sim()
+    assert str(plan_task(domain, planner, sim, domain.reset(sim, both_off))[0]) == "moveto_and_grasp(obj0)"
+    still = lambda obs, labels: torch.zeros(obs.shape[0], 4)  # noqa: E731
+    seen = {}
+    for free in (0.0, 1.0):
+        q_task, d_task, d_neg = PriorityQueue("Q_task"), Dataset("D_task", mix={"rollout": 1.0}), Dataset("D_neg", mix={"negative": 1.0})
+        env = DomainEnv(domain, problems=[both_off])
+        labeller = PlannerLabeller(domain, planner, env.atoms, spec.heads, ties="planner")
+        worker = StructuredRollout(domain, env, _AlternatingTaskNet(spec), still, q_task, d_task, d_neg, max_steps=10, labeller=labeller,
+                                   free_rollouts=free)
+        try:
+            assert worker.step() is False
+        finally:
+            worker.shutdown()
+        objects = [label[1] for label in worker.policy.log["labels"][:10]]
+        seen[free] = (objects, len(d_neg), len(q_task), worker.counts())
+        assert len(d_task) == 10 and d_task.sample(32)["object"].eq(0).all()  # labelled by the planner either way
+    held, negatives, pushes, counts = seen[0.0]
+    assert len(set(held)) == 1 and negatives > 0 and pushes > 0 and counts["rollouts"] == 1 and "free_rollouts" not in counts
+    switching, negatives, pushes, counts = seen[1.0]
+    assert all(a != b for a, b in zip(switching, switching[1:])) and negatives == 0 and pushes == 0
+    assert counts["rollouts"] == 0 and counts["free_rollouts"] == 1 and counts["free_rollout_successes"] == 0
+    with pytest.raises(ConfigError, match="planner_labels"):
+        StructuredRollout(domain, DomainEnv(domain, problems=[both_off]), TaskPolicyNet(spec), still, q_task, d_task, d_neg, max_steps=10,
+                          free_rollouts=0.5)
+    with pytest.raises(ConfigError, match="free_rollouts"):
+        StructuredRollout(domain, DomainEnv(domain, problems=[both_off]), TaskPolicyNet(spec), still, q_task, d_task, d_neg, max_steps=10,
+                          labeller=labeller, free_rollouts=1.5)

@@ -55,7 +55,7 @@ class InlineRuntime:
                  final_fit_fresh_task: bool = False, shove_tolerance: float | None = None, q_task_ties: str = "oldest",
                  dataset_capacity: int = CAPACITY, lr_decay_start: float | None = None, lr_final_scale: float = 0.1,
                  shove_measure: str = "open_fingers", stall_steps: int | None = None, planner_label_ties: str = "followed",
-                 planner_label_negatives: str = "keep"):
+                 planner_label_negatives: str = "keep", free_rollouts: float = 0.0):
         """``hidden``: {'task' | 'motion' | 'flat': hidden widths}; a network left out gets Appendix A's sizes.
         ``lr``: {'task' | 'motion' | 'flat': Adam learning rate}; a network left out gets Appendix A's 2e-4.
         ``task_train_steps``: gradient steps of the task trainer per iteration (None: ``train_steps``, as every trainer).
@@ -68,6 +68,8 @@ class InlineRuntime:
         the travel measured as ``shove_measure`` says ('open_fingers' or 'unheld'; :class:`StructuredRollout`).
         ``stall_steps``: structured rollouts push the state where the robot has stood still this many steps inside an
         unfinished action to Q_task (None: off).
+        ``free_rollouts``: the fraction of rollout episodes run as evaluation runs the policy, labelled by the planner
+        only (:class:`StructuredRollout`; needs ``planner_labels``).
         ``q_task_ties``: Q_task serves equal priorities 'oldest' or 'newest' first (:class:`PriorityQueue`).
         ``dataset_capacity``: rows each dataset keeps per source (the oldest are overwritten).
         ``lr_decay_start``, ``lr_final_scale``: every trainer's rate follows :func:`lr_scale` over the budget (the wall
@@ -118,7 +120,8 @@ class InlineRuntime:
                                               self.q_task, self.d_task, self.d_neg, temperature, eta, rollout_max_steps,
                                               random_feedback=random_task_feedback, recovery_pushes=recovery_pushes, seed=seed,
                                               keep_goals=keep_goals, relabel_detours=relabel_detours, labeller=labeller,
-                                              shove_tolerance=shove_tolerance, shove_measure=shove_measure, stall_steps=stall_steps)
+                                              shove_tolerance=shove_tolerance, shove_measure=shove_measure, stall_steps=stall_steps,
+                                              free_rollouts=free_rollouts)
         self.iteration, self.elapsed_s = 0, 0.0
         self.snapshot_every_s = snapshot_every_s
         self.metrics_log = MetricsLog(self.out_dir)

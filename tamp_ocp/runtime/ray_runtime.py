@@ -186,7 +186,7 @@ class _RolloutActor:
                  max_steps: int, random_feedback: bool, recovery_pushes: int = 0, keep_goals: bool = False,
                  relabel_detours: bool = False, planner_labels: bool = False, shove_tolerance: float | None = None,
                  shove_measure: str = "open_fingers", stall_steps: int | None = None, planner_label_ties: str = "followed",
-                 planner_label_negatives: str = "keep"):
+                 planner_label_negatives: str = "keep", free_rollouts: float = 0.0):
         torch.set_num_threads(1)
         from tamp_ocp.policy import PolicySpec
 
@@ -197,7 +197,7 @@ class _RolloutActor:
         self.temperature, self.eta, self.random_feedback, self.recovery_pushes = temperature, eta, random_feedback, recovery_pushes
         self.keep_goals, self.relabel_detours, self.shove_tolerance = keep_goals, relabel_detours, shove_tolerance
         self.shove_measure, self.stall_steps, self.label_ties = shove_measure, stall_steps, planner_label_ties
-        self.label_negatives = planner_label_negatives
+        self.label_negatives, self.free_rollouts = planner_label_negatives, free_rollouts
         self.worker = None  # built with the first weights
         self.counts = {}  # a resumed run's saved counts, set on the worker once it is built
 
@@ -222,7 +222,7 @@ class _RolloutActor:
                                             self.temperature, self.eta, self.max_steps, random_feedback=self.random_feedback,
                                             recovery_pushes=self.recovery_pushes, seed=self.seed, keep_goals=self.keep_goals,
                                             relabel_detours=self.relabel_detours, labeller=labeller, shove_tolerance=self.shove_tolerance,
-                                            shove_measure=self.shove_measure, stall_steps=self.stall_steps)
+                                            shove_measure=self.shove_measure, stall_steps=self.stall_steps, free_rollouts=self.free_rollouts)
             self.worker.restore_counts(self.counts)
         else:  # the first call built the networks from these weights
             self.task_net.load_state_dict(task_weights)
@@ -240,7 +240,7 @@ class _RolloutActor:
     def report(self) -> dict:
         """The cumulative counts, the same keys in every round (metrics.csv's header is the first round's)."""
         if self.worker is None:  # no weights yet (this run's first round, or a resumed run's)
-            return {k: self.counts.get(k, 0) for k in count_columns(self.planner is not None)}
+            return {k: self.counts.get(k, 0) for k in count_columns(self.planner is not None, self.free_rollouts > 0)}
         return self.worker.counts()
 
 
@@ -319,7 +319,7 @@ class RayRuntime:
                  shove_tolerance: float | None = None, q_task_ties: str = "oldest",
                  dataset_capacity: int = CAPACITY, lr_decay_start: float | None = None, lr_final_scale: float = 0.1,
                  shove_measure: str = "open_fingers", stall_steps: int | None = None, planner_label_ties: str = "followed",
-                 planner_label_negatives: str = "keep"):
+                 planner_label_negatives: str = "keep", free_rollouts: float = 0.0):
         """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy.
         ``hidden``: {'task' | 'motion' | 'flat': hidden widths} (Appendix A's sizes for a network left out).
         ``lr``: {'task' | 'motion' | 'flat': Adam learning rate} (Appendix A's 2e-4 for a network left out).
@@ -339,7 +339,8 @@ class RayRuntime:
         and the trainers take what is left (all of it in the final fit, when the others stop).
         ``shove_tolerance``: the rollout actors push the state before a shove of more than this (m) to Q_task (None: off),
         the travel measured as ``shove_measure`` says; ``stall_steps``: they push the state where the robot has stood
-        still this many steps inside an unfinished action (None: off; both as :class:`StructuredRollout`).
+        still this many steps inside an unfinished action (None: off; both as :class:`StructuredRollout`);
+        ``free_rollouts``: the fraction of their episodes run as evaluation runs the policy (as :class:`StructuredRollout`).
         ``q_task_ties``: Q_task serves equal priorities 'oldest' or 'newest' first (:class:`PriorityQueue`).
         ``dataset_capacity``: rows each dataset keeps per source (the oldest are overwritten).
         ``lr_decay_start``, ``lr_final_scale``: the trainers' rates follow :func:`lr_scale` over the budget, set by
@@ -396,7 +397,7 @@ class RayRuntime:
             self.rollout_workers = [R.remote(make_expert, spec, self.queues, self.datasets, seed + 200 + i, temperature, eta,
                                              rollout_max_steps, random_task_feedback, recovery_pushes, keep_goals, relabel_detours,
                                              planner_labels, shove_tolerance, shove_measure, stall_steps, planner_label_ties,
-                                             planner_label_negatives)
+                                             planner_label_negatives, free_rollouts)
                                     for i in range(rollout_workers)]
         self.iteration, self.elapsed_s = 0, 0.0
         self.metrics_log = MetricsLog(self.out_dir, step_key="round")

@@ -42,6 +42,12 @@ while the action's post-conditions do not hold (the domain's ``robot_excursion``
 metre short of its object and waits out the episode), the current state goes to Q_task, once per action, at the
 shoves' priority: the planner's solution from where π_motion stopped shows how to go on. The objects'
 displacement and the robot's are not symbolic atoms, so these checks read the env's ``configuration`` key.
+With ``free_rollouts`` = p (``train.free_rollouts``; not in the report; needs a ``labeller``) a fraction p of the
+episodes runs the task policy as evaluation does: its argmax at every step, none of the rules above (no negatives,
+no pushes, no shove or stall checks), so a policy that switches objects every step does so here too; their steps
+go to D_task with the planner's labels only (DAgger on the states the policy alone visits: the structured episodes
+never leave an unfinished action, so they never visit those). They are counted apart (``free_rollouts``,
+``free_rollout_successes``: a running estimate of the policy-alone success rate).
 Pre/post-conditions are read from the env's ``symbolic`` key. This structure is enforced in training only, never
 in evaluation. The same mistake on consecutive steps is pushed once, and at most ``max_pushes`` states per episode
 go to Q_task besides the failed episode's x_prev and recovery states, the shoves' and stalls' first and at a higher
@@ -162,6 +168,7 @@ class StructuredPolicy(nn.Module):
         self.heads = list(self.task_spec.heads)
         self.generator = torch.Generator().manual_seed(seed)
         self.current, self.x_prev, self.x_prev_index, self._last_push = None, None, 0, None
+        self.free = False  # run as evaluation does (StructuredRollout's free_rollouts): argmax, none of Alg. 4's rules
         self.clear_log()
 
     def clear_log(self) -> None:
@@ -220,7 +227,9 @@ class StructuredPolicy(nn.Module):
         index = len(self.log["labels"])  # this step's row in the collector's batch
         with torch.no_grad():
             redundant, previous = False, self.current
-            if int(td["step"]) == 0 or self.current is None:
+            if self.free:
+                self.current = tuple(int(c[0]) for c in choose(self.task_spec, self.task_net(obs.unsqueeze(0)), 0.0).values())
+            elif int(td["step"]) == 0 or self.current is None:
                 self.current, self.x_prev, self._last_push = self._propose(obs, 0), conf.clone(), None
                 self.x_prev_index = index
             else:
@@ -240,9 +249,9 @@ class StructuredPolicy(nn.Module):
                     self.x_prev, self.x_prev_index = conf.clone(), index
                 self.current, redundant = d.action, d.redundant
             new_action = int(td["step"]) == 0 or self.current != previous
-            if self.shove_tolerance is not None:
+            if self.shove_tolerance is not None and not self.free:
                 self._watch_for_shoves(conf, index, new_action)
-            if self.stall_steps is not None:
+            if self.stall_steps is not None and not self.free:
                 self._watch_for_stalls(conf, index, new_action, finished=redundant)
             labels = {h: torch.tensor([v]) for h, v in zip(self.heads, self.current)}
             td["action"] = self.motion_policy(obs.unsqueeze(0), labels)[0].to(torch.float32)
@@ -256,6 +265,7 @@ class StructuredPolicy(nn.Module):
 # metrics column → StructuredRollout's counter; with a labeller its LABEL_COUNTS too (StructuredRollout.counts)
 ROLLOUT_COUNTS = {"rollouts": "episodes", "rollout_successes": "successes", "refused_pushes": "refused_pushes", "rollout_shoves": "shoves",
                   "rollout_stalls": "stalls"}
+FREE_COUNTS = {"free_rollouts": "free_episodes", "free_rollout_successes": "free_successes"}  # with free_rollouts > 0 only
 
 
 def checked_shove_tolerance(domain, tolerance: float | None, measure: str = "open_fingers") -> float | None:
@@ -286,9 +296,22 @@ def checked_stall_steps(domain, steps: int | None) -> int | None:
     return int(steps)
 
 
-def count_columns(labelled: bool) -> list[str]:
-    """The metrics columns of :meth:`StructuredRollout.counts`, with (``labelled``) or without a labeller."""
-    return [*ROLLOUT_COUNTS, *(LABEL_COUNTS if labelled else ())]
+def count_columns(labelled: bool, free: bool = False) -> list[str]:
+    """The metrics columns of :meth:`StructuredRollout.counts`, with (``labelled``) or without a labeller, and with
+    (``free``) or without free episodes."""
+    return [*ROLLOUT_COUNTS, *(FREE_COUNTS if free else ()), *(LABEL_COUNTS if labelled else ())]
+
+
+def checked_free_rollouts(fraction: float, planner_labels: bool) -> float:
+    """``train.free_rollouts`` checked: a fraction in [0, 1], above 0 only with the planner's labels (a free
+    episode's steps have no other label)."""
+    fraction = float(fraction)
+    if not 0.0 <= fraction <= 1.0:
+        raise ConfigError("train.free_rollouts", fraction, "a fraction of the rollout episodes in [0, 1]", hint="e.g. 0.25, or 0 for none")
+    if fraction > 0 and not planner_labels:
+        raise ConfigError("train.free_rollouts", fraction, "0 without train.planner_labels",
+                          hint="free episodes are labelled by the task planner only: add train.planner_labels=true")
+    return fraction
 
 
 class StructuredRollout:
@@ -297,10 +320,12 @@ class StructuredRollout:
     def __init__(self, domain, env, task_net, motion_policy, q_task: PriorityQueue, d_task, d_neg, temperature: float = 1.0,
                  eta: float = 0.5, max_steps: int = 300, random_feedback: bool = False, max_pushes: int = 4, recovery_pushes: int = 0,
                  seed: int = 0, keep_goals: bool = False, relabel_detours: bool = False, labeller=None, shove_tolerance: float | None = None,
-                 shove_measure: str = "open_fingers", stall_steps: int | None = None):
+                 shove_measure: str = "open_fingers", stall_steps: int | None = None, free_rollouts: float = 0.0):
         """``labeller``: a :class:`~tamp_ocp.workers.planner_labels.PlannerLabeller` (``train.planner_labels``): every
         episode, goal-reaching or not, labels D_task with the planner's choices at its states instead of the actions
-        followed (``relabel_detours`` and the redundant-step relabelling then do not apply: it covers both)."""
+        followed (``relabel_detours`` and the redundant-step relabelling then do not apply: it covers both).
+        ``free_rollouts``: the fraction of episodes run as evaluation runs the policy (module docstring); needs a
+        ``labeller``."""
         from torchrl.collectors import Collector
 
         self.domain, self.env, self.q_task, self.d_task, self.d_neg = domain, env, q_task, d_task, d_neg
@@ -312,7 +337,9 @@ class StructuredRollout:
         self.collector = Collector(env, self.policy, frames_per_batch=max_steps, total_frames=-1, reset_at_each_iter=True)
         self._iterator = iter(self.collector)
         self.max_pushes, self.recovery_pushes, self.relabel_detours, self.labeller = max_pushes, recovery_pushes, relabel_detours, labeller
+        self.free_rollouts = checked_free_rollouts(free_rollouts, labeller is not None)
         self.episodes = self.successes = self.refused_pushes = self.shoves = self.stalls = 0
+        self.free_episodes = self.free_successes = 0
         self.last_episode = None
 
     def _push(self, configuration: torch.Tensor, goal: torch.Tensor, priority: float = ROLLOUT_PRIORITY) -> None:
@@ -324,6 +351,8 @@ class StructuredRollout:
 
     def step(self) -> bool:
         self.policy.clear_log()
+        # drawn only when asked for, so that runs without free episodes keep their random stream
+        free = self.policy.free = bool(self.free_rollouts) and bool(self.rng.random() < self.free_rollouts)
         batch = next(self._iterator)
         # the batch may hold the end of one episode and the start of the next: keep the first episode
         done = batch["next", "done"].squeeze(-1)
@@ -331,8 +360,14 @@ class StructuredRollout:
         episode = self.last_episode = batch[:end]  # kept for inspection (tests, the viewer)
         goal = episode["goal"][0]
         success = bool(episode["next", "terminated"][-1])
-        self.episodes += 1
         labels = self.policy.log["labels"][:end]
+        if free:
+            self.free_episodes += 1
+            self.free_successes += int(success)
+            labels = self.labeller.label_episode(labels, episode["symbolic"], episode["goal_atoms"][0], episode["configuration"])
+            self._write_labels(episode, labels, end)
+            return success
+        self.episodes += 1
         if self.labeller is not None:
             labels = self.labeller.label_episode(labels, episode["symbolic"], episode["goal_atoms"][0], episode["configuration"])
         else:
@@ -368,24 +403,30 @@ class StructuredRollout:
         if success:
             self.successes += 1
         if success or self.labeller is not None:
-            heads = self.policy.heads
-            self.d_task.extend(TensorDict({"observation": episode["observation"],
-                                           **{h: torch.tensor([a[i] for a in labels]) for i, h in enumerate(heads)}},
-                                          batch_size=[end]), "rollout")
+            self._write_labels(episode, labels, end)
         if not success:
             self._push(self.policy.log["x_prev"][end - 1], goal)
             for t in recovery_indices(self.policy.log["x_prev_index"][end - 1], end, self.recovery_pushes):
                 self._push(episode["configuration"][t], goal)
         return success
 
+    def _write_labels(self, episode: TensorDict, labels: list, end: int) -> None:
+        """The episode's first ``end`` observations to D_task (source ``rollout``), labelled ``labels``."""
+        self.d_task.extend(TensorDict({"observation": episode["observation"],
+                                       **{h: torch.tensor([a[i] for a in labels]) for i, h in enumerate(self.policy.heads)}},
+                                      batch_size=[end]), "rollout")
+
+    def _count_attrs(self) -> dict[str, str]:
+        return {**ROLLOUT_COUNTS, **(FREE_COUNTS if self.free_rollouts else {})}
+
     def counts(self) -> dict[str, int]:
         """The cumulative counters by metrics column (:func:`count_columns`), for the metrics and a checkpoint."""
-        counts = {column: getattr(self, attr) for column, attr in ROLLOUT_COUNTS.items()}
+        counts = {column: getattr(self, attr) for column, attr in self._count_attrs().items()}
         return counts if self.labeller is None else {**counts, **label_counts(self.labeller)}
 
     def restore_counts(self, counts: dict[str, int]) -> None:
         """Continue a resumed run's :meth:`counts` (a column missing from them starts from 0)."""
-        for column, attr in ROLLOUT_COUNTS.items():
+        for column, attr in self._count_attrs().items():
             setattr(self, attr, counts.get(column, 0))
         for column, attr in (LABEL_COUNTS.items() if self.labeller is not None else ()):
             setattr(self.labeller, attr, counts.get(column, 0))
