@@ -63,7 +63,8 @@ train:
   free_rollouts: 0.0        # fraction of the structured-rollout episodes run as evaluation runs the policy (argmax at every step,
                             # none of Alg. 4's rules: no negatives, no pushes), their steps labelled by the task planner only
                             # (DAgger on the states the policy alone visits, e.g. switching between objects); needs
-                            # planner_labels; counted as free_rollouts / free_rollout_successes; not in the report
+                            # planner_labels; counted as free_rollouts / free_rollout_successes; not in the report (2 objects,
+                            # Ray, 60 min, one run each: 94.5 % with 0.25, 92.5 % without beside it; docs/learning_pick2d.md)
   dataset_capacity: 200000  # rows per source that D_task, D_motion and D_neg keep (the oldest are overwritten; feedback=none,
                             # 2 objects, Ray: 200k D_motion rows at 54 min); a resume may change it (a smaller one keeps the newest)
   q_task_ties: oldest       # Q_task serves equal priorities oldest | newest first; structured rollouts push ~6x faster than the
