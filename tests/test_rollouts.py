@@ -319,22 +319,29 @@ def test_planner_label_ties_planner_relabel_an_equally_short_choice_to_the_plann
         PlannerLabeller(domain, planner, env.atoms, heads, ties="shortest")
 
 
+def _two_objects_off_their_targets():
+    """(domain, planner, spec, problem): 2-object pick2d, Fast Downward, and a problem with both objects off their
+    targets where the TAMP expert's first action (plan_task) is grasp(obj0)."""
+    from tamp_ocp.domains.pick2d import Pick2DProblem
+    from tamp_ocp.task import make_planner
+    from tamp_ocp.tamp import plan_task
+
+    domain = make_domain("pick2d", n_objects=2)
+    planner = make_planner("fast_downward")
+    both_off = Pick2DProblem(np.array([0.0, -5.0, 0.0]), np.array([[-4.0, -6.0], [4.0, -6.0]]), np.array([3, 6]))
+    sim = domain.make_sim()
+    assert str(plan_task(domain, planner, sim, domain.reset(sim, both_off))[0]) == "moveto_and_grasp(obj0)"
+    return domain, planner, PolicySpec(**domain.policy_spec()), both_off
+
+
 def test_planner_label_negatives_drop_the_rejections_of_the_planners_own_choice():
     """Both objects off their targets, a motion policy that stands still: the episode follows grasp(obj1) from its
     first step, then proposes grasp(obj0), the TAMP expert's first action (plan_task), every step; Alg. 4 rejects
     each proposal (obj1 not grasped) as a negative, where the labels (ties='planner') say obj0. 'keep' writes all 9
     to D_neg, 'drop' none, and counts them; a bad value is refused by name."""
-    from tamp_ocp.domains.pick2d import Pick2DProblem
-    from tamp_ocp.task import make_planner
-    from tamp_ocp.tamp import plan_task
     from tamp_ocp.workers import PlannerLabeller
 
-    domain = make_domain("pick2d", n_objects=2)
-    planner = make_planner("fast_downward")
-    spec = PolicySpec(**domain.policy_spec())
-    both_off = Pick2DProblem(np.array([0.0, -5.0, 0.0]), np.array([[-4.0, -6.0], [4.0, -6.0]]), np.array([3, 6]))
-    sim = domain.make_sim()
-    assert str(plan_task(domain, planner, sim, domain.reset(sim, both_off))[0]) == "moveto_and_grasp(obj0)"
+    domain, planner, spec, both_off = _two_objects_off_their_targets()
     grasp0, grasp1 = (0, 0, 0), (0, 1, 0)
     still = lambda obs, labels: torch.zeros(obs.shape[0], 4)  # noqa: E731
     written = {}
@@ -436,17 +443,9 @@ def test_a_free_rollout_runs_the_argmax_without_alg4s_rules_and_writes_planner_l
     (free_rollouts=1), the episode switches at every step as evaluation would, writes no negative and pushes nothing,
     and all 10 steps go to D_task labelled grasp(obj0), the TAMP expert's first action (plan_task). Free episodes are
     counted apart; without planner labels the option is refused by name."""
-    from tamp_ocp.domains.pick2d import Pick2DProblem
-    from tamp_ocp.task import make_planner
-    from tamp_ocp.tamp import plan_task
     from tamp_ocp.workers import PlannerLabeller
 
-    domain = make_domain("pick2d", n_objects=2)
-    planner = make_planner("fast_downward")
-    spec = PolicySpec(**domain.policy_spec())
-    both_off = Pick2DProblem(np.array([0.0, -5.0, 0.0]), np.array([[-4.0, -6.0], [4.0, -6.0]]), np.array([3, 6]))
-    sim = domain.make_sim()
-    assert str(plan_task(domain, planner, sim, domain.reset(sim, both_off))[0]) == "moveto_and_grasp(obj0)"
+    domain, planner, spec, both_off = _two_objects_off_their_targets()
     still = lambda obs, labels: torch.zeros(obs.shape[0], 4)  # noqa: E731
     seen = {}
     for free in (0.0, 1.0):
