@@ -218,9 +218,12 @@ class StructuredPolicy(nn.Module):
             self._stalled = True
             self.log["push"].append((index, conf.clone(), "stall"))
 
+    def _choose(self, obs: torch.Tensor, temperature: float) -> tuple:
+        """The task net's choice (one index per head) at observation ``obs`` (d,): argmax at temperature 0."""
+        return tuple(int(c[0]) for c in choose(self.task_spec, self.task_net(obs.unsqueeze(0)), temperature, self.generator).values())
+
     def _propose(self, obs: torch.Tensor, k: int) -> tuple:
-        temp = max(self.temperature * self.eta**k, 1e-3)
-        return tuple(int(c[0]) for c in choose(self.task_spec, self.task_net(obs.unsqueeze(0)), temp, self.generator).values())
+        return self._choose(obs, max(self.temperature * self.eta**k, 1e-3))
 
     def forward(self, td: TensorDict) -> TensorDict:
         obs, sym, conf = td["observation"], td["symbolic"], td["configuration"]
@@ -228,7 +231,7 @@ class StructuredPolicy(nn.Module):
         with torch.no_grad():
             redundant, previous = False, self.current
             if self.free:
-                self.current = tuple(int(c[0]) for c in choose(self.task_spec, self.task_net(obs.unsqueeze(0)), 0.0).values())
+                self.current = self._choose(obs, 0.0)
             elif int(td["step"]) == 0 or self.current is None:
                 self.current, self.x_prev, self._last_push = self._propose(obs, 0), conf.clone(), None
                 self.x_prev_index = index
@@ -296,10 +299,15 @@ def checked_stall_steps(domain, steps: int | None) -> int | None:
     return int(steps)
 
 
+def episode_counts(free: bool) -> dict[str, str]:
+    """Metrics column → StructuredRollout's own counter, with (``free``) or without free episodes."""
+    return {**ROLLOUT_COUNTS, **(FREE_COUNTS if free else {})}
+
+
 def count_columns(labelled: bool, free: bool = False) -> list[str]:
     """The metrics columns of :meth:`StructuredRollout.counts`, with (``labelled``) or without a labeller, and with
     (``free``) or without free episodes."""
-    return [*ROLLOUT_COUNTS, *(FREE_COUNTS if free else ()), *(LABEL_COUNTS if labelled else ())]
+    return [*episode_counts(free), *(LABEL_COUNTS if labelled else ())]
 
 
 def checked_free_rollouts(fraction: float, planner_labels: bool) -> float:
@@ -361,16 +369,15 @@ class StructuredRollout:
         goal = episode["goal"][0]
         success = bool(episode["next", "terminated"][-1])
         labels = self.policy.log["labels"][:end]
+        if self.labeller is not None:
+            labels = self.labeller.label_episode(labels, episode["symbolic"], episode["goal_atoms"][0], episode["configuration"])
         if free:
             self.free_episodes += 1
             self.free_successes += int(success)
-            labels = self.labeller.label_episode(labels, episode["symbolic"], episode["goal_atoms"][0], episode["configuration"])
             self._write_labels(episode, labels, end)
             return success
         self.episodes += 1
-        if self.labeller is not None:
-            labels = self.labeller.label_episode(labels, episode["symbolic"], episode["goal_atoms"][0], episode["configuration"])
-        else:
+        if self.labeller is None:
             if self.relabel_detours and success:
                 labels = relabel_detours(labels, [tuple(row) for row in episode["symbolic"].tolist()])
             labels = relabel_redundant(labels, self.policy.log["redundant"][:end])
@@ -416,17 +423,14 @@ class StructuredRollout:
                                        **{h: torch.tensor([a[i] for a in labels]) for i, h in enumerate(self.policy.heads)}},
                                       batch_size=[end]), "rollout")
 
-    def _count_attrs(self) -> dict[str, str]:
-        return {**ROLLOUT_COUNTS, **(FREE_COUNTS if self.free_rollouts else {})}
-
     def counts(self) -> dict[str, int]:
         """The cumulative counters by metrics column (:func:`count_columns`), for the metrics and a checkpoint."""
-        counts = {column: getattr(self, attr) for column, attr in self._count_attrs().items()}
+        counts = {column: getattr(self, attr) for column, attr in episode_counts(self.free_rollouts > 0).items()}
         return counts if self.labeller is None else {**counts, **label_counts(self.labeller)}
 
     def restore_counts(self, counts: dict[str, int]) -> None:
         """Continue a resumed run's :meth:`counts` (a column missing from them starts from 0)."""
-        for column, attr in self._count_attrs().items():
+        for column, attr in episode_counts(self.free_rollouts > 0).items():
             setattr(self, attr, counts.get(column, 0))
         for column, attr in (LABEL_COUNTS.items() if self.labeller is not None else ()):
             setattr(self.labeller, attr, counts.get(column, 0))
