@@ -23,7 +23,7 @@ import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from tamp_ocp.config import build_expert, build_runtime, check_mode
+from tamp_ocp.config import build_expert, build_runtime, check_mode, switch_margin
 from tamp_ocp.errors import ConfigError, TampOcpError
 from tamp_ocp.io import write_json
 from tamp_ocp.tamp import one_line, write_run
@@ -36,6 +36,7 @@ def main(cfg: DictConfig) -> None:
         mode = check_mode(cfg.mode)
         domain, expert = build_expert(cfg)
         runtime = build_runtime(cfg, domain, expert, out_dir) if mode == "train" else None
+        margin = switch_margin(cfg)
     except TampOcpError as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
@@ -67,9 +68,9 @@ def main(cfg: DictConfig) -> None:
         if not path.is_file() or path.suffix != ".pt":
             print(f"error: {ConfigError('checkpoint', str(cfg.checkpoint), 'a run directory holding checkpoint.pt, or a .pt file')}", file=sys.stderr)
             sys.exit(2)
-        policy = policy_from_checkpoint(torch.load(path, weights_only=False))
+        policy = policy_from_checkpoint(torch.load(path, weights_only=False), switch_margin=margin)
         result = evaluate_held_out(domain, policy, int(cfg.eval.seed_offset), int(cfg.eval.problems), max_steps=int(cfg.eval.max_steps))
-        result["checkpoint"] = str(path)
+        result["checkpoint"], result["switch_margin"] = str(path), margin
         write_json(out_dir / "eval.json", result)
         print(f"eval: success_rate={result['success_rate']:.3f} mean_distance={result['mean_object_target_distance']:.3f} "
               f"over {result['problems']} problems; wrote {out_dir / 'eval.json'}")

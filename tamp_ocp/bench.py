@@ -202,7 +202,7 @@ def bench_learn(args) -> dict:
     import torch
     from hydra import compose, initialize_config_dir
 
-    from tamp_ocp.config import build_expert, build_runtime
+    from tamp_ocp.config import build_expert, build_runtime, switch_margin
     from tamp_ocp.runtime import CHECKPOINT, evaluate_held_out, policy_from_checkpoint
 
     conf_dir = Path(__file__).resolve().parents[1] / "conf"
@@ -219,7 +219,7 @@ def bench_learn(args) -> dict:
         train_s = time.perf_counter() - t0
         if cfg.runtime.name == "ray":
             runtime.shutdown()
-        policy = policy_from_checkpoint(torch.load(run_dir / CHECKPOINT, weights_only=False))
+        policy = policy_from_checkpoint(torch.load(run_dir / CHECKPOINT, weights_only=False), switch_margin=switch_margin(cfg))
         result = evaluate_held_out(domain, policy, int(cfg.eval.seed_offset), args.problems, max_steps=int(cfg.eval.max_steps))
         runs.append({"n_objects": n, "overrides": overrides, "run_dir": str(run_dir), "train_wall_s": train_s, "train": final, "eval": result})
         print(f"{n} objects ({' '.join(args.set) or 'defaults'}): success {result['success_rate']:.1%} on {args.problems} held-out problems "

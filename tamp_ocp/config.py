@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import math
 from typing import Any
 
 import torch
@@ -57,6 +58,20 @@ def check_mode(mode: str) -> str:
     if mode not in MODES:
         raise ConfigError("mode", mode, MODES)
     return mode
+
+
+def switch_margin(cfg: Any) -> float:
+    """``eval.switch_margin`` (nats, ≥ 0; missing: 0): the hysteresis of the evaluated task policy
+    (:class:`~tamp_ocp.policy.CommittedChoose`); 0 is the report's argmax at every step."""
+    margin = (cfg.get("eval") or {}).get("switch_margin") or 0.0
+    try:
+        margin = float(margin)
+    except (TypeError, ValueError):
+        margin = float("nan")
+    if not math.isfinite(margin) or margin < 0:
+        raise ConfigError("eval.switch_margin", (cfg.get("eval") or {}).get("switch_margin"), "a number of nats ≥ 0",
+                          hint="0: the task policy's argmax at every step (the report); e.g. 1.0: keep the last choice unless the new one is e times likelier")
+    return margin
 
 
 def separate_motion_nets(cfg: Any, domain) -> bool:

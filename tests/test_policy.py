@@ -8,7 +8,7 @@ from tensordict import TensorDict
 
 from tamp_ocp.domains import make_domain
 from tamp_ocp.domains.pick2d import observation_slices
-from tamp_ocp.policy import (AffineSelection, FlatPolicyNet, MotionPolicyNet, PolicySpec, TaskPolicyNet, choose, flat_policy,
+from tamp_ocp.policy import (AffineSelection, CommittedChoose, FlatPolicyNet, MotionPolicyNet, PolicySpec, TaskPolicyNet, choose, flat_policy,
                              culprit_heads, head_logits, hierarchical_policy, log_likelihood, motion_loss, negative_loss, net_from_weights,
                              task_loss)
 
@@ -156,6 +156,48 @@ def test_hierarchy_runs_as_one_tensordict_sequential(separate):
     assert td["action"].shape == (4, 4) and td["plan", "params"].shape == (4, 2)
     assert td["plan", "object"].max() < 2 and td["plan", "target"].max() < 8
     assert flat_policy(FlatPolicyNet(SPEC))(TensorDict({"observation": batch(4)}, batch_size=[4]))["action"].shape == (4, 4)
+
+
+def test_a_switch_margin_keeps_the_last_choice_until_a_new_one_is_likelier_by_it():
+    """Hand logits, margin 1 nat. Rows: grasp with object 1 ahead of object 0 by 0.9 nats (kept: grasp obj 0), by 1.1
+    (switched), by 0.9 with no last choice (argmax); a transfer followed by place, 5 nats likelier on the action head,
+    the same object and target (switched). The new committed row is the choice itself."""
+    action = torch.tensor([[5.0, 0, 0], [5.0, 0, 0], [5.0, 0, 0], [0, 0, 5.0]])
+    objects = torch.tensor([[0, 0.9], [0, 1.1], [0, 0.9], [3.0, 0]])
+    targets = torch.zeros(4, 16)
+    targets[3, 4] = 6.0  # object 0's row: target 4, as held
+    committed = torch.tensor([[0, 0, 7], [0, 0, 7], [-1, -1, -1], [1, 0, 4]])
+    *chosen, new_committed = CommittedChoose(SPEC, switch_margin=1.0)(action, objects, targets, committed)
+    # heads: action, object, target (an unused head rides along: row 0 keeps its last target 7)
+    assert [c.tolist() for c in chosen] == [[0, 0, 0, 2], [0, 1, 1, 0], [7, 0, 0, 4]]
+    assert torch.equal(new_committed, torch.stack(chosen, -1))
+
+
+def test_committed_choices_ride_the_environment_between_steps():
+    """The choice module's state goes through the env as TorchRL's recurrent state does: −1 after the reset, then
+    each step's choice; an unbounded margin never leaves the first choice; margin 0 carries nothing."""
+    from torchrl.envs import TransformedEnv
+    from torchrl.envs.utils import check_env_specs
+    from torchrl.modules.utils import get_primers_from_module
+
+    from tamp_ocp.envs import DomainEnv
+    from tamp_ocp.runtime import evaluate
+
+    domain = make_domain("pick2d", n_objects=2)
+    torch.manual_seed(0)
+    task, motion = TaskPolicyNet(SPEC), MotionPolicyNet(SPEC)
+    assert get_primers_from_module(hierarchical_policy(SPEC, task, motion), warn=False) is None
+    for margin in (1.0, 1e9):
+        policy = hierarchical_policy(SPEC, task, motion, switch_margin=margin)
+        env = TransformedEnv(DomainEnv(domain, max_steps=8, seed=1), get_primers_from_module(policy))
+        check_env_specs(env)
+        with torch.no_grad():
+            td = env.rollout(8, policy=policy)
+        chosen = torch.stack([td["plan", h] for h in SPEC.heads], -1)
+        assert torch.equal(td["plan", "committed"][0], torch.full((3,), -1))
+        assert torch.equal(td["plan", "committed"][1:], chosen[:-1])
+    assert (chosen == chosen[0]).all()  # 1e9 nats: the first choice for good
+    assert evaluate(domain, policy, [domain.sample_problem(0)], max_steps=5)["mean_steps"] == 5
 
 
 def test_policies_execute_the_gripper_as_its_sign_and_train_the_raw_output():

@@ -6,6 +6,11 @@ has a row per choice of its conditioning head, :mod:`tamp_ocp.policy.heads`); th
 ``("plan", "<head>")`` (argmax, or a sample at temperature λ), head by head; stage 1 writes ``("plan", "params")``;
 stage 2 writes ``"action"`` (the controls, TorchRL's key), with the spec's binary controls snapped to ±1
 (:func:`executed_controls`; the losses train the networks' raw outputs).
+
+With a switch margin (``eval.switch_margin``, nats; not in the report) the choice module also reads the choice it
+made at the step before, ``("plan", "committed")`` (n_heads,) int64 (−1 after a reset), and writes the new one to
+``("next", "plan", "committed")``, as TorchRL's recurrent modules carry their state: the environment needs the
+module's :meth:`~CommittedChoiceModule.make_tensordict_primer` (``torchrl.modules.utils.get_primers_from_module``).
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
 
 from tamp_ocp.policy.heads import choose
+from tamp_ocp.policy.losses import log_likelihood
 from tamp_ocp.policy.networks import AffineSelection, FlatPolicyNet, MotionPolicyNet, TaskPolicyNet
 from tamp_ocp.policy.spec import PolicySpec
 
@@ -29,6 +35,51 @@ class Choose(nn.Module):
 
     def forward(self, *logits: torch.Tensor) -> tuple[torch.Tensor, ...]:
         return tuple(choose(self.spec, logits, self.temperature).values())
+
+
+class CommittedChoose(Choose):
+    """:class:`Choose` with hysteresis: the choice of the step before stays unless the new one is more likely by at
+    least ``switch_margin`` nats (log-probabilities over the heads each action uses, :func:`log_likelihood`).
+
+    The report's task policy is queried at every step with no memory; at a near tie between two objects its argmax
+    can switch back and forth as the robot moves, and the robot never reaches either (the structured rollouts never
+    show this: Alg. 4 keeps an unfinished action). A finished action's successor is normally much likelier than the
+    finished action, so a margin of about a nat does not hold it back (a margin of 4 nats did: docs/learning_pick2d.md).
+
+    forward(*raw_logits, committed (…, n_heads) int64, −1 for none) → (*choices (…,), committed (…, n_heads))."""
+
+    def __init__(self, spec: PolicySpec, temperature: float = 0.0, switch_margin: float = 1.0):
+        super().__init__(spec, temperature)
+        self.switch_margin = switch_margin
+
+    def forward(self, *inputs: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        *logits, committed = inputs
+        new = choose(self.spec, tuple(logits), self.temperature)
+        previous = {h: committed[..., i].clamp(min=0) for i, h in enumerate(self.spec.heads)}
+        gain = log_likelihood(self.spec, tuple(logits), new) - log_likelihood(self.spec, tuple(logits), previous)
+        keep = (committed[..., 0] >= 0) & (gain < self.switch_margin)
+        out = tuple(torch.where(keep, previous[h], new[h]) for h in self.spec.heads)
+        return (*out, torch.stack(out, -1))
+
+
+class CommittedChoiceModule(TensorDictModule):
+    """The choice module of a policy with a switch margin: also reads ``("plan", "committed")`` and writes
+    ``("next", "plan", "committed")``; :meth:`make_tensordict_primer` gives the environment that entry (−1 after a
+    reset)."""
+
+    def __init__(self, spec: PolicySpec, temperature: float, switch_margin: float):
+        super().__init__(CommittedChoose(spec, temperature, switch_margin),
+                         in_keys=[("plan", f"{h}_logits") for h in spec.heads] + [("plan", "committed")],
+                         out_keys=[("plan", h) for h in spec.heads] + [("next", "plan", "committed")])
+        self.n_heads = len(spec.heads)
+
+    def make_tensordict_primer(self):
+        """TorchRL's primer hook (``get_primers_from_module``); torchrl is imported here so that the policies need
+        torch and tensordict only."""
+        from torchrl.data import Composite, Unbounded
+        from torchrl.envs import TensorDictPrimer
+
+        return TensorDictPrimer(Composite({("plan", "committed"): Unbounded(shape=(self.n_heads,), dtype=torch.int64)}), default_value=-1)
 
 
 def executed_controls(spec: PolicySpec, controls: torch.Tensor) -> torch.Tensor:
@@ -66,7 +117,10 @@ def task_policy(spec: PolicySpec, net: TaskPolicyNet) -> TensorDictModule:
     return TensorDictModule(net, in_keys=["observation"], out_keys=[("plan", f"{h}_logits") for h in spec.heads])
 
 
-def choice_module(spec: PolicySpec, temperature: float = 0.0) -> TensorDictModule:
+def choice_module(spec: PolicySpec, temperature: float = 0.0, switch_margin: float = 0.0) -> TensorDictModule:
+    """Argmax (or sample) at every step; with ``switch_margin`` > 0, a :class:`CommittedChoiceModule`."""
+    if switch_margin > 0:
+        return CommittedChoiceModule(spec, temperature, switch_margin)
     return TensorDictModule(Choose(spec, temperature), in_keys=[("plan", f"{h}_logits") for h in spec.heads],
                             out_keys=[("plan", h) for h in spec.heads])
 
@@ -107,8 +161,9 @@ def net_from_weights(spec: PolicySpec, kind: str, weights: dict):
     return net
 
 
-def hierarchical_policy(spec: PolicySpec, task_net: TaskPolicyNet, motion_net: MotionPolicyNet, temperature: float = 0.0) -> TensorDictSequential:
-    return TensorDictSequential(task_policy(spec, task_net), choice_module(spec, temperature), motion_policy(spec, motion_net))
+def hierarchical_policy(spec: PolicySpec, task_net: TaskPolicyNet, motion_net: MotionPolicyNet, temperature: float = 0.0,
+                        switch_margin: float = 0.0) -> TensorDictSequential:
+    return TensorDictSequential(task_policy(spec, task_net), choice_module(spec, temperature, switch_margin), motion_policy(spec, motion_net))
 
 
 def flat_policy(net: FlatPolicyNet) -> TensorDictModule:

@@ -4,18 +4,22 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+from torchrl.envs import TransformedEnv
+from torchrl.modules.utils import get_primers_from_module
 
 from tamp_ocp.envs import DomainEnv
 from tamp_ocp.policy import PolicySpec, flat_policy, hierarchical_policy, motion_controls, net_from_weights
 from tamp_ocp.workers import published_weights
 
 
-def policy_from_checkpoint(state: dict):
+def policy_from_checkpoint(state: dict, switch_margin: float = 0.0):
+    """The checkpoint's published policy; ``switch_margin`` (nats) gives a hierarchical one the hysteresis of
+    :class:`~tamp_ocp.policy.CommittedChoose` (the flat policy has no choice to hold)."""
     spec = PolicySpec(**state["spec"])
     tr = state["trainers"]
     if state["policy"] == "hierarchical":
         return hierarchical_policy(spec, net_from_weights(spec, "task", published_weights(tr["task"])),
-                                   net_from_weights(spec, "motion", published_weights(tr["motion"])))
+                                   net_from_weights(spec, "motion", published_weights(tr["motion"])), switch_margin=switch_margin)
     return flat_policy(net_from_weights(spec, "flat", published_weights(tr["flat"])))
 
 
@@ -31,13 +35,15 @@ def evaluate(domain, policy, problems, max_steps: int = 300) -> dict:
     (``domain.pushed_distance``), also how far objects were shoved with open fingers (m; ``pushed_distance``: one
     per problem), the mean over failures and successes, and how many episodes pushed more than 0.5 m; likewise
     (``unheld_distance``) every object's travel while it was not held, closed-finger drags included."""
-    env = DomainEnv(domain, max_steps=max_steps, problems=problems)
+    base_env = DomainEnv(domain, max_steps=max_steps, problems=problems)
+    primer = get_primers_from_module(policy, warn=False)  # the state a policy carries between steps, if any
+    env = TransformedEnv(base_env, primer) if primer is not None else base_env
     successes, distances, steps, pushed, unheld = [], [], [], [], []
     with torch.no_grad():
         for _ in problems:
             td = env.rollout(max_steps, policy=policy, break_when_any_done=True)
             successes.append(bool(td["next", "terminated"][-1].item()))
-            distances.append(float(np.mean(domain.goal_distances(env.state))))
+            distances.append(float(np.mean(domain.goal_distances(base_env.state))))
             steps.append(int(td.shape[0]))
             if hasattr(domain, "pushed_distance"):
                 configurations = torch.cat([td["configuration"], td["next", "configuration"][-1:]]).numpy()
