@@ -106,7 +106,7 @@ eval:
   switch_margin: 0.0     # nats: the task policy keeps its last choice unless the new argmax is this much more likely
                          # (hysteresis against switching between near-tied objects; tamp_ocp.policy.CommittedChoose); 0: the
                          # report's argmax at every step; not in the report (2 objects, chosen on other seeds: 94.0 % at 1.0
-                         # against 93.5 % at 0 for one 60-min checkpoint, +1.2 points on average over five 60-min checkpoints, −4.5
+                         # against 93.5 % at 0 for one 60-min checkpoint, +1.2 points on average over seven 60-min comparisons, −4.5
                          # on a 15-min snapshot; docs/learning_pick2d.md)
 
 hydra:
