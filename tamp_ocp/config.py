@@ -63,13 +63,13 @@ def check_mode(mode: str) -> str:
 def switch_margin(cfg: Any) -> float:
     """``eval.switch_margin`` (nats, ≥ 0; missing: 0): the hysteresis of the evaluated task policy
     (:class:`~tamp_ocp.policy.CommittedChoose`); 0 is the report's argmax at every step."""
-    margin = (cfg.get("eval") or {}).get("switch_margin") or 0.0
+    given = (cfg.get("eval") or {}).get("switch_margin")
     try:
-        margin = float(margin)
+        margin = float(given or 0.0)
     except (TypeError, ValueError):
-        margin = float("nan")
-    if not math.isfinite(margin) or margin < 0:
-        raise ConfigError("eval.switch_margin", (cfg.get("eval") or {}).get("switch_margin"), "a number of nats ≥ 0",
+        margin = math.nan
+    if not 0.0 <= margin < math.inf:
+        raise ConfigError("eval.switch_margin", given, "a number of nats ≥ 0",
                           hint="0: the task policy's argmax at every step (the report); e.g. 1.0: keep the last choice unless the new one is e times likelier")
     return margin
 

@@ -71,7 +71,6 @@ class CommittedChoiceModule(TensorDictModule):
         super().__init__(CommittedChoose(spec, temperature, switch_margin),
                          in_keys=[("plan", f"{h}_logits") for h in spec.heads] + [("plan", "committed")],
                          out_keys=[("plan", h) for h in spec.heads] + [("next", "plan", "committed")])
-        self.n_heads = len(spec.heads)
 
     def make_tensordict_primer(self):
         """TorchRL's primer hook (``get_primers_from_module``); torchrl is imported here so that the policies need
@@ -79,7 +78,7 @@ class CommittedChoiceModule(TensorDictModule):
         from torchrl.data import Composite, Unbounded
         from torchrl.envs import TensorDictPrimer
 
-        return TensorDictPrimer(Composite({("plan", "committed"): Unbounded(shape=(self.n_heads,), dtype=torch.int64)}), default_value=-1)
+        return TensorDictPrimer(Composite({("plan", "committed"): Unbounded(shape=(len(self.module.spec.heads),), dtype=torch.int64)}), default_value=-1)
 
 
 def executed_controls(spec: PolicySpec, controls: torch.Tensor) -> torch.Tensor:
