@@ -112,6 +112,10 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
     separate = separate_motion_nets(cfg, domain)
     hidden = {k: tuple(int(w) for w in cfg["policy"][f"{k}_hidden"]) for k in ("task", "motion", "flat") if cfg["policy"].get(f"{k}_hidden")}
     lr = {k: float(cfg["policy"][f"{k}_lr"]) for k in ("task", "motion", "flat") if cfg["policy"].get(f"{k}_lr") is not None}
+    members = {k: cfg["policy"].get(f"{k}_members", 1) for k in ("task", "motion")}
+    for k, n in members.items():
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ConfigError(f"policy.{k}_members", n, "an integer ≥ 1", hint=f"1: one {k} network (the report); e.g. 2 for an ensemble of 2")
     for k, v in lr.items():
         if not v > 0:
             raise ConfigError(f"policy.{k}_lr", v, "a learning rate > 0", hint="null keeps Appendix A's 2e-4")
@@ -155,7 +159,8 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
                   final_fit_s=60.0 * final_fit_min, task_mix=t.get("task_mix"), checkpoint_every_s=float(t["checkpoint_every_s"]),
                   snapshot_every_s=t.get("snapshot_every_s"), ema_decay=ema_decay, final_fit_fresh_task=fresh_task,
                   shove_tolerance=shove_tolerance, shove_measure=shove_measure, stall_steps=stall_steps, q_task_ties=ties,
-                  dataset_capacity=capacity, lr_decay_start=decay_start, lr_final_scale=final_scale)
+                  dataset_capacity=capacity, lr_decay_start=decay_start, lr_final_scale=final_scale,
+                  task_members=members["task"], motion_members=members["motion"])
     if cfg["runtime"]["name"] == "ray":
         from tamp_ocp.runtime.ray_runtime import RayRuntime
 

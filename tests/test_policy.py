@@ -327,6 +327,95 @@ def test_networks_load_from_weights_of_any_width():
     assert torch.equal(net_from_weights(SPEC, "flat", flat.state_dict())(obs), flat(obs))
 
 
+def test_a_task_ensemble_averages_its_members_logits_and_trains_each_on_its_own():
+    """members=K: K bodies drawn apart; the logits are the mean of the members', each member computed here as a
+    plain MLP from its own slice of the weights; the trainer's loss is the mean of the members' own losses."""
+    from tamp_ocp.data import Dataset
+    from tamp_ocp.workers import PolicyTrainer
+
+    torch.manual_seed(0)
+    net, obs = TaskPolicyNet(SPEC, (32, 16), members=3), batch(6)
+    layers = [m for m in net.bodies if hasattr(m, "weight")]
+
+    def member(k: int) -> tuple[torch.Tensor, ...]:
+        x = net.inputs(obs)
+        for i, layer in enumerate(layers):
+            x = x @ layer.weight[k] + layer.bias[k, 0]
+            x = torch.relu(x) if i < len(layers) - 1 else x
+        return tuple(torch.split(x, SPEC.logit_sizes(), dim=-1))
+
+    with torch.no_grad():
+        by_hand = [member(k) for k in range(3)]
+        assert not torch.allclose(by_hand[0][0], by_hand[1][0])  # the members start apart
+        for h, head in enumerate(net(obs)):
+            assert torch.allclose(head, sum(m[h] for m in by_hand) / 3, atol=1e-6)
+        loaded = net_from_weights(SPEC, "task", net.state_dict())
+        assert loaded.members == 3 and [m.weight.shape[-1] for m in loaded.bodies if hasattr(m, "weight")] == [32, 16, sum(SPEC.logit_sizes())]
+        assert all(torch.equal(a, b) for a, b in zip(loaded(obs), net(obs)))
+
+    labels = {"action": torch.tensor([0, 1, 2, 0, 1, 2]), "object": torch.tensor([1, 0, 1, 0, 1, 0]), "target": torch.tensor([3, 5, 7, 0, 1, 2])}
+    rows = Dataset("d", mix={"optimal": 1.0})
+    rows.extend(TensorDict({"observation": obs, **labels}, batch_size=[6]), "optimal")
+    trainer = PolicyTrainer("task", SPEC, rows, batch_size=6, hidden=(32, 16), members=3)
+    trainer.net.load_state_dict(net.state_dict())
+    with torch.no_grad():
+        expected = sum(task_loss(SPEC, member(k), labels) for k in range(3)) / 3
+        assert trainer.loss(TensorDict({"observation": obs, **labels}, batch_size=[6])).item() == pytest.approx(expected.item(), rel=1e-5)
+    with pytest.raises(ValueError, match="members=0"):
+        TaskPolicyNet(SPEC, members=0)
+    with pytest.raises(ValueError, match="not the flat one"):
+        PolicyTrainer("flat", SPEC, rows, members=2)
+
+
+@pytest.mark.parametrize("separate", [False, True])
+def test_a_motion_ensemble_averages_its_members_controls_and_trains_each_on_its_own(separate):
+    """members=K: each member's controls computed here as a plain MLP from its slice of the weights (the action's
+    own network where separate), rotated to the world; the mean is the ensemble's; the L2 loss is the members'."""
+    from tamp_ocp.data import Dataset
+    from tamp_ocp.policy.networks import EnsembleLinear
+    from tamp_ocp.workers import PolicyTrainer
+
+    torch.manual_seed(1)
+    obs = batch(5)
+    choices = {"action": torch.tensor([0, 1, 2, 1, 0]), "object": torch.tensor([1, 0, 1, 1, 0]), "target": torch.tensor([3, 5, 7, 0, 2])}
+    params = AffineSelection(SPEC)(obs, choices)
+    net = MotionPolicyNet(SPEC, (16, 8), separate=separate, members=3)
+    single = MotionPolicyNet(SPEC, (16, 8), separate=separate)  # the same inputs, read by one network
+
+    def member(k: int) -> torch.Tensor:
+        x = single._inputs(obs, choices["action"], params)
+        rows = []
+        for b in range(len(obs)):
+            layers = [m for m in net.nets[int(choices["action"][b]) if separate else 0] if isinstance(m, EnsembleLinear)]
+            y = x[b]
+            for i, layer in enumerate(layers):
+                y = y @ layer.weight[k] + layer.bias[k, 0]
+                y = torch.relu(y) if i < len(layers) - 1 else y
+            rows.append(y)
+        return single.to_world(obs, torch.stack(rows))
+
+    with torch.no_grad():
+        by_hand = torch.stack([member(k) for k in range(3)])
+        assert torch.allclose(net.member_controls(obs, choices["action"], params), by_hand, atol=1e-6)
+        assert torch.allclose(net(obs, choices["action"], params), by_hand.mean(0), atol=1e-6)
+        assert not torch.allclose(by_hand[0], by_hand[1])
+        loaded = net_from_weights(SPEC, "motion", net.state_dict())
+        assert loaded.members == 3 and loaded.separate == separate
+        assert torch.equal(loaded(obs, choices["action"], params), net(obs, choices["action"], params))
+        one = net(obs[0], choices["action"][0], params[0])  # an unbatched step, as the env's rollout gives it
+        assert one.shape == (SPEC.control_dim,) and torch.allclose(one, by_hand.mean(0)[0], atol=1e-6)
+
+    controls = torch.randn(5, SPEC.control_dim)
+    rows = Dataset("d", mix={"optimal": 1.0})
+    rows.extend(TensorDict({"observation": obs, "control": controls, **choices}, batch_size=[5]), "optimal")
+    trainer = PolicyTrainer("motion", SPEC, rows, batch_size=5, hidden=(16, 8), separate=separate, members=3)
+    trainer.net.load_state_dict(net.state_dict())
+    with torch.no_grad():
+        expected = sum(motion_loss(by_hand[k], controls) for k in range(3)) / 3
+        got = trainer.loss(TensorDict({"observation": obs, "control": controls, **choices}, batch_size=[5]))
+        assert got.item() == pytest.approx(expected.item(), rel=1e-5)
+
+
 def test_stage2_sees_fine_scaled_parameters_when_asked():
     """param_fine_scale adds tanh(params / s) to stage 2's input: the same first layer as a hand-built input."""
     import dataclasses

@@ -32,6 +32,7 @@ def run(*overrides, tmp_path):
     ("train.planner_label_negatives=some", "valid: drop, keep"),
     ("policy=flat feedback=full", "valid: none while policy=flat"),
     ("mode=eval eval.switch_margin=-1", "valid: a number of nats ≥ 0"),
+    ("policy.task_members=0", "valid: an integer ≥ 1"),
 ])
 def test_bad_config_values_name_the_valid_choices(override, expected, tmp_path):
     r = run(*override.split(), tmp_path=tmp_path)

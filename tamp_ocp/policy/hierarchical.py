@@ -138,22 +138,28 @@ def motion_controls(spec: PolicySpec, net: MotionPolicyNet):
     return lambda obs, labels: stage2(obs, labels["action"], stage1(obs, labels))
 
 
-def _hidden_of(weights: dict, prefix: str) -> tuple[int, ...]:
-    """Hidden widths of the MLP whose Linear weights are ``prefix.<i>.weight`` (outputs of all but the last)."""
-    layers = sorted((int(k[len(prefix) + 1:].split(".")[0]), v) for k, v in weights.items()
-                    if k.startswith(prefix + ".") and k.endswith(".weight"))
-    return tuple(int(v.shape[0]) for _, v in layers[:-1])
+def _widths_of(weights: dict, prefix: str) -> tuple[tuple[int, ...], int]:
+    """Hidden widths (outputs of all but the last layer) and members of the MLP at ``prefix.<i>.weight``:
+    :class:`torch.nn.Linear` weights are (out, in), one member; :class:`EnsembleLinear` weights (members, in, out)."""
+    layers = [v for _, v in sorted((int(k[len(prefix) + 1:].split(".")[0]), v) for k, v in weights.items()
+                                   if k.startswith(prefix + ".") and k.endswith(".weight"))]
+    if layers[0].dim() == 2:
+        return tuple(int(v.shape[0]) for v in layers[:-1]), 1
+    return tuple(int(v.shape[-1]) for v in layers[:-1]), int(layers[0].shape[0])
 
 
 def net_from_weights(spec: PolicySpec, kind: str, weights: dict):
-    """The network of ``kind`` ('task', 'motion' or 'flat') loaded with ``weights``; its hidden widths (and, for
-    motion, one network per action or one in all) are read off the weights, so any training config loads."""
+    """The network of ``kind`` ('task', 'motion' or 'flat') loaded with ``weights``; its hidden widths, its ensemble's
+    members and, for motion, one network per action or one in all are read off the weights, so any training config
+    loads."""
     if kind == "task":
-        net = TaskPolicyNet(spec, _hidden_of(weights, "body"))
+        hidden, members = _widths_of(weights, "body" if "body.0.weight" in weights else "bodies")
+        net = TaskPolicyNet(spec, hidden, members=members)
     elif kind == "motion":
-        net = MotionPolicyNet(spec, _hidden_of(weights, "nets.0"), separate=any(k.startswith("nets.1") for k in weights))
+        hidden, members = _widths_of(weights, "nets.0")
+        net = MotionPolicyNet(spec, hidden, separate=any(k.startswith("nets.1") for k in weights), members=members)
     elif kind == "flat":
-        net = FlatPolicyNet(spec, _hidden_of(weights, "net"))
+        net = FlatPolicyNet(spec, _widths_of(weights, "net")[0])
     else:
         raise ValueError(f"kind={kind!r}: one of 'task', 'motion', 'flat'")
     net.load_state_dict(weights)

@@ -6,6 +6,8 @@ spec names the heading (``PolicySpec.heading_index``)."""
 
 from __future__ import annotations
 
+import math
+
 import torch
 from torch import nn
 
@@ -18,6 +20,31 @@ def mlp(inp: int, out: int, hidden: tuple[int, ...] = (96, 96)) -> nn.Sequential
         layers += [nn.Linear(d, h), nn.ReLU()]
         d = h
     layers.append(nn.Linear(d, out))
+    return nn.Sequential(*layers)
+
+
+class EnsembleLinear(nn.Module):
+    """``members`` independent affine maps applied at once: (K, B, inp) → (K, B, out), one batched matmul
+    (``torch.baddbmm``) instead of K layers. Each member starts as :class:`torch.nn.Linear` does, weights and bias
+    uniform in ±1/√inp, drawn apart."""
+
+    def __init__(self, members: int, inp: int, out: int):
+        super().__init__()
+        bound = 1.0 / math.sqrt(inp)
+        self.weight = nn.Parameter(torch.empty(members, inp, out).uniform_(-bound, bound))
+        self.bias = nn.Parameter(torch.empty(members, 1, out).uniform_(-bound, bound))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.baddbmm(self.bias, x, self.weight)
+
+
+def ensemble_mlp(members: int, inp: int, out: int, hidden: tuple[int, ...] = (96, 96)) -> nn.Sequential:
+    """:func:`mlp` for ``members`` networks at once, of :class:`EnsembleLinear` layers: (K, B, inp) → (K, B, out)."""
+    layers, d = [], inp
+    for h in hidden:
+        layers += [EnsembleLinear(members, d, h), nn.ReLU()]
+        d = h
+    layers.append(EnsembleLinear(members, d, out))
     return nn.Sequential(*layers)
 
 
@@ -77,10 +104,18 @@ class TaskPolicyNet(_Scaled):
     """observation (B, obs_dim) → one raw logits tensor per head (B, spec.logit_sizes()[h]): n_choices, or one row
     per choice of the conditioning head (:func:`tamp_ocp.policy.heads.head_logits` picks the row). The body sees
     observation / obs_scale at the spec's raw entries (``task_obs_index``; all by default), then tanh(entry / fine
-    scale) of the spec's fine entries, then the spec's threshold tests as 0/1 (these two read the whole observation)."""
+    scale) of the spec's fine entries, then the spec's threshold tests as 0/1 (these two read the whole observation).
 
-    def __init__(self, spec: PolicySpec, hidden: tuple[int, ...] = (96, 96)):
+    ``members`` = K > 1 makes it an ensemble (not in the report): K bodies of the same widths, initialised apart, on
+    the same inputs (:func:`ensemble_mlp`). ``forward`` gives the mean of their logits, which is the mean of their
+    log-probabilities up to a constant per softmax (a normalised geometric mean of the members' distributions);
+    :meth:`member_logits` gives each member's, so that a loss trains every member on its own likelihood."""
+
+    def __init__(self, spec: PolicySpec, hidden: tuple[int, ...] = (96, 96), members: int = 1):
         super().__init__(spec)
+        if int(members) < 1:
+            raise ValueError(f"members={members}: an ensemble of at least 1 body (1: the report's single network)")
+        self.members = int(members)
         # None: every entry, read without a gather (this runs at every rollout step)
         self.register_buffer("raw_index", None if spec.task_obs_index is None else torch.as_tensor(spec.task_obs_index, dtype=torch.long), persistent=False)
         self.register_buffer("raw_scale", self.obs_scale if self.raw_index is None else self.obs_scale[self.raw_index], persistent=False)
@@ -88,7 +123,11 @@ class TaskPolicyNet(_Scaled):
         self.register_buffer("fine_index", torch.as_tensor(fine, dtype=torch.long), persistent=False)
         self.register_buffer("fine_scale", torch.as_tensor([spec.obs_fine_scale[i] for i in fine], dtype=torch.float32), persistent=False)
         self.tests = ThresholdTests(spec) if spec.obs_tests else None
-        self.body = mlp(spec.task_input_dim(), sum(spec.logit_sizes()), hidden)
+        # one member keeps the single network's layers and names (``body.*``), so its checkpoints load as before
+        if self.members == 1:
+            self.body = mlp(spec.task_input_dim(), sum(spec.logit_sizes()), hidden)
+        else:
+            self.bodies = ensemble_mlp(self.members, spec.task_input_dim(), sum(spec.logit_sizes()), hidden)
 
     def inputs(self, observation: torch.Tensor) -> torch.Tensor:
         """observation (B, obs_dim) → (B, spec.task_input_dim())."""
@@ -100,8 +139,19 @@ class TaskPolicyNet(_Scaled):
             parts.append(self.tests(observation))
         return torch.cat(parts, dim=-1) if len(parts) > 1 else parts[0]
 
+    def member_logits(self, observation: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """observation (B, obs_dim) → one raw logits tensor per head, (K, B, spec.logit_sizes()[h]): each member's."""
+        x = self.inputs(observation)
+        if self.members == 1:
+            out = self.body(x).unsqueeze(0)
+        else:
+            out = self.bodies(x.reshape(1, -1, x.shape[-1]).expand(self.members, -1, -1))
+        return tuple(torch.split(out.reshape(self.members, *x.shape[:-1], out.shape[-1]), self.spec.logit_sizes(), dim=-1))
+
     def forward(self, observation: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        return tuple(torch.split(self.body(self.inputs(observation)), self.spec.logit_sizes(), dim=-1))
+        if self.members == 1:
+            return tuple(torch.split(self.body(self.inputs(observation)), self.spec.logit_sizes(), dim=-1))
+        return tuple(head.mean(0) for head in self.member_logits(observation))
 
 
 class AffineSelection(nn.Module):
@@ -144,31 +194,58 @@ class MotionPolicyNet(_Scaled):
     """Stage 2: (observation, one-hot action, stage-1 parameters) → controls (B, control_dim), either one network
     conditioned on the action or one network per action (``separate=True``). It sees observation / obs_scale, the
     action, params / param_scale, then tanh(params / param_fine_scale) and tanh(entry / fine scale) of the spec's
-    ``motion_obs_fine_scale`` entries where the spec sets them."""
+    ``motion_obs_fine_scale`` entries where the spec sets them.
 
-    def __init__(self, spec: PolicySpec, hidden: tuple[int, ...] = (64, 64), separate: bool = False):
+    ``members`` = K > 1 makes each network an ensemble of K (not in the report; :func:`ensemble_mlp`): ``forward``
+    gives the mean of the members' controls, :meth:`member_controls` each member's."""
+
+    def __init__(self, spec: PolicySpec, hidden: tuple[int, ...] = (64, 64), separate: bool = False, members: int = 1):
         super().__init__(spec)
-        self.separate = separate
+        if int(members) < 1:
+            raise ValueError(f"members={members}: an ensemble of at least 1 network (1: the report's single network)")
+        self.separate, self.members = separate, int(members)
         n_act = spec.heads["action"]
         fine = spec.motion_fine_indices()
         self.register_buffer("fine_index", torch.as_tensor(fine, dtype=torch.long), persistent=False)
         self.register_buffer("fine_scale", torch.as_tensor([spec.motion_obs_fine_scale[i] for i in fine], dtype=torch.float32), persistent=False)
         inp = spec.obs_dim + n_act + spec.param_dim * (2 if spec.param_fine_scale else 1) + len(fine)
-        self.nets = nn.ModuleList([mlp(inp, spec.control_dim, hidden) for _ in range(n_act if separate else 1)])
+        make = (lambda: mlp(inp, spec.control_dim, hidden)) if self.members == 1 else (lambda: ensemble_mlp(self.members, inp, spec.control_dim, hidden))
+        self.nets = nn.ModuleList([make() for _ in range(n_act if separate else 1)])
 
-    def forward(self, observation: torch.Tensor, action: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
+    def _inputs(self, observation: torch.Tensor, action: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
         onehot = nn.functional.one_hot(action.long(), self.spec.heads["action"]).to(observation.dtype)
         parts = [observation / self.obs_scale, onehot, params / self.spec.param_scale]
         if self.spec.param_fine_scale:
             parts.append(torch.tanh(params / self.spec.param_fine_scale))
         if len(self.fine_index):
             parts.append(torch.tanh(observation[..., self.fine_index] / self.fine_scale))
-        x = torch.cat(parts, dim=-1)
+        return torch.cat(parts, dim=-1)
+
+    def forward(self, observation: torch.Tensor, action: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
+        if self.members > 1:
+            return self.member_controls(observation, action, params).mean(0)
+        x = self._inputs(observation, action, params)
         if not self.separate:
             return self.to_world(observation, self.nets[0](x))
         outs = torch.stack([net(x) for net in self.nets], dim=-2)  # (B, n_act, control_dim)
         chosen = torch.gather(outs, -2, action.long().view(*action.shape, 1, 1).expand(*action.shape, 1, outs.shape[-1])).squeeze(-2)
         return self.to_world(observation, chosen)
+
+    def member_controls(self, observation: torch.Tensor, action: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
+        """(observation, action, params) with batch shape S → each member's controls (K, *S, control_dim)."""
+        if self.members == 1:
+            return self.forward(observation, action, params).unsqueeze(0)
+        x = self._inputs(observation, action, params)
+        lead, k = x.shape[:-1], self.members
+        xs = x.reshape(1, -1, x.shape[-1]).expand(k, -1, -1)  # (K, N, inp): every member on the same rows
+        if not self.separate:
+            out = self.nets[0](xs)
+        else:
+            outs = torch.stack([net(xs) for net in self.nets], dim=-2)  # (K, N, n_act, control_dim)
+            index = action.long().reshape(1, -1, 1, 1).expand(k, -1, 1, outs.shape[-1])
+            out = torch.gather(outs, -2, index).squeeze(-2)
+        out = self.to_world(observation.reshape(-1, observation.shape[-1]), out)
+        return out.reshape(k, *lead, out.shape[-1])
 
 
 class FlatPolicyNet(_Scaled):

@@ -55,8 +55,11 @@ class InlineRuntime:
                  final_fit_fresh_task: bool = False, shove_tolerance: float | None = None, q_task_ties: str = "oldest",
                  dataset_capacity: int = CAPACITY, lr_decay_start: float | None = None, lr_final_scale: float = 0.1,
                  shove_measure: str = "open_fingers", stall_steps: int | None = None, planner_label_ties: str = "followed",
-                 planner_label_negatives: str = "keep", free_rollouts: float = 0.0):
+                 planner_label_negatives: str = "keep", free_rollouts: float = 0.0, task_members: int = 1,
+                 motion_members: int = 1):
         """``hidden``: {'task' | 'motion' | 'flat': hidden widths}; a network left out gets Appendix A's sizes.
+        ``task_members``, ``motion_members``: the task and motion networks as ensembles of that many networks (1: one
+        network; :class:`TaskPolicyNet`, :class:`MotionPolicyNet`).
         ``lr``: {'task' | 'motion' | 'flat': Adam learning rate}; a network left out gets Appendix A's 2e-4.
         ``task_train_steps``: gradient steps of the task trainer per iteration (None: ``train_steps``, as every trainer).
         ``final_fit_s``: the last seconds of a wall budget train only (0: none; no effect without a wall budget).
@@ -95,9 +98,10 @@ class InlineRuntime:
         if policy == "hierarchical":
             self.trainers = {"task": PolicyTrainer("task", self.spec, self.d_task, self.d_neg, batch_size=batch_size, seed=seed,
                                                    negative_weight=negative_weight, negative_blame=negative_blame, hidden=hidden.get("task"),
-                                                   lr=lr.get("task", LEARNING_RATE), ema_decay=ema_decay),
+                                                   lr=lr.get("task", LEARNING_RATE), ema_decay=ema_decay, members=task_members),
                              "motion": PolicyTrainer("motion", self.spec, self.d_motion, batch_size=batch_size, separate=separate_motion_nets, seed=seed,
-                                                     hidden=hidden.get("motion"), lr=lr.get("motion", LEARNING_RATE), ema_decay=ema_decay)}
+                                                     hidden=hidden.get("motion"), lr=lr.get("motion", LEARNING_RATE), ema_decay=ema_decay,
+                                                     members=motion_members)}
         else:
             self.trainers = {"flat": PolicyTrainer("flat", self.spec, self.d_motion, batch_size=batch_size, seed=seed, hidden=hidden.get("flat"),
                                                    lr=lr.get("flat", LEARNING_RATE), ema_decay=ema_decay)}

@@ -247,7 +247,7 @@ class _RolloutActor:
 class _TrainerActor:
     def __init__(self, kind: str, spec: dict, datasets, batch_size: int, seed: int, separate: bool, negative_weight: float,
                  hidden: tuple[int, ...] | None = None, negative_blame: str = "choice", lr: float = LEARNING_RATE,
-                 ema_decay: float | None = None, niceness: int = 0):
+                 ema_decay: float | None = None, niceness: int = 0, members: int = 1):
         torch.set_num_threads(1)
         if niceness:
             os.nice(niceness)  # RayRuntime's trainer_niceness
@@ -258,7 +258,7 @@ class _TrainerActor:
         negatives = RemoteDataset(datasets, "D_neg", prefetch=16) if kind == "task" else None
         self.trainer = PolicyTrainer(kind, PolicySpec(**spec), RemoteDataset(datasets, source, prefetch=16), negatives, batch_size=batch_size,
                                      separate=separate, seed=seed, negative_weight=negative_weight, hidden=hidden,
-                                     negative_blame=negative_blame, lr=lr, ema_decay=ema_decay)
+                                     negative_blame=negative_blame, lr=lr, ema_decay=ema_decay, members=members)
 
     def run_for(self, seconds: float, steps_per_call: int, rate_scale: float = 1.0) -> dict:
         self.trainer.set_lr_scale(rate_scale)  # the driver's lr_scale for this round
@@ -319,9 +319,12 @@ class RayRuntime:
                  shove_tolerance: float | None = None, q_task_ties: str = "oldest",
                  dataset_capacity: int = CAPACITY, lr_decay_start: float | None = None, lr_final_scale: float = 0.1,
                  shove_measure: str = "open_fingers", stall_steps: int | None = None, planner_label_ties: str = "followed",
-                 planner_label_negatives: str = "keep", free_rollouts: float = 0.0):
+                 planner_label_negatives: str = "keep", free_rollouts: float = 0.0, task_members: int = 1,
+                 motion_members: int = 1):
         """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy.
         ``hidden``: {'task' | 'motion' | 'flat': hidden widths} (Appendix A's sizes for a network left out).
+        ``task_members``, ``motion_members``: the task and motion networks as ensembles of that many networks (1: one
+        network; ``TaskPolicyNet``, ``MotionPolicyNet``).
         ``lr``: {'task' | 'motion' | 'flat': Adam learning rate} (Appendix A's 2e-4 for a network left out).
         ``final_fit_s``: the last seconds of a wall budget, rounds run the trainers alone (as the inline runtime), each
         on copies of its datasets in its own actor (``_TrainerActor.localise``).
@@ -388,8 +391,10 @@ class RayRuntime:
                                 for i in range(motion_workers)]
         T = ray.remote(num_cpus=0)(_TrainerActor)  # trainers share the CPUs with the planners
         kinds = ("task", "motion") if policy == "hierarchical" else ("flat",)
+        members = {"task": task_members, "motion": motion_members}
         self.trainers = {k: T.remote(k, spec, self.datasets, batch_size, seed, separate_motion_nets, negative_weight, hidden.get(k), negative_blame,
-                                   lr.get(k, LEARNING_RATE), ema_decay, trainer_niceness) for k in kinds}
+                                   lr.get(k, LEARNING_RATE), ema_decay, trainer_niceness, members.get(k, 1))
+                         for k in kinds}
         self.use_policy = use_policy
         self.rollout_workers = []
         if rollout_workers:

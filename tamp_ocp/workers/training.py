@@ -54,7 +54,7 @@ class PolicyTrainer:
 
     def __init__(self, kind: str, spec: PolicySpec, dataset, negatives=None, lr: float = LEARNING_RATE, weight_decay: float = 1e-4,
                  batch_size: int = 128, hidden=None, separate: bool = False, seed: int = 0, negative_weight: float = 1.0,
-                 negative_blame: str = "choice", ema_decay: float | None = None):
+                 negative_blame: str = "choice", ema_decay: float | None = None, members: int = 1):
         if negative_blame not in ("choice", "culprit"):
             raise ValueError(f"negative_blame={negative_blame!r}: 'choice' (the whole rejected choice) or 'culprit' (culprit_heads)")
         if not lr > 0:
@@ -69,7 +69,9 @@ class PolicyTrainer:
             self.stage1 = AffineSelection(spec)
         if ema_decay is not None and not 0.0 <= ema_decay < 1.0:
             raise ValueError(f"ema_decay={ema_decay}: the average's decay must be in [0, 1) (e.g. 0.999), or None for no average")
-        self.hidden, self.separate, self.seed = hidden, separate, seed
+        if kind == "flat" and members != 1:
+            raise ValueError(f"members={members}: the task and motion networks can be ensembles, not the flat one")
+        self.hidden, self.separate, self.seed, self.members = hidden, separate, seed, int(members)
         self.lr, self.weight_decay, self.ema_decay = float(lr), weight_decay, ema_decay
         self.lr_scale = 1.0
         self._initialise()
@@ -81,9 +83,9 @@ class PolicyTrainer:
     def _initialise(self) -> None:
         """The network (the global torch generator's next draws), its Adam state and its moving average, new."""
         if self.kind == "task":
-            self.net = TaskPolicyNet(self.spec, self.hidden or (96, 96))
+            self.net = TaskPolicyNet(self.spec, self.hidden or (96, 96), members=self.members)
         elif self.kind == "motion":
-            self.net = MotionPolicyNet(self.spec, self.hidden or (64, 64), separate=self.separate)
+            self.net = MotionPolicyNet(self.spec, self.hidden or (64, 64), separate=self.separate, members=self.members)
         else:
             self.net = FlatPolicyNet(self.spec, self.hidden or (96, 96))
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=self.lr * self.lr_scale, weight_decay=self.weight_decay)
@@ -109,10 +111,20 @@ class PolicyTrainer:
         for group in self.optimizer.param_groups:
             group["lr"] = self.lr * self.lr_scale
 
+    def _over_members(self, loss_fn, observation: torch.Tensor, *per_row: dict | None) -> torch.Tensor:
+        """A task-net loss (a batch mean) over every member at once: each member on its own logits, so an ensemble
+        member learns as the single net would (the mean over members; one member is the single net). The members'
+        logits come as K·B rows, the rows' labels tiled K times."""
+        logits = self.net.member_logits(observation)
+        k = logits[0].shape[0]
+        rows = tuple(lg.reshape(-1, lg.shape[-1]) for lg in logits)
+        tiled = [None if d is None else {h: v.repeat(k) for h, v in d.items()} for d in per_row]
+        return loss_fn(self.spec, rows, *tiled)
+
     def loss(self, batch) -> torch.Tensor:
         labels = {h: batch[h] for h in self.spec.heads}
         if self.kind == "task":
-            loss = task_loss(self.spec, self.net(batch["observation"]), labels)
+            loss = self._over_members(task_loss, batch["observation"], labels)
             if self.negatives is not None and self.negative_weight > 0 and len(self.negatives):
                 neg = self.negatives.sample(self.batch_size)
                 rejected = {h: neg[h] for h in self.spec.heads}
@@ -122,11 +134,12 @@ class PolicyTrainer:
                     # rows written before negatives named their culprits read back as all zeros: blame the whole choice
                     unnamed = sum(culprit.values()) == 0
                     culprit = {h: torch.where(unnamed, torch.ones_like(c), c) for h, c in culprit.items()}
-                loss = loss + self.negative_weight * negative_loss(self.spec, self.net(neg["observation"]), rejected, culprit)
+                loss = loss + self.negative_weight * self._over_members(negative_loss, neg["observation"], rejected, culprit)
             return loss
         if self.kind == "motion":
             params = self.stage1(batch["observation"], labels)
-            return motion_loss(self.net(batch["observation"], labels["action"], params), batch["control"])
+            predicted = self.net.member_controls(batch["observation"], labels["action"], params)  # (K, B, control_dim)
+            return motion_loss(predicted, batch["control"].expand_as(predicted))  # each member on its own error, as _over_members
         return motion_loss(self.net(batch["observation"]), batch["control"])
 
     def step(self, n_steps: int = 1) -> float:
