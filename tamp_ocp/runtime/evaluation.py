@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import torch
 from torchrl.envs import TransformedEnv
@@ -29,17 +31,32 @@ def motion_policy_from_checkpoint(state: dict):
     return motion_controls(spec, net_from_weights(spec, "motion", published_weights(state["trainers"]["motion"])))
 
 
+@contextlib.contextmanager
+def one_torch_thread():
+    """torch on one intra-op thread inside, the previous count restored after. At batch 1 more threads only
+    contend: an ensemble's batched matmul (:class:`~tamp_ocp.policy.networks.EnsembleLinear`) split over this
+    machine's two threads took 24 ms a layer beside another run, against 0.06 ms on one."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
+
+
 def evaluate(domain, policy, problems, max_steps: int = 300) -> dict:
     """Success rate, mean remaining object–target distance (m), mean steps, and the indices of the problems
     that failed (``failed``), over one episode per problem. Where the domain measures it
     (``domain.pushed_distance``), also how far objects were shoved with open fingers (m; ``pushed_distance``: one
     per problem), the mean over failures and successes, and how many episodes pushed more than 0.5 m; likewise
-    (``unheld_distance``) every object's travel while it was not held, closed-finger drags included."""
+    (``unheld_distance``) every object's travel while it was not held, closed-finger drags included.
+
+    Runs on one torch thread (:func:`one_torch_thread`), as the workers do."""
     base_env = DomainEnv(domain, max_steps=max_steps, problems=problems)
     primer = get_primers_from_module(policy, warn=False)  # the state a policy carries between steps, if any
     env = TransformedEnv(base_env, primer) if primer is not None else base_env
     successes, distances, steps, pushed, unheld = [], [], [], [], []
-    with torch.no_grad():
+    with torch.no_grad(), one_torch_thread():
         for _ in problems:
             td = env.rollout(max_steps, policy=policy, break_when_any_done=True)
             successes.append(bool(td["next", "terminated"][-1].item()))

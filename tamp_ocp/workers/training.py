@@ -112,9 +112,10 @@ class PolicyTrainer:
             group["lr"] = self.lr * self.lr_scale
 
     def _over_members(self, loss_fn, observation: torch.Tensor, *per_row: dict | None) -> torch.Tensor:
-        """A task-net loss (a batch mean) over every member at once: each member on its own logits, so an ensemble
-        member learns as the single net would (the mean over members; one member is the single net). The members'
-        logits come as K·B rows, the rows' labels tiled K times."""
+        """A task-net loss (a batch mean) over every member at once, each member on its own logits: the members'
+        logits as K·B rows, the rows' labels tiled K times. The mean over members, so that one member is the single
+        net; the members share no weights, and Adam's steps do not see the 1/K on each member's gradient (but for
+        the weight decay, which acts K times as strongly)."""
         logits = self.net.member_logits(observation)
         k = logits[0].shape[0]
         rows = tuple(lg.reshape(-1, lg.shape[-1]) for lg in logits)
