@@ -365,6 +365,9 @@ def test_a_task_ensemble_averages_its_members_logits_and_trains_each_on_its_own(
         TaskPolicyNet(SPEC, members=0)
     with pytest.raises(ValueError, match="not the flat one"):
         PolicyTrainer("flat", SPEC, rows, members=2)
+    from tamp_ocp.errors import CheckpointMismatch
+    with pytest.raises(CheckpointMismatch, match="policy.task_members"):  # a resume with another ensemble size
+        PolicyTrainer("task", SPEC, rows, hidden=(32, 16)).load_state(trainer.state())
 
 
 @pytest.mark.parametrize("separate", [False, True])

@@ -8,6 +8,7 @@ import math
 import torch
 from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
+from tamp_ocp.errors import CheckpointMismatch
 from tamp_ocp.policy import (AffineSelection, FlatPolicyNet, MotionPolicyNet, PolicySpec, TaskPolicyNet, motion_controls, motion_loss,
                              negative_loss, task_loss)
 
@@ -174,6 +175,12 @@ class PolicyTrainer:
         return state
 
     def load_state(self, state: dict) -> None:
+        saved, built = ({k: tuple(v.shape) for k, v in d.items()} for d in (state["net"], self.net.state_dict()))
+        if saved != built:
+            keys = f"policy.{self.kind}_hidden" + (f", policy.{self.kind}_members" if self.kind != "flat" else "")
+            keys += ", policy.separate_motion_nets" if self.kind == "motion" else ""
+            raise CheckpointMismatch(f"the checkpoint's {self.kind} network has other layers than this config builds ({keys}): "
+                                     "resume with the run's own policy settings")
         self.net.load_state_dict(state["net"])
         if self.averaged is not None:
             # a checkpoint written without an average starts one from its weights
