@@ -152,6 +152,7 @@ def bench_accel(args) -> dict:
     from tamp_ocp.runtime import motion_policy_from_checkpoint
     from tamp_ocp.workers import initialize_from_policy
 
+    torch.set_num_threads(1)  # as the motion planners do: on two threads an ensemble's batch-1 rollout cost 13 ms a step
     points = []
     for path in args.checkpoints:
         state = torch.load(path, weights_only=False)
