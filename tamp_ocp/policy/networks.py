@@ -224,12 +224,16 @@ class MotionPolicyNet(_Scaled):
     def forward(self, observation: torch.Tensor, action: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
         if self.members > 1:
             return self.member_controls(observation, action, params).mean(0)
-        x = self._inputs(observation, action, params)
+        return self.to_world(observation, self._action_nets(self._inputs(observation, action, params), action))
+
+    def _action_nets(self, x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """Inputs (…, inp) → robot-frame controls (…, control_dim): the one network, or each row's action's own;
+        ``action`` has x's trailing batch dims (an ensemble's member dim in front broadcasts)."""
         if not self.separate:
-            return self.to_world(observation, self.nets[0](x))
-        outs = torch.stack([net(x) for net in self.nets], dim=-2)  # (B, n_act, control_dim)
-        chosen = torch.gather(outs, -2, action.long().view(*action.shape, 1, 1).expand(*action.shape, 1, outs.shape[-1])).squeeze(-2)
-        return self.to_world(observation, chosen)
+            return self.nets[0](x)
+        outs = torch.stack([net(x) for net in self.nets], dim=-2)  # (…, n_act, control_dim)
+        index = action.long().view(*action.shape, 1, 1).expand(*outs.shape[:-2], 1, outs.shape[-1])
+        return torch.gather(outs, -2, index).squeeze(-2)
 
     def member_controls(self, observation: torch.Tensor, action: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
         """(observation, action, params) with batch shape S → each member's controls (K, *S, control_dim)."""
@@ -238,13 +242,7 @@ class MotionPolicyNet(_Scaled):
         x = self._inputs(observation, action, params)
         lead, k = x.shape[:-1], self.members
         xs = x.reshape(1, -1, x.shape[-1]).expand(k, -1, -1)  # (K, N, inp): every member on the same rows
-        if not self.separate:
-            out = self.nets[0](xs)
-        else:
-            outs = torch.stack([net(xs) for net in self.nets], dim=-2)  # (K, N, n_act, control_dim)
-            index = action.long().reshape(1, -1, 1, 1).expand(k, -1, 1, outs.shape[-1])
-            out = torch.gather(outs, -2, index).squeeze(-2)
-        out = self.to_world(observation.reshape(-1, observation.shape[-1]), out)
+        out = self.to_world(observation.reshape(-1, observation.shape[-1]), self._action_nets(xs, action.reshape(-1)))
         return out.reshape(k, *lead, out.shape[-1])
 
 
