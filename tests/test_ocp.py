@@ -1,5 +1,7 @@
 """OCP builders: every term vs its numeric twin, solutions checked by independent kinematics and coal distances."""
 
+import logging
+
 import casadi as ca
 import coal
 import numpy as np
@@ -7,7 +9,7 @@ import pinocchio as pin
 import pytest
 
 from tamp_ocp.errors import ConfigError, OcpInfeasible
-from tamp_ocp.ocp import TrajectoryProblem, constraints, costs, solve
+from tamp_ocp.ocp import LogIterates, RecordIterates, TrajectoryProblem, constraints, costs, solve
 from tamp_ocp.robot import Scene, build_planar_gripper_robot, pair_distance
 
 ROBOT = build_planar_gripper_robot()
@@ -112,7 +114,7 @@ def test_collision_memo_returns_what_a_fresh_linearisation_gives():
         m[0] = 0.0
     assert len(term._recent) == 2
 
-def reach_around_post(horizon=10, solver="sqp"):
+def reach_around_post(horizon=10, solver="sqp", callbacks=()):
     scene = scene_with_post((0.0, 0.0))
     q0 = np.array([-2.5, -0.2, 0.0, 0.55])
     goal = np.array([2.5, 0.3, 0.0])
@@ -123,7 +125,7 @@ def reach_around_post(horizon=10, solver="sqp"):
     prob.add_constraint("goal", constraints.FramePosition("grip_site", goal, axes=(0, 1)))
     prob.add_constraint("clear", constraints.Collision(scene, d_safe=0.1))
     init = np.linspace(q0, np.r_[goal[:2] - [0.75, 0.0], 0.0, 0.55], horizon + 1)  # straight through the post
-    return prob, scene, q0, goal, solve(prob, init=init, solver=solver)
+    return prob, scene, q0, goal, solve(prob, init=init, solver=solver, callbacks=callbacks)
 
 
 @pytest.mark.parametrize("solver", ["sqp", "ipopt"])
@@ -184,11 +186,12 @@ def test_terms_are_named_and_reweightable():
         solve(prob, solver="newton")
 
 
-def test_a_qp_qpoases_cannot_solve_returns_nan_after_two_tries_and_no_other_solver(monkeypatch):
+def test_a_qp_qpoases_cannot_solve_returns_nan_after_two_tries_and_no_other_solver(monkeypatch, caplog):
     """The fallback chain is bounded: a hot and a fresh qpOASES attempt, then NaN (the SQP shrinks its trust
-    region); no qrqp, whose iterations have no time limit."""
+    region); no qrqp, whose iterations have no time limit. Each failure is a DEBUG record, not a print."""
     from tamp_ocp.ocp import solvers
 
+    caplog.set_level(logging.DEBUG, logger="tamp_ocp.ocp")
     made = []
     original = solvers._qp
     monkeypatch.setattr(solvers, "_qp", lambda *args, **kw: made.append(args[3]) or original(*args, **kw))
@@ -197,6 +200,8 @@ def test_a_qp_qpoases_cannot_solve_returns_nan_after_two_tries_and_no_other_solv
                             lba=np.array([1.0, -np.inf]), uba=np.array([np.inf, -1.0]), lbx=-np.ones(n), ubx=np.ones(n))
     assert np.all(np.isnan(np.asarray(res["x"], float)))
     assert made == ["qpoases", "qpoases"]
+    failures = [r for r in caplog.records if r.name == "tamp_ocp.ocp" and r.getMessage().startswith("qp failed")]
+    assert [r.levelno for r in failures] == [logging.DEBUG, logging.DEBUG]
 
 
 def test_padded_collision_rows_leave_the_solution_unchanged(monkeypatch):
@@ -212,3 +217,46 @@ def test_padded_collision_rows_leave_the_solution_unchanged(monkeypatch):
     unpadded, padded = solutions
     assert unpadded.status == padded.status == "converged"
     assert np.allclose(unpadded.xs, padded.xs, atol=1e-6) and unpadded.iterations == padded.iterations
+
+
+@pytest.mark.parametrize("solver", ["sqp", "ipopt"])
+def test_callbacks_see_every_iterate_and_the_last_accepted_one_is_the_solution(solver):
+    """One Iterate per outer iterate, numbered 1, 2, …: for the SQP one per QP (as many as Solution.iterations), for
+    IPOPT one per convexified subproblem (their subproblem iterations add up to Solution.iterations). Cost and
+    violation are those the numeric twins give at the iterate's z; the last accepted z is the solution."""
+    record = RecordIterates()
+    prob, *_, sol = reach_around_post(horizon=8, solver=solver, callbacks=[record])
+    its = record.iterates
+    assert its and [it.iteration for it in its] == list(range(1, len(its) + 1))
+    assert all(it.solver == solver and it.z.shape == (prob.nz,) for it in its)
+    assert sum(it.subproblem_iterations for it in its) == sol.iterations
+    if solver == "sqp":
+        assert len(its) == sol.iterations and all(it.subproblem_iterations == 1 for it in its)
+        assert not all(it.accepted for it in its)  # rejected steps are reported too, at the unchanged iterate
+        assert all(np.array_equal(b.z, a.z) for a, b in zip(its, its[1:]) if not b.accepted)
+    else:
+        assert all(it.accepted for it in its) and len(its) <= sol.iterations
+    for it in its:
+        Q = prob.unflatten(it.z)
+        assert it.cost == pytest.approx(sum(prob.cost_values(Q).values()), rel=1e-10, abs=1e-12)
+        assert it.violation == pytest.approx(max(prob.violations(Q).values()), abs=1e-9)
+        assert it.merit >= it.cost - 1e-12 and it.trust_radius > 0 and it.penalty > 0
+    last = [it for it in its if it.accepted][-1]
+    assert np.allclose(last.z, prob.flatten(sol.xs), rtol=0, atol=1e-12)
+    assert np.allclose(last.xs, sol.xs, rtol=0, atol=1e-12) and np.allclose(last.us, sol.us, rtol=0, atol=1e-9)
+    assert last.cost == pytest.approx(sol.cost, rel=1e-12) and last.violation <= 1e-4
+
+
+def test_log_iterates_logs_each_iterate_and_a_solve_prints_nothing(monkeypatch, caplog, capsys):
+    """LogIterates gives one DEBUG record per iterate on the 'tamp_ocp.ocp' logger; nothing reaches sys.stdout, not
+    even qpOASES's banner (CasADi writes it there) from the solvers made during the solve (empty QP cache)."""
+    from tamp_ocp.ocp import solvers
+
+    monkeypatch.setattr(solvers, "_QP_CACHE", {})
+    caplog.set_level(logging.DEBUG, logger="tamp_ocp.ocp")
+    record = RecordIterates()
+    *_, sol = reach_around_post(horizon=6, callbacks=[LogIterates(), record])
+    assert sol.success and capsys.readouterr().out == ""
+    logged = [r for r in caplog.records if r.name == "tamp_ocp.ocp" and " it " in r.getMessage()]
+    assert len(logged) == len(record.iterates) == sol.iterations and all(r.levelno == logging.DEBUG for r in logged)
+    assert all(f"it {it.iteration} mu " in r.getMessage() for r, it in zip(logged, record.iterates))

@@ -4,12 +4,13 @@
 >>> prob = TrajectoryProblem(robot, horizon=10, dt=0.1)
 >>> prob.add_cost("smooth", costs.VelocityNorm(), weight=1.0)
 >>> prob.add_constraint("start", constraints.StartState(q0))
->>> sol = solve(prob, solver="sqp")
+>>> sol = solve(prob, solver="sqp", callbacks=[LogIterates()])  # one log record per iterate
 """
 
 from tamp_ocp.ocp import constraints, costs
 from tamp_ocp.ocp.problem import TrajectoryProblem
 from tamp_ocp.ocp.solution import Solution
-from tamp_ocp.ocp.solvers import SOLVERS, IpoptOptions, SqpOptions, solve
+from tamp_ocp.ocp.solvers import SOLVERS, IpoptOptions, Iterate, LogIterates, RecordIterates, SqpOptions, solve
 
-__all__ = ["TrajectoryProblem", "Solution", "solve", "costs", "constraints", "SqpOptions", "IpoptOptions", "SOLVERS"]
+__all__ = ["TrajectoryProblem", "Solution", "solve", "costs", "constraints", "SqpOptions", "IpoptOptions", "SOLVERS",
+           "Iterate", "LogIterates", "RecordIterates"]

@@ -8,25 +8,108 @@ penalty grows until the constraints hold or ``max_penalty`` is reached. Linear c
 
 ``ipopt`` — the same convexification of the collisions, but each subproblem keeps the exact smooth cost and
 nonlinear constraints and is solved by IPOPT (for comparison).
+
+Both report each outer iterate to the ``callbacks`` of :func:`solve` (Crocoddyl's ``setCallbacks``) as an
+:class:`Iterate`; :class:`LogIterates` logs them on the ``tamp_ocp.ocp`` logger, :class:`RecordIterates` keeps them.
 """
 
 from __future__ import annotations
 
 import contextlib
+import io
+import logging
 import os
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Callable, Sequence
 
 import casadi as ca
 import numpy as np
 
 from tamp_ocp.errors import ConfigError, OcpInfeasible
+from tamp_ocp.ocp.constraints import StartState
 from tamp_ocp.ocp.problem import TrajectoryProblem
 from tamp_ocp.ocp.solution import Solution
 
 SOLVERS = ("sqp", "ipopt")
-_DEBUG = bool(__import__('os').environ.get('TAMP_OCP_DEBUG_SQP'))
+_LOG = logging.getLogger("tamp_ocp.ocp")
+
+
+@dataclass(frozen=True, eq=False)
+class Iterate:
+    """One outer iterate of a solve, as the callbacks of :func:`solve` see it.
+
+    solver: 'sqp' or 'ipopt'; iteration: 1, 2, … within one solve; z: (nz,) = ((horizon + 1) * nq,) decision
+    vector after the step's accept/reject decision (the unchanged iterate when the step was rejected);
+    trust_radius: half-width of the step's box (m, rad per variable); penalty: ℓ1 penalty weight μ of the step;
+    accepted: whether z is the step's result; subproblem_iterations: what the step cost its subproblem solver,
+    1 QP (sqp) or IPOPT's iterations (ipopt), so that their sum over a solve is ``Solution.iterations``.
+
+    ``cost``, ``violation``, ``merit``, ``xs`` and ``us`` are evaluated from z on first access (with the problem's
+    terms at that time), so a callback that only counts or keeps iterates costs the solve nothing.
+    """
+
+    solver: str
+    iteration: int
+    z: np.ndarray
+    trust_radius: float
+    penalty: float
+    accepted: bool
+    subproblem_iterations: int
+    problem: TrajectoryProblem = field(repr=False)
+
+    @cached_property
+    def cost(self) -> float:
+        """Weighted total cost at z."""
+        return _Evaluator(self.problem).cost(self.z)
+
+    @cached_property
+    def violation(self) -> float:
+        """Largest violation at z of a constraint or joint limit (m, rad)."""
+        return _Evaluator(self.problem).max_violation(self.z)
+
+    @cached_property
+    def merit(self) -> float:
+        """Merit at z, the SQP's ℓ1 penalty function: cost + penalty · (sum of constraint violations)."""
+        return self.cost + self.penalty * _Evaluator(self.problem).violation_l1(self.z)
+
+    @property
+    def xs(self) -> np.ndarray:
+        """(horizon + 1, nq) joint positions at the knots."""
+        return self.problem.unflatten(self.z)
+
+    @property
+    def us(self) -> np.ndarray:
+        """(horizon, nq) joint velocities between the knots (units/s)."""
+        return np.diff(self.xs, axis=0) / self.problem.dt
+
+
+Callback = Callable[[Iterate], None]
+
+
+class LogIterates:
+    """Callback: one record per iterate on the ``tamp_ocp.ocp`` logger, at ``level`` (default DEBUG)."""
+
+    def __init__(self, level: int = logging.DEBUG):
+        self.level = level
+
+    def __call__(self, it: Iterate) -> None:
+        if not _LOG.isEnabledFor(self.level):
+            return  # nothing is evaluated for a record nobody sees
+        _LOG.log(self.level, "%s it %d mu %g radius %.3g merit %.5g cost %.5g viol %.3g %s", it.solver, it.iteration,
+                 it.penalty, it.trust_radius, it.merit, it.cost, it.violation, "accepted" if it.accepted else "rejected")
+
+
+class RecordIterates:
+    """Callback: keeps every iterate it sees in ``iterates``, in order (one solve's, or several solves' one after another)."""
+
+    def __init__(self):
+        self.iterates: list[Iterate] = []
+
+    def __call__(self, it: Iterate) -> None:
+        self.iterates.append(it)
 
 
 @dataclass
@@ -55,11 +138,12 @@ COLLISION_ROW_BLOCK = 8
 
 @contextlib.contextmanager
 def _quiet_stdout():
-    """qpOASES prints its licence banner from C on every solver creation; keep stdout clean."""
+    """qpOASES prints its licence banner on every solver creation, through CasADi into Python's ``sys.stdout``
+    (whatever replaced it, e.g. pytest's capture); keep both it and file descriptor 1 clean."""
     sys.stdout.flush()
     saved = os.dup(1)
     try:
-        with open(os.devnull, "w") as devnull:
+        with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
             os.dup2(devnull.fileno(), 1)
             yield
     finally:
@@ -87,6 +171,13 @@ def _qp(n: int, m: int, n_dense: int, solver: str, max_time_s: float = 2.0) -> c
     return _QP_CACHE[key]
 
 
+def _call_qp(qp: ca.Function, **qp_args) -> tuple[dict, str]:
+    """Call a QP solver; what qpOASES says about a failure (through CasADi into ``sys.stdout``) is returned, not printed."""
+    with contextlib.redirect_stdout(io.StringIO()) as messages:
+        res = qp(**qp_args)
+    return res, messages.getvalue().strip()
+
+
 def _solve_qp(n: int, m: int, n_dense: int, solver: str, max_time_s: float = 2.0, **qp_args) -> dict:
     """Solve one QP; if the solver reports failure, forget its (now warm-started from garbage) instance and
     retry once with a fresh one. Returns {'x': nan...} if both fail (the SQP then shrinks its trust region).
@@ -98,12 +189,11 @@ def _solve_qp(n: int, m: int, n_dense: int, solver: str, max_time_s: float = 2.0
         if fresh:
             _QP_CACHE.pop(key, None)
         qp = _qp(n, m, n_dense, solver, max_time_s)
-        res = qp(**qp_args)
+        res, messages = _call_qp(qp, **qp_args)
         if qp.stats().get("success", False):
             return res
         _QP_CACHE.pop(key, None)
-        if _DEBUG:
-            print("qp failed:", solver, qp.stats().get("return_status"))
+        _LOG.debug("qp failed (%s instance): %s %s %s", "fresh" if fresh else "warm", solver, qp.stats().get("return_status"), messages)
     return {"x": np.full(n, np.nan)}
 
 
@@ -153,7 +243,7 @@ def _project_linear(ev: _Evaluator, z: np.ndarray, qp_solver: str) -> np.ndarray
     m = c.A_lin.shape[0]
     lin = c.A_lin @ z + c.c_lin
     solver = _qp(n, m, n, qp_solver)
-    r = solver(h=np.eye(n), g=np.zeros(n), a=c.A_lin, lba=c.lin_lb - lin, uba=c.lin_ub - lin, lbx=c.lbz - z, ubx=c.ubz - z)
+    r, _ = _call_qp(solver, h=np.eye(n), g=np.zeros(n), a=c.A_lin, lba=c.lin_lb - lin, uba=c.lin_ub - lin, lbx=c.lbz - z, ubx=c.ubz - z)
     z_new = z + np.array(r["x"]).ravel()
     lin_new = c.A_lin @ z_new + c.c_lin
     bad = np.maximum(c.lin_lb - lin_new, 0) + np.maximum(lin_new - c.lin_ub, 0)
@@ -163,7 +253,33 @@ def _project_linear(ev: _Evaluator, z: np.ndarray, qp_solver: str) -> np.ndarray
     return z_new
 
 
-def solve_sqp(problem: TrajectoryProblem, z0: np.ndarray, options: SqpOptions) -> tuple[np.ndarray, int, str]:
+def _report(callbacks: Sequence[Callback], problem: TrajectoryProblem, solver: str, iteration: int, z: np.ndarray, *,
+            trust_radius: float, penalty: float, accepted: bool, subproblem_iterations: int = 1) -> None:
+    """Hand the iterate z (nz,) to every callback, as one :class:`Iterate` (none is made when there are no callbacks)."""
+    if not callbacks:
+        return
+    it = Iterate(solver=solver, iteration=iteration, z=z.copy(), trust_radius=trust_radius, penalty=penalty, accepted=accepted,
+                 subproblem_iterations=subproblem_iterations, problem=problem)
+    for callback in callbacks:
+        callback(it)
+
+
+def _radius_after(ratio: float, radius: float, options: SqpOptions) -> float:
+    """Trust-region update on the ratio of true to predicted merit decrease (TrajOpt's rule: a fair step earns a
+    larger box, a rejected one (ratio ≤ ``accept_ratio``, or NaN) shrinks it)."""
+    if not ratio > options.accept_ratio:
+        return 0.3 * radius
+    if ratio > 0.75:
+        return min(2.0 * radius, options.max_trust_radius)
+    if ratio > 0.25:
+        return min(1.5 * radius, options.max_trust_radius)
+    return radius
+
+
+def solve_sqp(problem: TrajectoryProblem, z0: np.ndarray, options: SqpOptions,
+              callbacks: Sequence[Callback] = ()) -> tuple[np.ndarray, int, str]:
+    """Trust-region SQP from z0 (nz,); each QP is one iteration and one :class:`Iterate` for the callbacks.
+    Returns (z, iterations, status)."""
     ev, c, n = _Evaluator(problem), problem.compiled, problem.nz
     z = _project_linear(ev, np.clip(z0, c.lbz, c.ubz), options.qp_solver)
     radius, mu, iterations = options.trust_radius, options.penalty, 0
@@ -210,27 +326,21 @@ def solve_sqp(problem: TrajectoryProblem, z0: np.ndarray, options: SqpOptions) -
             model = f0 + grad @ dz + 0.5 * dz @ H @ dz + mu * np.sum(x[n:])
             predicted = merit0 - model
             if not np.all(np.isfinite(x)) or predicted < -1e-9 * max(1.0, abs(merit0)):
-                radius *= 0.3  # the QP failed; a smaller box usually fixes it
-                if radius < options.min_trust_radius:
-                    break
-                continue
-            if predicted <= options.improve_tolerance * max(1.0, abs(merit0)):
-                break
-            z_new = z + dz
-            merit1 = ev.cost(z_new) + mu * ev.violation_l1(z_new)
-            ratio = (merit0 - merit1) / predicted
-            if _DEBUG:
-                print(f"it {iterations} mu {mu:g} radius {radius:.3g} merit {merit0:.5g} pred {predicted:.3g} ratio {ratio:.3g} viol {ev.violation_l1(z):.3g} ncol {m_col}")
-            if ratio > options.accept_ratio:
-                z = z_new
-                if ratio > 0.75:
-                    radius = min(2.0 * radius, options.max_trust_radius)
-                elif ratio > 0.25:  # TrajOpt's rule: a fair step earns a larger box
-                    radius = min(1.5 * radius, options.max_trust_radius)
+                ratio = -np.inf  # the QP failed; a smaller box usually fixes it
+            elif predicted <= options.improve_tolerance * max(1.0, abs(merit0)):
+                _report(callbacks, problem, "sqp", iterations, z, trust_radius=radius, penalty=mu, accepted=False)
+                break  # the model sees no more decrease
             else:
-                radius *= 0.3
-                if radius < options.min_trust_radius:
-                    break
+                z_new = z + dz
+                merit1 = ev.cost(z_new) + mu * ev.violation_l1(z_new)
+                ratio = (merit0 - merit1) / predicted
+            accepted = ratio > options.accept_ratio
+            if accepted:
+                z = z_new
+            _report(callbacks, problem, "sqp", iterations, z, trust_radius=radius, penalty=mu, accepted=accepted)
+            radius = _radius_after(ratio, radius, options)
+            if not accepted and radius < options.min_trust_radius:
+                break
         violation = ev.max_violation(z)
         if violation <= options.tolerance:
             status = "converged"
@@ -258,14 +368,17 @@ class IpoptOptions:
     max_time_s: float = 20.0
 
 
-def solve_ipopt(problem: TrajectoryProblem, z0: np.ndarray, options: IpoptOptions) -> tuple[np.ndarray, int, str]:
-    """Sequential convexification of the collisions; each subproblem (exact smooth part) solved by IPOPT."""
+def solve_ipopt(problem: TrajectoryProblem, z0: np.ndarray, options: IpoptOptions,
+                callbacks: Sequence[Callback] = ()) -> tuple[np.ndarray, int, str]:
+    """Sequential convexification of the collisions from z0 (nz,); each subproblem (exact smooth part) solved by
+    IPOPT, whose iterations are counted, and reported to the callbacks as one (always accepted) :class:`Iterate`.
+    Returns (z, iterations, status)."""
     ev, c, n = _Evaluator(problem), problem.compiled, problem.nz
     z = np.clip(z0, c.lbz, c.ubz)
     radius, iterations, solver, m_pad = options.trust_radius, 0, None, 0
     status = "max_iterations"
     deadline = time.perf_counter() + options.max_time_s
-    for _ in range(options.max_outer):
+    for outer in range(1, options.max_outer + 1):
         if time.perf_counter() > deadline:
             break
         d, G = ev.collisions(z)
@@ -288,10 +401,13 @@ def solve_ipopt(problem: TrajectoryProblem, z0: np.ndarray, options: IpoptOption
         lbg = np.concatenate([c.lin_lb - lin_off, c.nl_lb, np.zeros(m_pad)])
         ubg = np.concatenate([c.lin_ub - lin_off, c.nl_ub, np.full(m_pad, np.inf)])
         r = solver(x0=np.concatenate([z, np.zeros(m_pad)]), p=np.concatenate([Gpad.T.ravel(), cpad]), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-        iterations += int(solver.stats()["iter_count"])
+        sub_iterations = int(solver.stats()["iter_count"])
+        iterations += sub_iterations
         z_new = np.array(r["x"]).ravel()[:n]
         step = np.max(np.abs(z_new - z))
         z = z_new
+        _report(callbacks, problem, "ipopt", outer, z, trust_radius=radius, penalty=options.penalty, accepted=True,
+                subproblem_iterations=sub_iterations)
         if ev.max_violation(z) <= options.tolerance and step < 1e-3:
             status = "converged"
             break
@@ -303,9 +419,14 @@ def solve_ipopt(problem: TrajectoryProblem, z0: np.ndarray, options: IpoptOption
     return z, iterations, status
 
 
-def solve(problem: TrajectoryProblem, init: np.ndarray | None = None, solver: str = "sqp",
-          options=None, raise_on_infeasible: bool = True) -> Solution:
+def solve(problem: TrajectoryProblem, init: np.ndarray | None = None, solver: str = "sqp", options=None,
+          callbacks: Sequence[Callback] = (), raise_on_infeasible: bool = True) -> Solution:
     """Solve ``problem`` from ``init`` ((horizon + 1, nq), default: the start state held still).
+
+    ``callbacks`` (Crocoddyl's ``setCallbacks``, e.g. :class:`LogIterates`, :class:`RecordIterates`) are called
+    in order with an :class:`Iterate` once per outer iterate, after its accept/reject decision: each trust-region
+    step of the SQP, accepted or not (as many as ``Solution.iterations``), and each convexified subproblem of
+    IPOPT (``Solution.iterations`` is the sum of their ``subproblem_iterations``).
 
     Raises :class:`~tamp_ocp.errors.OcpInfeasible` (with the violated terms by name and the last iterate as
     ``.solution``) unless ``raise_on_infeasible`` is False.
@@ -315,7 +436,7 @@ def solve(problem: TrajectoryProblem, init: np.ndarray | None = None, solver: st
     t0 = time.perf_counter()
     if init is None:
         init = np.tile(0.5 * (problem.robot.lower + problem.robot.upper), (problem.n_knots, 1))
-        start = [t for t in problem.constraints.values() if type(t).__name__ == "StartState"]
+        start = [t for t in problem.constraints.values() if isinstance(t, StartState)]
         if start:
             init = np.tile(np.asarray(start[0].q0, float), (problem.n_knots, 1))
     init = np.asarray(init, float)
@@ -323,9 +444,9 @@ def solve(problem: TrajectoryProblem, init: np.ndarray | None = None, solver: st
         raise ConfigError("init shape", init.shape, f"({problem.n_knots}, {problem.nq}) = (horizon + 1, nq)")
     z0 = problem.flatten(init)
     if solver == "sqp":
-        z, iterations, status = solve_sqp(problem, z0, options or SqpOptions())
+        z, iterations, status = solve_sqp(problem, z0, options or SqpOptions(), callbacks)
     else:
-        z, iterations, status = solve_ipopt(problem, z0, options or IpoptOptions())
+        z, iterations, status = solve_ipopt(problem, z0, options or IpoptOptions(), callbacks)
     Q = problem.unflatten(z)
     violations = problem.violations(Q)
     tol = (options.tolerance if options is not None else 1e-4)
