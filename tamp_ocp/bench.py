@@ -22,15 +22,14 @@ rate, a fresh net (``--hidden`` widths, else the run's) trained for ``--steps`` 
 net, on ``--problems`` of the run's held-out problems: what the net's training makes of the data the run gathered,
 without gathering it again. ``--save DIR`` also writes each refitted policy as ``DIR/refit_<net>_lr<lr>.pt``, a
 checkpoint ``mode=eval`` reads. ``--set KEY=VALUE`` changes dotted keys of the run's config for the refit, where
-they change only what the refitted net reads (e.g. ``domain.predicate_inputs=true`` for the task net, the same data
-with the predicates' tests as inputs; ``domain.motion_fine_inputs.lidar=1.0`` for stage 2;
-``policy.separate_motion_nets=true`` for one stage-2 net per action).
+they change only what the refitted net reads (e.g. ``policy.separate_motion_nets=true`` for one stage-2 net per
+action); one that changes what the run's other net reads is refused (that net is kept as the run trained it).
 ``--ema DECAY`` also keeps a moving average of the weights during each fit and evaluates it beside the last
 iterate, on the same problems (``eval_averaged``; the saved policy is then the average).
 
 ``ocp``: the OCPs met while solving the problems, each solved cold (the domain's initial guess) and
-warm-started from its solution perturbed by ``--noise`` (m, rad), side by side in one run: iterations and the
-wall-time ratio cold / warm.
+warm-started from its solution perturbed by ``--noise`` (m, rad), side by side in one run: iterations, outer
+iterates (the solver callbacks' count: SQP steps, IPOPT convexifications) and the wall-time ratio cold / warm.
 """
 
 from __future__ import annotations
@@ -46,7 +45,7 @@ from rich.progress import Progress
 from tamp_ocp.domains import make_domain
 from tamp_ocp.errors import OcpInfeasible
 from tamp_ocp.io import write_json
-from tamp_ocp.ocp import solve
+from tamp_ocp.ocp import RecordIterates, solve
 from tamp_ocp.task import make_planner
 from tamp_ocp.tamp import TampExpert, solver_options
 
@@ -121,13 +120,16 @@ def bench_ocp(args) -> dict:
             order = ("cold", "warm") if k % 2 == 0 else ("warm", "cold")  # alternate to cancel drift
             res = {}
             for which in order:
+                record = RecordIterates()
                 try:
-                    s = solve(prob, init=cold_init if which == "cold" else warm_init, solver=args.solver, options=solver_options(domain, args.solver))
-                    res[which] = (s.time, s.iterations, True)
+                    s = solve(prob, init=cold_init if which == "cold" else warm_init, solver=args.solver, options=solver_options(domain, args.solver),
+                              callbacks=[record])
+                    res[which] = (s.time, s.iterations, True, len(record.iterates))
                 except OcpInfeasible as e:
-                    res[which] = (e.solution.time if e.solution else np.nan, e.solution.iterations if e.solution else 0, False)
+                    res[which] = (e.solution.time if e.solution else np.nan, e.solution.iterations if e.solution else 0, False, len(record.iterates))
             rows.append({"action": str(action), "horizon": prob.horizon, "cold_time_s": res["cold"][0], "warm_time_s": res["warm"][0],
                          "cold_iterations": res["cold"][1], "warm_iterations": res["warm"][1],
+                         "cold_iterates": res["cold"][3], "warm_iterates": res["warm"][3],
                          "cold_ok": res["cold"][2], "warm_ok": res["warm"][2]})
             progress.update(task, advance=1)
     both = [r for r in rows if r["cold_ok"] and r["warm_ok"]]
@@ -228,8 +230,7 @@ def bench_learn(args) -> dict:
     return {"benchmark": "learn", "domain": args.domain, "minutes": args.minutes, "runs": runs}
 
 
-REFIT_INPUTS = {"task": ("obs_fine_scale", "obs_tests", "task_obs_index"),  # PolicySpec fields only that net reads
-                "motion": ("motion_obs_fine_scale",)}
+REFIT_INPUTS = {"task": ("obs_fine_scale",), "motion": ()}  # PolicySpec fields only that net reads
 
 
 def bench_refit(args) -> dict:
@@ -258,13 +259,13 @@ def bench_refit(args) -> dict:
         raise SystemExit(f"error: {run} trained a {state['policy']} policy; refit needs a hierarchical one (a task and a motion net)")
     torch.set_num_threads(1)
     domain = build_domain(cfg)
-    # the refitted net's inputs may change (e.g. --set domain.predicate_inputs=true); what the kept net reads may not
+    # the refitted net's inputs may change (REFIT_INPUTS); what the kept net reads may not
     spec_dict = state["spec"] if not args.set else domain.policy_spec()
-    spec = PolicySpec(**spec_dict)
+    spec = PolicySpec.from_saved(spec_dict)
     other = [f for f in spec_differences(state["spec"], spec_dict) if f not in REFIT_INPUTS[kind]]
     if other:
         raise SystemExit(f"error: --set {' '.join(args.set)} changes the policy spec's {other}; refit --net {kind} keeps the run's other net, so "
-                         f"it may only change the {kind} net's inputs {REFIT_INPUTS[kind]}")
+                         f"it may only change the {kind} net's own inputs ({', '.join(REFIT_INPUTS[kind]) or 'none'})")
     train = cfg["train"]
     d_task, d_motion, d_neg = make_datasets(train.get("task_mix"), capacity=int(train.get("dataset_capacity", CAPACITY)))
     kept_kind = "motion" if kind == "task" else "task"
@@ -357,7 +358,7 @@ def main(argv=None):
     parser.add_argument("--minutes", type=float, default=60.0, help="learn: wall-clock training budget per run")
     parser.add_argument("--iterations", type=int, default=None, help="learn: or stop after this many iterations")
     parser.add_argument("--set", nargs="*", default=[], help="learn: Hydra overrides, e.g. feedback=full policy=hierarchical; "
-                        "refit: dotted keys of the run's config that change the refitted net's inputs, e.g. domain.predicate_inputs=true (task) or domain.motion_fine_inputs.lidar=1.0 (motion)")
+                        "refit: dotted keys of the run's config that change only the refitted net, e.g. policy.separate_motion_nets=true (motion)")
     parser.add_argument("--run-dir", default="out/bench_learn", help="learn: where the run directories go")
     parser.add_argument("--run", default=None, help="refit: a run directory (run.py mode=train) whose datasets to refit on")
     parser.add_argument("--net", default="task", choices=["task", "motion"], help="refit: which net to refit (the other is the run's)")

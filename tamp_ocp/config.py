@@ -14,9 +14,9 @@ from tamp_ocp.errors import ConfigError
 from tamp_ocp.ocp import SOLVERS
 from tamp_ocp.task import make_planner
 from tamp_ocp.tamp import TampExpert, solver_options
-from tamp_ocp.workers.planner_labels import LABEL_NEGATIVES, LABEL_TIES
+from tamp_ocp.workers.planner_labels import LABEL_TIES
 from tamp_ocp.workers.queues import TIES
-from tamp_ocp.workers.rollouts import checked_free_rollouts, checked_shove_tolerance, checked_stall_steps
+from tamp_ocp.workers.rollouts import checked_free_rollouts, checked_shove_tolerance
 
 MODES = ("plan", "train", "eval")
 FEEDBACK = ("none", "motion", "task", "full")
@@ -32,9 +32,20 @@ def _plain(cfg) -> dict:
         return dict(cfg)
 
 
+# pick2d's observation options that measured no gain and were removed: conf/domain/pick2d.yaml and the
+# .hydra/config.yaml of past runs (which bench refit reads) still carry them, off (false or null)
+RETIRED_DOMAIN_KEYS = ("predicate_inputs", "motion_fine_inputs", "task_inputs")
+
+
 def build_domain(cfg: Any):
-    """The domain of a config's ``domain`` section (its ``name`` and the domain's keyword arguments)."""
+    """The domain of a config's ``domain`` section (its ``name`` and the domain's keyword arguments); a
+    :data:`RETIRED_DOMAIN_KEYS` key is dropped while off and refused when set."""
     d = dict(_plain(cfg)["domain"])
+    for key in RETIRED_DOMAIN_KEYS:
+        value = d.pop(key, None)
+        if value not in (None, False, {}):
+            raise ConfigError(f"domain.{key}", value, "false or null (the option was removed: it measured no gain)",
+                              hint=f"drop the domain.{key} override")
     return make_domain(d.pop("name"), **d)
 
 
@@ -98,17 +109,6 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
                           hint="the flat baseline takes no feedback (structured rollouts need π_task, the OCP warm start a π_motion "
                                "rollout): use feedback=none with policy=flat, or policy=hierarchical")
     t = cfg["train"]
-    final_fit_min, budget_min = float(t.get("final_fit_minutes") or 0.0), (cfg.get("budget") or {}).get("minutes")
-    if final_fit_min < 0 or (final_fit_min > 0 and budget_min is not None and final_fit_min >= float(budget_min)):
-        raise ConfigError("train.final_fit_minutes", final_fit_min, f"0 ≤ minutes < budget.minutes ({budget_min})",
-                          hint="give the last minutes of the wall budget that only train, fewer than budget.minutes (0: none)")
-    fresh_task = bool(t.get("final_fit_fresh_task", False))
-    if fresh_task and final_fit_min == 0:
-        raise ConfigError("train.final_fit_fresh_task", True, "false while train.final_fit_minutes is 0",
-                          hint="it restarts the task net when the final fit begins: give train.final_fit_minutes=N too")
-    if fresh_task and cfg["policy"]["name"] != "hierarchical":
-        raise ConfigError("train.final_fit_fresh_task", True, "false for a policy without a task net",
-                          hint=f"policy={cfg['policy']['name']} has no task net to restart: use policy=hierarchical")
     separate = separate_motion_nets(cfg, domain)
     hidden = {k: tuple(int(w) for w in cfg["policy"][f"{k}_hidden"]) for k in ("task", "motion", "flat") if cfg["policy"].get(f"{k}_hidden")}
     lr = {k: float(cfg["policy"][f"{k}_lr"]) for k in ("task", "motion", "flat") if cfg["policy"].get(f"{k}_lr") is not None}
@@ -125,41 +125,26 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
     capacity = int(t.get("dataset_capacity", CAPACITY))
     if capacity < 1:
         raise ConfigError("train.dataset_capacity", capacity, "an integer ≥ 1 (rows per source)", hint=f"e.g. {CAPACITY}")
-    decay_start = None if t.get("lr_decay_start") is None else float(t["lr_decay_start"])
-    if decay_start is not None and not 0.0 <= decay_start < 1.0:
-        raise ConfigError("train.lr_decay_start", decay_start, "a fraction of the budget in [0, 1)",
-                          hint="e.g. 0.5 (the rates fall over the budget's second half), or null for constant rates")
-    final_scale = float(t.get("lr_final_scale", 0.1))
-    if not 0.0 <= final_scale <= 1.0:
-        raise ConfigError("train.lr_final_scale", final_scale, "a factor in [0, 1]", hint="e.g. 0.1: the rates end at a tenth of policy.*_lr")
     ties = str(t.get("q_task_ties", "oldest"))
     if ties not in TIES:
         raise ConfigError("train.q_task_ties", ties, TIES, hint="newest: the planners answer the latest policies' states first")
-    shove_tolerance, shove_measure = t.get("shove_tolerance"), str(t.get("shove_measure", "open_fingers"))
-    shove_tolerance = checked_shove_tolerance(domain, None if shove_tolerance is None else float(shove_tolerance), shove_measure)
-    stall_steps = checked_stall_steps(domain, t.get("stall_steps"))
+    shove_tolerance = t.get("shove_tolerance")
+    shove_tolerance = checked_shove_tolerance(domain, None if shove_tolerance is None else float(shove_tolerance))
     free_rollouts = checked_free_rollouts(t.get("free_rollouts", 0.0), bool(t.get("planner_labels", False)))
     label_ties = str(t.get("planner_label_ties", "followed"))
     if label_ties not in LABEL_TIES:
         raise ConfigError("train.planner_label_ties", label_ties, LABEL_TIES,
                           hint="planner: a rollout step keeps the action followed only where it is the planner's own first action")
-    label_negatives = str(t.get("planner_label_negatives", "keep"))
-    if label_negatives not in LABEL_NEGATIVES:
-        raise ConfigError("train.planner_label_negatives", label_negatives, LABEL_NEGATIVES,
-                          hint="drop: a rollout's negative is dropped where the planner labels that step with the action it rejects")
     # what both runtimes take from the same keys
     common = dict(policy=cfg["policy"]["name"], feedback=cfg["feedback"]["name"], seed=int(cfg["seed"]), batch_size=int(t["batch_size"]),
                   train_steps=int(t["steps_per_iteration"]), deviation_weight=float(t["deviation_weight"]), separate_motion_nets=separate,
                   p_new=float(t["p_new"]), temperature=float(t.get("temperature", 1.0)), eta=float(t.get("eta", 0.5)),
                   rollout_max_steps=int(t.get("rollout_max_steps", 300)), random_task_feedback=bool(cfg["feedback"].get("random", False)),
                   negative_weight=float(t.get("negative_weight", 1.0)), recovery_pushes=int(t.get("recovery_pushes", 0)), hidden=hidden, lr=lr,
-                  negative_blame=str(t.get("negative_blame", "choice")), keep_goals=bool(t.get("keep_goals", False)),
-                  relabel_detours=bool(t.get("relabel_detours", False)), planner_labels=bool(t.get("planner_labels", False)),
-                  planner_label_ties=label_ties, planner_label_negatives=label_negatives, free_rollouts=free_rollouts,
-                  final_fit_s=60.0 * final_fit_min, task_mix=t.get("task_mix"), checkpoint_every_s=float(t["checkpoint_every_s"]),
-                  snapshot_every_s=t.get("snapshot_every_s"), ema_decay=ema_decay, final_fit_fresh_task=fresh_task,
-                  shove_tolerance=shove_tolerance, shove_measure=shove_measure, stall_steps=stall_steps, q_task_ties=ties,
-                  dataset_capacity=capacity, lr_decay_start=decay_start, lr_final_scale=final_scale,
+                  negative_blame=str(t.get("negative_blame", "choice")), planner_labels=bool(t.get("planner_labels", False)),
+                  planner_label_ties=label_ties, free_rollouts=free_rollouts, task_mix=t.get("task_mix"),
+                  checkpoint_every_s=float(t["checkpoint_every_s"]), snapshot_every_s=t.get("snapshot_every_s"), ema_decay=ema_decay,
+                  shove_tolerance=shove_tolerance, q_task_ties=ties, dataset_capacity=capacity,
                   task_members=members["task"], motion_members=members["motion"])
     if cfg["runtime"]["name"] == "ray":
         from tamp_ocp.runtime.ray_runtime import RayRuntime
@@ -170,5 +155,4 @@ def build_runtime(cfg: Any, domain, expert, out_dir):
                           round_s=float(r["round_s"]), rollout_workers=int(r.get("rollout_workers", 1)),
                           plans_ahead=int(r.get("plans_ahead", 2)), trainer_niceness=int(r.get("trainer_niceness", 0)), **common)
     torch.set_num_threads(int(cfg["runtime"].get("torch_threads", 1)))
-    return InlineRuntime(domain, expert, out_dir, rollout_every=int(t.get("rollout_every", 1)),
-                         task_train_steps=None if t.get("task_steps_per_iteration") is None else int(t["task_steps_per_iteration"]), **common)
+    return InlineRuntime(domain, expert, out_dir, rollout_every=int(t.get("rollout_every", 1)), **common)

@@ -40,8 +40,8 @@ def test_bench_refit_trains_a_fresh_net_on_the_runs_datasets(tmp_path):
                     f"hydra.run.dir={run_dir}"], cwd=ROOT, check=True, timeout=300, capture_output=True)
     out = tmp_path / "refit.json"
     subprocess.run([sys.executable, "-m", "tamp_ocp.bench", "refit", "--run", str(run_dir), "--steps", "30", "--lrs", "1e-3",
-                    "--problems", "2", "--save", str(tmp_path / "refit"), "--out", str(out), "--set", "domain.predicate_inputs=true"],
-                   cwd=ROOT, check=True, timeout=300, capture_output=True)
+                    "--problems", "2", "--save", str(tmp_path / "refit"), "--out", str(out)], cwd=ROOT, check=True, timeout=300,
+                   capture_output=True)
     result = json.loads(out.read_text())
     fit = result["fits"][0]
     assert fit["lr"] == 1e-3 and fit["steps"] == 30 and fit["eval"]["problems"] == 2
@@ -55,13 +55,11 @@ def test_bench_refit_trains_a_fresh_net_on_the_runs_datasets(tmp_path):
     for name, w in trained["trainers"]["motion"]["net"].items():
         assert torch.equal(saved["trainers"]["motion"]["net"][name], w), name
     assert not all(torch.equal(saved["trainers"]["task"]["net"][k], w) for k, w in trained["trainers"]["task"]["net"].items())
-    # --set gave the refitted task net the predicates' tests as inputs (the run's own had none): 14 per object, 2 more
-    assert len(saved["spec"]["obs_tests"]) == 16 and not trained["spec"]["obs_tests"]
-    assert saved["trainers"]["task"]["net"]["body.0.weight"].shape[1] == trained["trainers"]["task"]["net"]["body.0.weight"].shape[1] + 16
-    # --net motion: new motion nets, one per action, that also see the LIDAR at 1 m, beside the run's own task net
+    assert saved["spec"] == trained["spec"]  # the run's inputs
+    # --net motion: new motion nets, one per action, beside the run's own task net
     subprocess.run([sys.executable, "-m", "tamp_ocp.bench", "refit", "--run", str(run_dir), "--net", "motion", "--steps", "30", "--lrs", "1e-3",
-                    "--problems", "2", "--save", str(tmp_path / "refit"), "--out", str(out), "--set", "domain.motion_fine_inputs.lidar=1.0",
-                    "policy.separate_motion_nets=true"], cwd=ROOT, check=True, timeout=300, capture_output=True)
+                    "--problems", "2", "--save", str(tmp_path / "refit"), "--out", str(out), "--set", "policy.separate_motion_nets=true"],
+                   cwd=ROOT, check=True, timeout=300, capture_output=True)
     result = json.loads(out.read_text())
     fit = result["fits"][0]
     assert result["net"] == fit["net"] == "motion" and fit["policy_file"].endswith("refit_motion_lr0.001.pt")
@@ -69,9 +67,7 @@ def test_bench_refit_trains_a_fresh_net_on_the_runs_datasets(tmp_path):
     saved = torch.load(fit["policy_file"], weights_only=False)
     for name, w in trained["trainers"]["task"]["net"].items():
         assert torch.equal(saved["trainers"]["task"]["net"][name], w), name
-    lidar = [s for s in saved["spec"]["motion_obs_fine_scale"] if s > 0]
-    assert lidar == [1.0] * 39 and trained["spec"].get("motion_obs_fine_scale") is None
-    assert saved["trainers"]["motion"]["net"]["nets.0.0.weight"].shape[1] == trained["trainers"]["motion"]["net"]["nets.0.0.weight"].shape[1] + 39
+    assert saved["trainers"]["motion"]["net"]["nets.0.0.weight"].shape == trained["trainers"]["motion"]["net"]["nets.0.0.weight"].shape
     n_actions = saved["spec"]["heads"]["action"]
     assert {k.split(".")[1] for k in saved["trainers"]["motion"]["net"]} == {str(i) for i in range(n_actions)} and n_actions > 1
     assert {k.split(".")[1] for k in trained["trainers"]["motion"]["net"]} == {"0"}
@@ -83,10 +79,11 @@ def test_bench_refit_trains_a_fresh_net_on_the_runs_datasets(tmp_path):
     r = subprocess.run([sys.executable, "-m", "tamp_ocp.bench", "refit", "--run", str(run_dir), "--set", "domain.n_objects=2"], cwd=ROOT,
                        capture_output=True, text=True, timeout=120)
     assert r.returncode != 0 and "changes the policy spec's" in r.stderr and "obs_dim" in r.stderr
-    # the task net may not be refitted on inputs only the motion net reads (and the other way round)
-    r = subprocess.run([sys.executable, "-m", "tamp_ocp.bench", "refit", "--run", str(run_dir), "--set", "domain.motion_fine_inputs.lidar=1.0"],
-                       cwd=ROOT, capture_output=True, text=True, timeout=120)
-    assert r.returncode != 0 and "motion_obs_fine_scale" in r.stderr
+    # a key that changes what the kept net's policy reads is refused for either net
+    for net in ("task", "motion"):
+        r = subprocess.run([sys.executable, "-m", "tamp_ocp.bench", "refit", "--run", str(run_dir), "--net", net, "--set", "domain.binary_gripper=false"],
+                           cwd=ROOT, capture_output=True, text=True, timeout=120)
+        assert r.returncode != 0 and "binary_controls" in r.stderr, net
     r = subprocess.run([sys.executable, "-m", "tamp_ocp.bench", "refit", "--run", str(tmp_path)], cwd=ROOT, capture_output=True, text=True,
                        timeout=120)
     assert r.returncode != 0 and "is not a run directory" in r.stderr

@@ -210,49 +210,6 @@ def test_over_needs_the_robot_still(sim1):
     assert not over(dataclasses.replace(state, robot_velocity=np.array([0.0, 2.0, 0.0])), "obj0", "targ3")
 
 
-def test_predicate_tests_match_the_predicates():
-    """The task net's 0/1 inputs (PolicySpec.obs_tests, computed in torch from the observation) against the
-    predicates of symbolic.py (numpy, on the state) on 400 states with the grip and the objects about the
-    targets: in_gripper = depth ∧ width, holding = in_gripper ∧ closed, over = within half a radius ∧ still ∧
-    holding, at and covers = within their radius ∧ ¬in_gripper; each conjunction seen both true and false."""
-    import torch
-
-    from tamp_ocp.domains.pick2d.symbolic import in_gripper
-    from tamp_ocp.policy import PolicySpec
-    from tamp_ocp.policy.networks import ThresholdTests
-
-    domain = make_domain("pick2d", n_objects=2, predicate_inputs=True)
-    spec = PolicySpec(**domain.policy_spec())
-    tests = ThresholdTests(spec)
-    rng = np.random.default_rng(0)
-    L, targets = domain.layout, domain.layout.targets
-    seen = {}
-    for _ in range(400):
-        goal = rng.choice(len(targets), size=2, replace=False)
-        objects = targets[goal] + rng.normal(scale=0.5, size=(2, 2))
-        yaw = rng.uniform(-np.pi, np.pi)
-        grip = objects[0] + rng.normal(scale=0.25, size=2)
-        base = grip - L.robot.grip_offset * np.array([np.cos(yaw), np.sin(yaw)])
-        robot = np.array([*base, yaw, rng.uniform(L.robot.gripper_closed, L.robot.gripper_open)])
-        velocity = np.array([*rng.normal(scale=0.4, size=2), rng.normal()])
-        state = Pick2DState(robot, velocity, objects, goal, targets, L, lidar=np.zeros(39))
-        t = tests(torch.as_tensor(observation(state)).unsqueeze(0))[0].numpy() > 0.5
-        per_object, (closed, still) = t[:-2].reshape(2, 14), t[-2:]
-        for i in range(2):
-            o, depth, width, away, near = f"obj{i}", *per_object[i, :3], per_object[i, 3:6]
-            within_box = depth and width
-            g = f"targ{goal[i]}"
-            checks = {"in_gripper": (in_gripper(state, o), within_box), "holding": (holding(state, o), within_box and closed),
-                      "retreated": (retreated(state, o), away), "over": (over(state, o, g), near[0] and still and within_box and closed),
-                      "at": (at(state, o, g), near[1] and not within_box)}
-            checks |= {f"covers targ{j}": (covers(state, o, f"targ{j}"), per_object[i, 6 + j] and not within_box) for j in range(len(targets))}
-            for name, (predicate, from_tests) in checks.items():
-                assert bool(predicate) == bool(from_tests), (name, o, state)
-                seen.setdefault(name, set()).add(bool(predicate))
-    assert all(seen[name] == {True, False} for name in ("in_gripper", "holding", "retreated", "over", "at")), seen
-    assert any(seen[f"covers targ{j}"] == {True, False} for j in range(len(targets)))
-
-
 def test_pushed_distance_counts_object_travel_with_open_fingers_only():
     """Hand-made configurations (x, y, yaw, opening, obj0 xy, obj1 xy): obj0 shoved 0.5 m twice with the fingers
     open, then carried 2 m with them closed on it, then obj1 shoved 0.25 m: 1.25 m pushed."""
@@ -288,8 +245,7 @@ def test_held_objects_is_the_holding_predicate_on_configurations():
 def test_unheld_distance_also_counts_an_object_dragged_with_closed_fingers():
     """Hand-made rows (x, y, yaw, opening, obj0 xy, obj1 xy): obj0 nudged 0.1 m with open fingers, then held and
     carried 2 m while it pushes obj1 ahead of it, then released and obj1 shoved 0.5 m: the open-fingers measure
-    counts 0.1 + 0.25 m (the step at which the fingers open is not open at both ends), the unheld one 0.1 + 2 + 0.5 m;
-    the robot's excursion is the 2 m it drove."""
+    counts 0.1 + 0.25 m (the step at which the fingers open is not open at both ends), the unheld one 0.1 + 2 + 0.5 m."""
     domain = make_domain("pick2d", n_objects=2)
     o, c, g = domain.layout.robot.gripper_open, domain.layout.robot.gripper_closed, domain.layout.robot.grip_offset
     rows = np.array([[0, 0, 0, o, g, 0, g + 0.7, 0], [0, 0, 0, o, g + 0.1, 0, g + 0.7, 0], [0, 0, 0, c, g + 0.1, 0, g + 0.7, 0],
@@ -298,4 +254,3 @@ def test_unheld_distance_also_counts_an_object_dragged_with_closed_fingers():
     assert domain.held_objects(rows).tolist() == [[False, False]] * 2 + [[True, False]] * 3 + [[False, False]] * 2
     assert domain.pushed_distance(rows) == pytest.approx(0.35)
     assert domain.unheld_distance(rows) == pytest.approx(2.6)
-    assert domain.robot_excursion(rows) == pytest.approx(2.0) and domain.robot_excursion(rows[:2]) == 0.0

@@ -1,4 +1,4 @@
-"""domain.plan_order on pick2d: the task plan's objects in the order of the clearest straight legs."""
+"""domain.plan_order on pick2d: the task plan's objects in the order whose straight legs keep clear of the others."""
 
 import numpy as np
 import pytest
@@ -35,10 +35,10 @@ def test_leg_intrusion_by_hand():
     assert leg_intrusion(np.array([0.0, 0.0]), a, np.array([0.5, 0.0])) == 0.0  # shorter than the skip
 
 
-def test_clear_legs_takes_the_object_in_the_way_first(planner):
+def test_unblocked_legs_takes_the_object_in_the_way_first(planner):
     assert segment_distance(BLOCKED.objects[1], BLOCKED.robot_q[:2], BLOCKED.objects[0]) == pytest.approx(0.1)
     plans = {}
-    for order in ("planner", "clear_legs"):
+    for order in ("planner", "unblocked_legs"):
         domain = make_domain("pick2d", n_objects=2, plan_order=order)
         sim = domain.make_sim()
         state = domain.reset(sim, BLOCKED)
@@ -46,64 +46,44 @@ def test_clear_legs_takes_the_object_in_the_way_first(planner):
         validate(domain.task_problem(state), plans[order])
     fd = planner.plan(domain.task_problem(state))
     assert [str(a) for a in plans["planner"]] == [str(a) for a in fd] and str(fd[0]) == "moveto_and_grasp(obj0)"
-    assert [str(a) for a in plans["clear_legs"]] == ["moveto_and_grasp(obj1)", "transfer(obj1, targ5)", "place_and_retreat(obj1, targ5)",
-                                                     "moveto_and_grasp(obj0)", "transfer(obj0, targ3)", "place_and_retreat(obj0, targ3)"]
+    assert [str(a) for a in plans["unblocked_legs"]] == ["moveto_and_grasp(obj1)", "transfer(obj1, targ5)", "place_and_retreat(obj1, targ5)",
+                                                         "moveto_and_grasp(obj0)", "transfer(obj0, targ3)", "place_and_retreat(obj0, targ3)"]
     # obj0 first pays for the 1.1 m intrusion, ten times over
     cost = {k: straight_leg_cost(p, BLOCKED.robot_q[:2], BLOCKED.objects) for k, p in plans.items()}
-    assert cost["planner"] > cost["clear_legs"] + 10.0
+    assert cost["planner"] > cost["unblocked_legs"] + 10.0
 
 
 def test_unblocked_legs_reorders_only_for_a_blocked_leg(planner):
-    """With every leg clear, clear_legs takes the nearer obj1 first (shorter legs), unblocked_legs keeps the
-    planner's obj0 first; both take BLOCKED's obj1 first."""
+    """With every leg clear, unblocked_legs keeps the planner's obj0 first, though obj1 is nearer; it takes BLOCKED's
+    obj1 first."""
     clear = Pick2DProblem(np.array([4.0, -5.0, 0.0]), np.array([[-4.0, -5.0], [5.5, -6.0]]), np.array([3, 5]))
     firsts = {}
-    for order in ("planner", "clear_legs", "unblocked_legs"):
+    for order in ("planner", "unblocked_legs"):
         domain = make_domain("pick2d", n_objects=2, plan_order=order)
         sim = domain.make_sim()
         firsts[order] = [str(plan_task(domain, planner, sim, domain.reset(sim, p))[0]) for p in (clear, BLOCKED)]
-    assert firsts == {"planner": ["moveto_and_grasp(obj0)"] * 2, "clear_legs": ["moveto_and_grasp(obj1)"] * 2,
-                      "unblocked_legs": ["moveto_and_grasp(obj0)", "moveto_and_grasp(obj1)"]}
+    assert firsts == {"planner": ["moveto_and_grasp(obj0)"] * 2, "unblocked_legs": ["moveto_and_grasp(obj0)", "moveto_and_grasp(obj1)"]}
 
 
-def test_unblocked_object_legs_orders_by_the_objects_alone(planner):
-    """BLOCKED's intrusion is on the robot's way to obj0, so unblocked_legs takes obj1 first from the robot's
-    start and obj0 first from beyond obj0: the order flips as the robot moves. unblocked_object_legs leaves that leg
-    out and keeps the planner's obj0 first from everywhere. With obj1 on obj0's way to its target (an object → target
-    leg), it takes obj1 first from everywhere."""
-    on_transfer = Pick2DProblem(np.array([0.0, -5.0, 0.0]), np.array([[0.0, -5.0], [-0.5, -1.5]]), np.array([3, 5]))
-    assert segment_distance(on_transfer.objects[1], on_transfer.objects[0], TARGETS[3]) < 0.2
-    robots = ([0.0, -5.0, 0.0], [6.0, -5.0, 0.0], [3.0, -2.0, 0.0], [-5.0, -6.0, 1.0])
-    firsts = {}
-    for order in ("unblocked_legs", "unblocked_object_legs"):
-        domain = make_domain("pick2d", n_objects=2, plan_order=order)
-        sim = domain.make_sim()
-        for name, p in (("blocked", BLOCKED), ("on_transfer", on_transfer)):
-            starts = [Pick2DProblem(np.array(r), p.objects, p.goal) for r in robots]
-            firsts[order, name] = [str(plan_task(domain, planner, sim, domain.reset(sim, s))[0]) for s in starts]
-    assert firsts["unblocked_legs", "blocked"][:2] == ["moveto_and_grasp(obj1)", "moveto_and_grasp(obj0)"]
-    assert firsts["unblocked_object_legs", "blocked"] == ["moveto_and_grasp(obj0)"] * len(robots)
-    assert firsts["unblocked_object_legs", "on_transfer"] == ["moveto_and_grasp(obj1)"] * len(robots)
-
-
-def test_straight_leg_cost_without_the_robot_leg_by_hand():
-    """robot_leg=False drops exactly the robot → first object leg: what is left is the other legs' own costs."""
+def test_straight_leg_cost_by_hand():
+    """Ten times each straight leg's intrusion by the other object, where the plan has put it by then: robot → obj0,
+    obj0 → targ3, targ3 → obj1 (obj0 now on targ3), obj1 → targ5."""
     plan = [GroundAction("moveto_and_grasp", ("obj0",)), GroundAction("transfer", ("obj0", "targ3")), GroundAction("place_and_retreat", ("obj0", "targ3")),
             GroundAction("moveto_and_grasp", ("obj1",)), GroundAction("transfer", ("obj1", "targ5")), GroundAction("place_and_retreat", ("obj1", "targ5"))]
     robot, objects = BLOCKED.robot_q[:2], BLOCKED.objects
-    legs = [(objects[0], TARGETS[3], objects[1]), (TARGETS[3], objects[1], TARGETS[3]), (objects[1], TARGETS[5], TARGETS[3])]
-    by_hand = sum(np.linalg.norm(b - a) + 10.0 * leg_intrusion(other, a, b) for a, b, other in legs)
-    assert straight_leg_cost(plan, robot, objects, robot_leg=False) == pytest.approx(by_hand)
-    first = np.linalg.norm(objects[0] - robot) + 10.0 * leg_intrusion(objects[1], robot, objects[0])
-    assert straight_leg_cost(plan, robot, objects) == pytest.approx(by_hand + first)
+    legs = [(robot, objects[0], objects[1]), (objects[0], TARGETS[3], objects[1]), (TARGETS[3], objects[1], TARGETS[3]),
+            (objects[1], TARGETS[5], TARGETS[3])]
+    by_hand = sum(10.0 * leg_intrusion(other, a, b) for a, b, other in legs)
+    assert by_hand > 10.0 and straight_leg_cost(plan, robot, objects) == pytest.approx(by_hand)
 
 
-def test_clear_legs_never_returns_an_order_the_symbolic_domain_rejects(planner):
-    """obj1 lies beside targ4, obj0's goal (covers: occupied), and the robot stands by obj0: taking obj0 first has
-    the shorter legs, but its transfer cannot start while targ4 is occupied. The plan moves obj1 first."""
-    domain = make_domain("pick2d", n_objects=2, plan_order="clear_legs")
+def test_unblocked_legs_never_returns_an_order_the_symbolic_domain_rejects(planner):
+    """obj1 lies beside targ4, obj0's goal (covers: occupied), and obj0 lies on the robot's straight way to obj1:
+    taking obj0 first has the clearer legs, but its transfer cannot start while targ4 is occupied. The plan moves
+    obj1 first."""
+    domain = make_domain("pick2d", n_objects=2, plan_order="unblocked_legs")
     sim = domain.make_sim()
-    problem = Pick2DProblem(np.array([1.0, -3.0, -np.pi / 2]), np.array([[1.0, -4.5], TARGETS[4] + [0.36, 0.0]]), np.array([4, 7]))
+    problem = Pick2DProblem(np.array([1.0, -6.0, np.pi / 2]), np.array([[1.0, -2.0], TARGETS[4] + [0.36, 0.0]]), np.array([4, 7]))
     state = domain.reset(sim, problem)
     task = domain.task_problem(state)
     plan = plan_task(domain, planner, sim, state)
@@ -118,11 +98,11 @@ def test_clear_legs_never_returns_an_order_the_symbolic_domain_rejects(planner):
 
 def test_planner_labels_relabel_in_the_domains_order(planner):
     """A step whose action cannot start (transfer with the hand empty) is labelled with the first action of the
-    planner's plan from its state: grasp(obj1) at BLOCKED's configuration under clear_legs, grasp(obj0) otherwise."""
+    planner's plan from its state: grasp(obj1) at BLOCKED's configuration under unblocked_legs, grasp(obj0) otherwise."""
     from tamp_ocp.workers import PlannerLabeller
 
     transfer0 = (1, 0, 3)
-    for order, first in (("planner", (0, 0, 0)), ("clear_legs", (0, 1, 0))):
+    for order, first in (("planner", (0, 0, 0)), ("unblocked_legs", (0, 1, 0))):
         domain = make_domain("pick2d", n_objects=2, plan_order=order)
         env = DomainEnv(domain, problems=[BLOCKED])
         td = env.reset()
@@ -132,5 +112,6 @@ def test_planner_labels_relabel_in_the_domains_order(planner):
 
 
 def test_unknown_plan_order_names_the_choices():
-    with pytest.raises(ConfigError, match="clear_legs"):
-        make_domain("pick2d", n_objects=2, plan_order="shortest")
+    for order in ("shortest", "clear_legs", "unblocked_object_legs"):  # the last two were removed
+        with pytest.raises(ConfigError, match="valid: planner, unblocked_legs"):
+            make_domain("pick2d", n_objects=2, plan_order=order)

@@ -454,64 +454,6 @@ def test_task_net_sees_fine_scaled_displacements():
         dataclasses.replace(SPEC, obs_fine_scale=(0.5, 0.5))
 
 
-def test_stage_2_sees_the_slices_named_by_motion_fine_inputs_at_their_fine_scale():
-    """domain.motion_fine_inputs={lidar: 1.0} appends tanh(lidar / 1 m) to stage 2's input (the same first layer as a
-    hand-built input), and to no other network's; a slice the observation lacks is a ConfigError naming the slices."""
-    from tamp_ocp.errors import ConfigError
-
-    spec = PolicySpec(**make_domain("pick2d", n_objects=2, motion_fine_inputs={"lidar": 1.0}).policy_spec())
-    lidar = list(range(*observation_slices(2)["lidar"].indices(spec.obs_dim)))
-    assert spec.motion_fine_indices() == lidar and SPEC.motion_fine_indices() == []
-    obs = batch(3) * 3
-    choices = {"action": torch.tensor([0, 1, 2]), "object": torch.tensor([1, 0, 1]), "target": torch.tensor([3, 5, 7])}
-    params = AffineSelection(spec)(obs, choices)
-    net = MotionPolicyNet(spec, (16,))
-    onehot = torch.nn.functional.one_hot(choices["action"], 3).float()
-    x = torch.cat([obs / torch.tensor(spec.obs_scale), onehot, params / spec.param_scale, torch.tanh(params / spec.param_fine_scale),
-                   torch.tanh(obs[:, lidar] / 1.0)], -1)
-    assert torch.allclose(net(obs, choices["action"], params), net.to_world(obs, net.nets[0](x)), atol=1e-6)
-    assert net.nets[0][0].in_features == MotionPolicyNet(SPEC, (16,)).nets[0][0].in_features + 39
-    assert TaskPolicyNet(spec).body[0].in_features == TaskPolicyNet(SPEC).body[0].in_features
-    with pytest.raises(ConfigError, match="motion_fine_inputs.*grip_to_obj"):
-        make_domain("pick2d", n_objects=2, motion_fine_inputs={"lidars": 1.0})
-    with pytest.raises(ConfigError, match="motion_fine_inputs"):
-        make_domain("pick2d", n_objects=2, motion_fine_inputs={"lidar": None})
-
-
-def test_the_task_net_reads_only_the_slices_named_by_task_inputs():
-    """domain.task_inputs without velocity and lidar: the task net's first layer is the named slices' sizes + the fine
-    entries wide, its logits do not move when velocity and lidar do (they do with all slices) but do when a named
-    slice moves; the raw part is the named entries over their scale, as a hand-built input; stage 2 is unchanged;
-    an unknown or empty list is a ConfigError naming the slices."""
-    from tamp_ocp.errors import ConfigError
-
-    named = ["goal", "grip_to_obj", "obj_to_targ", "grip_to_targ", "heading", "gripper"]
-    spec = PolicySpec(**make_domain("pick2d", n_objects=2, task_inputs=named).policy_spec())
-    sl = observation_slices(2)
-    kept = [i for name in named for i in range(*sl[name].indices(spec.obs_dim))]
-    assert spec.task_raw_indices() == sorted(kept) and SPEC.task_raw_indices() == list(range(SPEC.obs_dim))
-    net, full = TaskPolicyNet(spec), TaskPolicyNet(SPEC)
-    assert net.body[0].in_features == 2 * 8 + 2 * 2 + 2 * 2 + 8 * 2 + 2 + 1 + len(SPEC.fine_indices())
-    assert full.body[0].in_features - net.body[0].in_features == 3 + 39
-    obs = batch(4)
-    fine = spec.fine_indices()
-    x = torch.cat([obs[:, kept] / torch.tensor(spec.obs_scale)[kept], torch.tanh(obs[:, fine] / torch.tensor(spec.obs_fine_scale)[fine])], -1)
-    assert torch.allclose(net.inputs(obs), x)
-    moved = obs.clone()
-    moved[:, sl["velocity"]] += 2.0
-    moved[:, sl["lidar"]] -= 1.0
-    assert all(torch.equal(a, b) for a, b in zip(net(obs), net(moved)))
-    assert not all(torch.equal(a, b) for a, b in zip(full(obs), full(moved)))
-    shifted = obs.clone()
-    shifted[:, sl["grip_to_obj"]] += 0.3
-    assert not all(torch.equal(a, b) for a, b in zip(net(obs), net(shifted)))
-    assert MotionPolicyNet(spec, (16,)).nets[0][0].in_features == MotionPolicyNet(SPEC, (16,)).nets[0][0].in_features
-    with pytest.raises(ConfigError, match="task_inputs.*grip_to_obj"):
-        make_domain("pick2d", n_objects=2, task_inputs=["goal", "speed"])
-    with pytest.raises(ConfigError, match="task_inputs"):
-        make_domain("pick2d", n_objects=2, task_inputs=[])
-
-
 def test_trainer_blames_the_culprit_heads_when_asked():
     """negative_blame='culprit' uses the D_neg row's <head>_culprit columns; 'choice' ignores them."""
     from tamp_ocp.data import Dataset
@@ -565,33 +507,10 @@ def test_trainer_steps_at_its_learning_rate_and_keeps_it_on_resume():
         PolicyTrainer("task", SPEC, d_task, lr=0.0)
 
 
-def test_threshold_tests_against_a_hand_computation():
-    """ThresholdTests: 1 where the norm of a slice (minus another) is within its bound, or beyond it with
-    ``above``; they follow the task net's other inputs, no other network reads them, and a test reading past the
-    observation is a named error."""
-    import dataclasses
-
-    from tamp_ocp.policy import ThresholdTest
-    from tamp_ocp.policy.networks import ThresholdTests
-
-    tests = (ThresholdTest(0, 2, 1.0), ThresholdTest(2, 1, 0.5, above=True), ThresholdTest(3, 2, 0.7, minus=0))
-    spec = dataclasses.replace(SPEC, obs_tests=tests)
-    obs = batch(64, seed=3)
-    hand = torch.stack([obs[:, 0:2].norm(dim=-1) <= 1.0, obs[:, 2].abs() >= 0.5, (obs[:, 3:5] - obs[:, 0:2]).norm(dim=-1) <= 0.7], -1).float()
-    got = ThresholdTests(spec)(obs)
-    assert torch.equal(got, hand) and 0 < hand.mean() < 1
-    assert spec.task_input_dim() == SPEC.task_input_dim() + 3
-    task = TaskPolicyNet(spec, (16,))
-    assert torch.allclose(torch.cat(task(obs), -1), task.body(torch.cat([TaskPolicyNet(SPEC, (16,)).inputs(obs), hand], -1)), atol=1e-6)
-    assert MotionPolicyNet(spec).nets[0][0].in_features == MotionPolicyNet(SPEC).nets[0][0].in_features
-    assert PolicySpec(**dataclasses.asdict(spec)).obs_tests == tests  # a checkpoint's spec (plain dicts) reads back
-    with pytest.raises(ValueError, match="reads outside the observation"):
-        dataclasses.replace(SPEC, obs_tests=(ThresholdTest(SPEC.obs_dim - 1, 2, 1.0),))
-
-
 def test_spec_differences_name_what_a_checkpoint_was_trained_without():
     """A checkpoint saved before obs_fine_scale existed differs from today's pick2d spec in that field alone; the
-    inline runtime's resume check names it, with the fix."""
+    inline runtime's resume check names it, with the fix. One saved before the removed input options went carries
+    their fields unset: it reads back as today's spec; one that set them is refused by name."""
     import dataclasses
 
     from tamp_ocp.errors import CheckpointMismatch
@@ -604,6 +523,10 @@ def test_spec_differences_name_what_a_checkpoint_was_trained_without():
     assert spec_differences(old, current) == ["obs_fine_scale"]
     with pytest.raises(CheckpointMismatch, match="obs_fine_scale differ.*fix: resume it with the code it was trained with"):
         check_resumable("RUN", old, current)
+    before_removal = {**current, "obs_tests": (), "motion_obs_fine_scale": None, "task_obs_index": None}
+    assert PolicySpec.from_saved(before_removal) == SPEC and spec_differences(before_removal, current) == []
+    with pytest.raises(CheckpointMismatch, match=r"removed options \(obs_tests, task_obs_index\)"):
+        PolicySpec.from_saved({**before_removal, "obs_tests": [{"offset": 0, "width": 2, "bound": 1.0}], "task_obs_index": [0, 1]})
 
 
 def test_trainer_publishes_the_moving_average_of_its_weights():
@@ -646,67 +569,3 @@ def test_trainer_publishes_the_moving_average_of_its_weights():
     assert all(torch.equal(from_plain.weights()[k], v) for k, v in from_plain.net.state_dict().items())
     with pytest.raises(ValueError, match="decay must be in"):
         PolicyTrainer("task", SPEC, d_task, ema_decay=1.0)
-
-
-def test_a_restarted_trainer_starts_from_its_initial_weights():
-    """restart() drops what the net learnt (weights, Adam moments, average) and gives back the weights a new trainer
-    of the same seed is built with, without moving the global torch generator; a checkpoint keeps the count."""
-    from tamp_ocp.data import Dataset
-    from tamp_ocp.workers import PolicyTrainer
-
-    d_task = Dataset("D_task")
-    d_task.extend(TensorDict({"observation": batch(4), "action": torch.tensor([0, 1, 2, 0]), "object": torch.tensor([1, 0, 1, 0]),
-                              "target": torch.tensor([3, 5, 7, 1])}, batch_size=[4]))
-    initial = PolicyTrainer("task", SPEC, d_task, hidden=(16, 8), seed=5).weights()
-    trainer = PolicyTrainer("task", SPEC, d_task, batch_size=4, lr=1e-2, hidden=(16, 8), seed=5, ema_decay=0.9)
-    trainer.step(5)
-    assert not all(torch.equal(trainer.weights()[k], v) for k, v in initial.items())
-    version, generator = trainer.version, torch.random.get_rng_state()
-    trainer.restart()
-    assert torch.equal(torch.random.get_rng_state(), generator)
-    for weights in (trainer.weights(), trainer.net.state_dict()):  # the average starts again from the initial weights
-        assert all(torch.equal(weights[k], v) for k, v in initial.items())
-    assert trainer.optimizer.state == {} and trainer.averaged.n_averaged == 0
-    assert (trainer.steps, trainer.restarts, trainer.version) == (5, 1, version + 1)
-    trainer.step(2)
-    assert all(int(s["step"]) == 2 for s in trainer.optimizer.state.values())  # Adam counts from the restart
-    resumed = PolicyTrainer("task", SPEC, d_task, hidden=(16, 8), ema_decay=0.9)
-    resumed.load_state(trainer.state())
-    assert (resumed.steps, resumed.restarts) == (7, 1)
-
-
-def test_the_learning_rate_falls_along_a_half_cosine_over_the_budget_and_scales_adams_steps():
-    """lr_scale against the formula by hand (constant until the start, a half cosine to the final factor, clipped
-    past the budget); a trainer at scale 0.1 moves its weights by a tenth of the full-rate trainer's first Adam
-    step on the same batch (Adam's step is linear in the rate), and a resumed trainer keeps the scale set now."""
-    import math
-
-    from tamp_ocp.data import Dataset
-    from tamp_ocp.workers import PolicyTrainer, check_lr_decay, lr_scale
-
-    assert lr_scale(0.9, None) == 1.0 and lr_scale(0.0, 0.5, 0.1) == lr_scale(0.5, 0.5, 0.1) == 1.0
-    assert math.isclose(lr_scale(0.75, 0.5, 0.1), 0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi / 2)))  # 0.55, half way down
-    assert math.isclose(lr_scale(0.6, 0.2, 0.0), 0.5 * (1 + math.cos(math.pi * 0.5)))
-    assert math.isclose(lr_scale(1.0, 0.5, 0.1), 0.1) and math.isclose(lr_scale(1.7, 0.5, 0.1), 0.1)
-    for bad in ((1.0, 0.1), (-0.1, 0.1), (0.5, 1.5)):
-        with pytest.raises(ValueError, match="lr decay start|lr final scale"):
-            check_lr_decay(*bad)
-
-    d_task = Dataset("D_task")
-    d_task.extend(TensorDict({"observation": batch(4), "action": torch.tensor([0, 1, 2, 0]), "object": torch.tensor([1, 0, 1, 0]),
-                              "target": torch.tensor([3, 5, 7, 1])}, batch_size=[4]))
-    moved = {}
-    for scale in (1.0, 0.1):
-        trainer = PolicyTrainer("task", SPEC, d_task, batch_size=4, lr=1e-2, seed=3, weight_decay=0.0)
-        trainer.set_lr_scale(scale)
-        assert all(group["lr"] == pytest.approx(1e-2 * scale) for group in trainer.optimizer.param_groups)
-        before = trainer.weights()
-        torch.manual_seed(11)  # the same minibatch for both
-        trainer.step(1)
-        moved[scale] = {k: trainer.net.state_dict()[k] - v for k, v in before.items()}
-    for k, full in moved[1.0].items():
-        assert torch.allclose(moved[0.1][k], 0.1 * full, atol=1e-7)
-    resumed = PolicyTrainer("task", SPEC, d_task, batch_size=4, lr=1e-2)
-    resumed.set_lr_scale(0.25)
-    resumed.load_state(trainer.state())
-    assert all(group["lr"] == pytest.approx(2.5e-3) for group in resumed.optimizer.param_groups)

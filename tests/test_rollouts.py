@@ -10,8 +10,7 @@ from tamp_ocp.envs import DomainEnv
 from tamp_ocp.policy import PolicySpec, TaskPolicyNet
 from tamp_ocp.workers import PriorityQueue, StructuredRollout, structured_step
 from tamp_ocp.errors import ConfigError
-from tamp_ocp.workers.rollouts import (SHOVE_LEAD_STEPS, STALL_RADIUS, checked_shove_tolerance, checked_stall_steps, recovery_indices, relabel_detours,
-                                      relabel_redundant)
+from tamp_ocp.workers.rollouts import SHOVE_LEAD_STEPS, checked_shove_tolerance, recovery_indices, relabel_redundant
 
 GRASP, TRANSFER = (0, 0, 0), (1, 0, 3)
 
@@ -47,26 +46,6 @@ def test_redundant_steps_are_labelled_with_the_action_followed_next():
     redundant = [False, False, True, True, False, True]
     assert relabel_redundant(labels, redundant) == [GRASP, TRANSFER, PLACE, PLACE, PLACE, PLACE]
     assert relabel_redundant([GRASP, GRASP], [True, True]) == [GRASP, GRASP]
-
-
-def test_a_detour_is_labelled_with_the_action_taken_when_the_episode_was_back_where_it_began():
-    """2 objects, obj0 already placed (state s): the episode grasps obj0 again, places it back (s again), then
-    grasps obj1 and finishes. The grasp of obj0 gets grasp obj1 on every step (those in s and those nearing obj0),
-    except its redundant last step, already holding: relabel_redundant gives it place, as the episode placed from
-    there; the place inside the detour keeps its label (placing a held object back is right); an episode without
-    a detour is unchanged."""
-    GRASP1, PLACE0 = (0, 1, 0), (2, 0, 3)
-    s, nearing, held, releasing, s1 = "s", "fingers at obj0", "holding obj0", "released obj0", "holding obj1"
-    labels = [PLACE0, GRASP, GRASP, GRASP, PLACE0, PLACE0, GRASP1, GRASP1, GRASP1]
-    states = [releasing, s, nearing, held, held, releasing, s, nearing, s1]
-    redundant = [False, False, False, True, False, False, False, False, False]
-    relabelled = relabel_detours(labels, states)
-    assert relabelled == [PLACE0, GRASP1, GRASP1, GRASP1, PLACE0, PLACE0, GRASP1, GRASP1, GRASP1]
-    assert relabel_redundant(relabelled, redundant) == [PLACE0, GRASP1, GRASP1, PLACE0, PLACE0, PLACE0, GRASP1, GRASP1, GRASP1]
-    straight = [GRASP, GRASP, TRANSFER, TRANSFER, PLACE0]
-    assert relabel_detours(straight, ["s0", "s0", "s1", "s1", "s2"]) == straight
-    # twice round the loop: every action started in s before the last one gets that one
-    assert relabel_detours([GRASP, PLACE0, GRASP, PLACE0, GRASP1], [s, held, s, held, s]) == [GRASP1, PLACE0, GRASP1, PLACE0, GRASP1]
 
 
 def test_valid_continuation_changes_nothing():
@@ -166,51 +145,17 @@ def test_a_shove_pushes_the_state_lead_steps_before_it_once_per_action():
         checked_shove_tolerance(object(), 0.2)
 
 
-def test_the_unheld_measure_sees_a_shove_with_closed_fingers():
-    """The robot drives up into the object with its fingers closed: the open-fingers measure sees no shove, the
-    unheld one (every object's travel while it is not held) sees one, pushed once at the shoves' priority."""
+def test_a_shove_with_closed_fingers_is_not_a_shove():
+    """The robot drives up into the object with its fingers closed: the shove check counts the objects' travel with
+    the fingers open only (the domain's pushed_distance), so it sees no shove and pushes nothing at the shoves'
+    priority."""
     domain = make_domain("pick2d", n_objects=1)
     closed = domain.layout.robot.gripper_closed
     problem = domain.problem_from_configuration(np.array([0.0, -6.0, 0.0, closed, 0.0, -4.5]), np.array([3]))
     drive = lambda obs, labels: torch.tensor([[0.0, 2.0, 0.0, 1.0]]).expand(obs.shape[0], 4)  # noqa: E731  (2 m/s up, closed)
-    for measure, shoves in (("open_fingers", 0), ("unheld", 1)):
-        worker, confs, items = one_failed_episode(domain, problem, drive, shove_tolerance=0.2, shove_measure=measure)
-        assert confs[-1, 5] - problem.objects[0, 1] > 0.5 and domain.pushed_distance(confs) == 0.0  # shoved, fingers closed
-        assert worker.shoves == shoves and sum(it.priority > 0.5 for it in items) == shoves, measure
-    with pytest.raises(ConfigError, match="shove_measure"):
-        checked_shove_tolerance(domain, 0.2, "closed_fingers")
-
-
-def test_a_stall_pushes_the_state_where_the_robot_stood_still_once_per_action():
-    """π_motion drives up for 5 steps (away from the object), then stops for good inside an action whose
-    post-conditions never hold: the first step whose last stall_steps + 1 configurations (read back from the episode)
-    stay within STALL_RADIUS is pushed, once, above x_prev; without stall_steps it is not."""
-    domain = make_domain("pick2d", n_objects=1)
-    problem = domain.problem_from_configuration(np.array([0.0, -6.0, 0.0, domain.layout.robot.gripper_open, 5.0, -4.0]), np.array([3]))
-    calls = []
-
-    def drive_then_stop(obs, labels):
-        calls.append(1)
-        up = 2.0 if len(calls) <= 5 else 0.0
-        return torch.tensor([[0.0, up, 0.0, -1.0]]).expand(obs.shape[0], 4)
-
-    n = 6
-    for stall_steps in (n, None):
-        calls.clear()
-        worker, confs, items = one_failed_episode(domain, problem, drive_then_stop, stall_steps=stall_steps)
-        assert len(set(worker.policy.log["labels"])) == 1  # one action all episode (its post never holds)
-        if stall_steps is None:
-            assert worker.stalls == 0 and all(it.priority <= 0.5 for it in items)
-            continue
-        window = lambda t: np.abs(confs[t - n:t + 1, :4] - confs[t - n, :4]).max()  # noqa: E731
-        stalled = next(t for t in range(n, len(confs)) if window(t) < STALL_RADIUS)
-        assert worker.stalls == 1 and confs[stalled, 1] - problem.robot_q[1] > 0.5  # pushed once, after the drive
-        assert items[0].priority > max(it.priority for it in items[1:])
-        assert np.allclose(items[0].problem.robot_q, confs[stalled, :4], atol=1e-5)
-    with pytest.raises(ConfigError, match="stall_steps"):
-        checked_stall_steps(domain, 1)
-    with pytest.raises(ConfigError, match="robot_excursion"):
-        checked_stall_steps(object(), 20)
+    worker, confs, items = one_failed_episode(domain, problem, drive, shove_tolerance=0.2)
+    assert confs[-1, 5] - problem.objects[0, 1] > 0.5 and domain.pushed_distance(confs) == 0.0  # shoved, fingers closed
+    assert worker.shoves == 0 and items and all(it.priority <= 0.5 for it in items)
 
 
 def test_recovery_pushes_add_states_from_inside_the_failed_action():
@@ -236,9 +181,9 @@ def test_recovery_pushes_add_states_from_inside_the_failed_action():
     assert moved[0].problem.robot_q[1] - problem.robot_q[1] > 0.3  # it did come from the drive, not the start
 
 
-def test_keep_goals_rejects_grasping_an_object_on_its_own_target():
+def test_grasping_an_object_on_its_own_target_again_is_a_valid_switch():
     """obj0 lies on its goal target, the fingers are clear of it (place_and_retreat(obj0) finished): the schemas
-    allow grasping it again, keep_goals turns that into a pre-condition violation (a negative, then a resample)."""
+    allow grasping it again, so Alg. 4 follows that proposal with no negative (the planner never plans it)."""
     from tamp_ocp.domains.pick2d import Pick2DProblem, TARGETS
     from tamp_ocp.task import Atom
     from tamp_ocp.workers.rollouts import StructuredPolicy
@@ -251,15 +196,12 @@ def test_keep_goals_rejects_grasping_an_object_on_its_own_target():
     grasp0, grasp1, place0 = (0, 0, 0), (0, 1, 0), (2, 0, 3)
     still = lambda obs, labels: torch.zeros(obs.shape[0], 4)  # noqa: E731
     net = TaskPolicyNet(PolicySpec(**domain.policy_spec()))
-    for keep_goals, followed in ((True, grasp1), (False, grasp0)):
-        policy = StructuredPolicy(domain, env.atoms, net, still, keep_goals=keep_goals)
-        assert policy._undoes_goal(grasp0, td["symbolic"], td["goal_atoms"]) and not policy._undoes_goal(grasp1, td["symbolic"], td["goal_atoms"])
-        proposals = iter([grasp0, grasp1])
-        policy._propose = lambda obs, k: next(proposals)  # scripted proposals: first grasp obj0, then obj1
-        policy.current, policy.x_prev = place0, td["configuration"].clone()
-        policy(td.clone().set("step", torch.tensor(1)))
-        assert policy.current == followed
-        assert [a for _, a, _, _ in policy.log["negatives"]] == ([grasp0] if keep_goals else [])
+    policy = StructuredPolicy(domain, env.atoms, net, still)
+    proposals = iter([grasp0, grasp1])
+    policy._propose = lambda obs, k: next(proposals)  # scripted proposals: first grasp obj0, then obj1
+    policy.current, policy.x_prev = place0, td["configuration"].clone()
+    policy(td.clone().set("step", torch.tensor(1)))
+    assert policy.current == grasp0 and policy.log["negatives"] == []
 
 
 def test_planner_labels_relabel_a_detour_and_keep_an_equally_short_choice():
@@ -334,35 +276,30 @@ def _two_objects_off_their_targets():
     return domain, planner, PolicySpec(**domain.policy_spec()), both_off
 
 
-def test_planner_label_negatives_drop_the_rejections_of_the_planners_own_choice():
+def test_planner_labels_keep_the_negatives_that_reject_the_planners_own_choice():
     """Both objects off their targets, a motion policy that stands still: the episode follows grasp(obj1) from its
     first step, then proposes grasp(obj0), the TAMP expert's first action (plan_task), every step; Alg. 4 rejects
-    each proposal (obj1 not grasped) as a negative, where the labels (ties='planner') say obj0. 'keep' writes all 9
-    to D_neg, 'drop' none, and counts them; a bad value is refused by name."""
+    each proposal (obj1 not grasped) as a negative, where the labels (ties='planner') say obj0: all 9 still go to
+    D_neg, as without planner labels."""
     from tamp_ocp.workers import PlannerLabeller
 
     domain, planner, spec, both_off = _two_objects_off_their_targets()
     grasp0, grasp1 = (0, 0, 0), (0, 1, 0)
     still = lambda obs, labels: torch.zeros(obs.shape[0], 4)  # noqa: E731
-    written = {}
-    for negatives in ("keep", "drop"):
-        q_task, d_task, d_neg = PriorityQueue("Q_task"), Dataset("D_task", mix={"rollout": 1.0}), Dataset("D_neg", mix={"negative": 1.0})
-        env = DomainEnv(domain, problems=[both_off])
-        labeller = PlannerLabeller(domain, planner, env.atoms, spec.heads, ties="planner", negatives=negatives)
-        worker = StructuredRollout(domain, env, TaskPolicyNet(spec), still, q_task, d_task, d_neg, max_steps=10, labeller=labeller)
-        proposals = iter([grasp1])  # then grasp0 for ever
-        worker.policy._propose = lambda obs, k, proposals=proposals: next(proposals, grasp0)
-        try:
-            worker.step()
-        finally:
-            worker.shutdown()
-        assert worker.policy.log["labels"][:10] == [grasp1] * 10
-        assert [n[1] for n in worker.policy.log["negatives"]] == [grasp0] * 9
-        assert d_task.sample(32)["object"].eq(0).all()  # every step labelled grasp(obj0)
-        written[negatives] = (len(d_neg), labeller.dropped_negatives)
-    assert written == {"keep": (9, 0), "drop": (0, 9)}
-    with pytest.raises(ValueError, match="keep"):
-        PlannerLabeller(domain, planner, env.atoms, spec.heads, negatives="some")
+    q_task, d_task, d_neg = PriorityQueue("Q_task"), Dataset("D_task", mix={"rollout": 1.0}), Dataset("D_neg", mix={"negative": 1.0})
+    env = DomainEnv(domain, problems=[both_off])
+    labeller = PlannerLabeller(domain, planner, env.atoms, spec.heads, ties="planner")
+    worker = StructuredRollout(domain, env, TaskPolicyNet(spec), still, q_task, d_task, d_neg, max_steps=10, labeller=labeller)
+    proposals = iter([grasp1])  # then grasp0 for ever
+    worker.policy._propose = lambda obs, k: next(proposals, grasp0)
+    try:
+        worker.step()
+    finally:
+        worker.shutdown()
+    assert worker.policy.log["labels"][:10] == [grasp1] * 10
+    assert [n[1] for n in worker.policy.log["negatives"]] == [grasp0] * 9
+    assert d_task.sample(32)["object"].eq(0).all()  # every step labelled grasp(obj0)
+    assert len(d_neg) == 9 and d_neg.sample(16)["object"].eq(0).all()
 
 
 def test_with_planner_labels_a_failed_episode_labels_d_task_with_the_planners_choices():

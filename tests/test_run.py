@@ -20,16 +20,9 @@ def run(*overrides, tmp_path):
     ("domain.name=pick3d", "pick2d"),
     ("planner.search=bfs", "lama-first"),
     ("+ocp.options.trust=2", "trust_radius"),
-    ("train.final_fit_minutes=1.0", "< budget.minutes (1.0)"),  # the default budget is 1 min: nothing would plan
     ("policy.task_lr=-1e-3", "a learning rate > 0"),
     ("train.ema_decay=1.0", "train.ema_decay=1.0 is not valid; valid: a decay in [0, 1)"),
-    ("train.lr_decay_start=1.0", "train.lr_decay_start=1.0 is not valid; valid: a fraction of the budget in [0, 1)"),
-    ("train.lr_final_scale=2", "a factor in [0, 1]"),
-    ("train.final_fit_fresh_task=true", "give train.final_fit_minutes=N too"),
-    ("train.stall_steps=1", "a whole number of control steps >= 2"),
-    ("train.shove_measure=closed", "valid: open_fingers or unheld"),
     ("train.planner_label_ties=equal", "valid: followed, planner"),
-    ("train.planner_label_negatives=some", "valid: drop, keep"),
     ("policy=flat feedback=full", "valid: none while policy=flat"),
     ("mode=eval eval.switch_margin=-1", "valid: a number of nats ≥ 0"),
     ("policy.task_members=0", "valid: an integer ≥ 1"),
@@ -43,3 +36,16 @@ def test_bad_config_values_name_the_valid_choices(override, expected, tmp_path):
 def test_unknown_config_group_option_lists_the_available_ones(tmp_path):
     r = run("domain=pick3d", tmp_path=tmp_path)
     assert r.returncode != 0 and "pick2d" in r.stderr
+
+
+def test_a_removed_domain_option_is_dropped_while_off_and_refused_when_set():
+    """pick2d's removed observation options (config.RETIRED_DOMAIN_KEYS), as a past run's config carries them: off,
+    the domain builds as without them; set, a named error."""
+    from tamp_ocp.config import build_domain
+    from tamp_ocp.errors import ConfigError
+
+    off = {"name": "pick2d", "n_objects": 2, "predicate_inputs": False, "motion_fine_inputs": None, "task_inputs": None}
+    assert build_domain({"domain": off}).policy_spec() == build_domain({"domain": {"name": "pick2d", "n_objects": 2}}).policy_spec()
+    for key, value in (("predicate_inputs", True), ("motion_fine_inputs", {"lidar": 1.0}), ("task_inputs", ["goal"])):
+        with pytest.raises(ConfigError, match=f"domain.{key}=.*the option was removed"):
+            build_domain({"domain": {**off, key: value}})

@@ -1,8 +1,6 @@
 """Workers: queue order and capacity, policy rollouts leave the simulator untouched, one tiny inline training
 iteration writes D_task and D_motion and trains."""
 
-import csv
-
 import numpy as np
 import pytest
 import torch
@@ -80,8 +78,7 @@ def near_runtime(out_dir, **kwargs) -> InlineRuntime:
 
 @pytest.mark.parametrize("feedback", ["none", "motion", "full"])
 def test_one_inline_iteration_writes_datasets_and_trains(feedback, tmp_path):
-    task_steps = 5 if feedback == "none" else None  # the task trainer's own count, on one of the three
-    rt = near_runtime(tmp_path, feedback=feedback, task_train_steps=task_steps)
+    rt = near_runtime(tmp_path, feedback=feedback)
     before = {k: [p.detach().clone() for p in t.net.parameters()] for k, t in rt.trainers.items()}
     metrics = rt.run(max_iterations=2, progress=False)
     assert metrics["plans_done"] == 2 and metrics["D_motion"] > 0 and metrics["D_task"] >= metrics["D_motion"]
@@ -91,54 +88,9 @@ def test_one_inline_iteration_writes_datasets_and_trains(feedback, tmp_path):
     if feedback == "full":  # the untrained task policy's mistakes became negatives and new problems
         assert metrics["rollouts"] == 2 and metrics["D_neg"] > 0 and (metrics["Q_task"] > 0 or rt.task_planner.plans > 2)
     for k, t in rt.trainers.items():
-        assert t.steps == (10 if k == "task" and task_steps else 6) and any(not torch.equal(a, b) for a, b in zip(before[k], t.net.parameters()))
+        assert t.steps == 6 and any(not torch.equal(a, b) for a, b in zip(before[k], t.net.parameters()))
     assert (tmp_path / "checkpoint.pt").exists() and (tmp_path / "datasets" / "D_motion").exists()
     assert (tmp_path / "metrics.csv").read_text().count("\n") == 3  # header + 2 iterations
-
-
-def test_the_final_fit_only_trains(tmp_path):
-    rt = near_runtime(tmp_path, feedback="full", final_fit_s=60.0)
-    planned = rt.run(max_iterations=1, progress=False)  # no wall budget: no final fit
-    assert planned["plans_done"] == 1 and planned["rollouts"] == 1 and planned["fit_only"] == 0
-    steps = {k: t.steps for k, t in rt.trainers.items()}
-    # a wall budget whose last 60 s start before now: every further iteration is in the final fit
-    fitted = rt.run(budget_s=rt.elapsed_s + 1.0, progress=False)
-    for key in ("plans_done", "plans_failed", "rollouts", "D_motion", "D_task", "D_neg", "Q_task"):
-        assert fitted[key] == planned[key], key  # no planning, no rollout, no new rows
-    assert fitted["iteration"] > planned["iteration"] and fitted["fit_only"] == 1
-    for k, t in rt.trainers.items():
-        assert t.steps >= steps[k] + 3 * (fitted["iteration"] - planned["iteration"]), k
-    rows = list(csv.DictReader(open(tmp_path / "metrics.csv")))
-    assert [r["fit_only"] for r in rows] == ["0"] + ["1"] * (fitted["iteration"] - 1)
-
-
-def test_the_final_fit_restarts_the_task_net_once(tmp_path):
-    """With final_fit_fresh_task the task trainer restarts when the final fit begins: its Adam moments count the
-    fit's steps alone, the motion trainer's every step, and a snapshot keeps the weights dropped; a run resumed
-    inside the fit does not restart it again."""
-    rt = near_runtime(tmp_path, feedback="full", final_fit_s=60.0, final_fit_fresh_task=True)
-    rt.run(max_iterations=1, progress=False)
-    assert rt.trainers["task"].restarts == 0
-    planned_steps, dropped = rt.trainers["task"].steps, rt.trainers["task"].weights()
-    fitted = rt.run(budget_s=rt.elapsed_s + 1.0, progress=False)
-    fit_iterations = fitted["iteration"] - 1
-
-    def adam_steps(trainer) -> set[int]:
-        return {int(s["step"]) for s in trainer.optimizer.state.values()}
-
-    task, motion = rt.trainers["task"], rt.trainers["motion"]
-    assert task.restarts == 1 and fit_iterations >= 1
-    assert adam_steps(task) == {task.steps - planned_steps} == {3 * fit_iterations}
-    assert adam_steps(motion) == {motion.steps} and motion.restarts == 0
-    kept = torch.load(tmp_path / "snapshots" / "policy_it000001.pt", weights_only=False)["trainers"]["task"]["net"]
-    assert all(torch.equal(kept[k], v) for k, v in dropped.items())
-    resumed = near_runtime(tmp_path / "resumed", feedback="full", final_fit_s=60.0, final_fit_fresh_task=True)
-    resumed.resume(tmp_path)
-    resumed.run(budget_s=resumed.elapsed_s + 1.0, progress=False)
-    assert resumed.trainers["task"].restarts == 1
-    assert adam_steps(resumed.trainers["task"]) == {resumed.trainers["task"].steps - planned_steps}
-    with pytest.raises(ValueError, match="flat policy has none"):
-        near_runtime(tmp_path / "flat", policy="flat", final_fit_s=60.0, final_fit_fresh_task=True)
 
 
 def test_the_inline_runtime_publishes_the_moving_average(tmp_path):
@@ -155,20 +107,6 @@ def test_the_inline_runtime_publishes_the_moving_average(tmp_path):
         assert any(not torch.equal(average[n], w) for n, w in state[kind]["net"].items())
         rollout_net = {"task": rt._rollout_task_net, "motion": rt._rollout_motion_net}[kind]
         assert all(torch.equal(average[n], w) for n, w in rollout_net.state_dict().items())
-
-
-def test_the_inline_runtime_decays_the_rates_over_the_iterations(tmp_path):
-    """With lr_decay_start every trainer steps iteration i of N at lr_scale(i / N) times its rate (metrics.csv's
-    lr_scale column), and the rates configured per network keep their ratio."""
-    from tamp_ocp.workers import lr_scale
-
-    rt = near_runtime(tmp_path, feedback="none", lr={"task": 1e-3}, lr_decay_start=0.25, lr_final_scale=0.2)
-    rt.run(max_iterations=4, progress=False)
-    rows = list(csv.DictReader(open(tmp_path / "metrics.csv")))
-    expected = [lr_scale(i / 4, 0.25, 0.2) for i in range(4)]
-    assert [float(r["lr_scale"]) for r in rows] == pytest.approx(expected) and expected[0] == 1.0 > expected[3] > 0.2
-    for kind, rate in (("task", 1e-3), ("motion", 2e-4)):
-        assert rt.trainers[kind].optimizer.param_groups[0]["lr"] == pytest.approx(rate * expected[3])
 
 
 def test_a_resumed_run_keeps_its_rollout_and_label_counts(tmp_path):

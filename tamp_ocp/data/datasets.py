@@ -71,17 +71,8 @@ class Dataset:
         return {s: len(b) for s, b in self.buffers.items()}
 
     def rows(self) -> dict[str, TensorDict]:
-        """Every row held, per source (:meth:`from_rows` builds another Dataset holding the same)."""
+        """Every row held, per source."""
         return {s: b[:len(b)] for s, b in self.buffers.items() if len(b)}
-
-    @classmethod
-    def from_rows(cls, name: str, rows: dict[str, TensorDict], capacity: int = CAPACITY, mix: dict[str, float] | None = None,
-                  seed: int = 0) -> "Dataset":
-        """A Dataset holding ``rows`` (source → rows, as :meth:`rows` gives them), with its own sampling generator."""
-        dataset = cls(name, capacity, mix, seed)
-        for source, part in rows.items():
-            dataset.extend(part, source)
-        return dataset
 
     def sample(self, batch_size: int) -> TensorDict:
         """``batch_size`` rows split over the sources by the mix (sources without rows are skipped)."""

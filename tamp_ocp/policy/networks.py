@@ -71,40 +71,10 @@ class _Scaled(nn.Module):
         return torch.cat([c * vx - s * vy, s * vx + c * vy, controls[..., 2:]], dim=-1)
 
 
-class ThresholdTests(nn.Module):
-    """The spec's threshold tests (:class:`tamp_ocp.policy.spec.ThresholdTest`): observation (B, obs_dim) →
-    (B, n_tests) of 0.0 / 1.0. No weights; every test at once, slices padded to the widest with entries that
-    read as zero."""
-
-    def __init__(self, spec: PolicySpec):
-        super().__init__()
-        tests = spec.obs_tests
-        width = max((t.width for t in tests), default=1)
-        lane = torch.arange(width)
-
-        def index(starts: list[int | None]) -> tuple[torch.Tensor, torch.Tensor]:
-            used = torch.tensor([[s is not None and k < t.width for k in range(width)] for s, t in zip(starts, tests)], dtype=torch.bool).reshape(-1, width)
-            idx = torch.tensor([0 if s is None else s for s in starts], dtype=torch.long).reshape(-1, 1) + lane
-            return torch.where(used, idx, 0), used.to(torch.float32)
-
-        for name, starts in (("plus", [t.offset for t in tests]), ("minus", [t.minus for t in tests])):
-            idx, used = index(starts)
-            self.register_buffer(f"{name}_index", idx, persistent=False)
-            self.register_buffer(f"{name}_used", used, persistent=False)
-        self.register_buffer("bound", torch.tensor([t.bound for t in tests], dtype=torch.float32), persistent=False)
-        self.register_buffer("above", torch.tensor([t.above for t in tests], dtype=torch.bool), persistent=False)
-
-    def forward(self, observation: torch.Tensor) -> torch.Tensor:
-        v = observation[..., self.plus_index] * self.plus_used - observation[..., self.minus_index] * self.minus_used
-        norm = v.norm(dim=-1)  # (B, n_tests)
-        return torch.where(self.above, norm >= self.bound, norm <= self.bound).to(observation.dtype)
-
-
 class TaskPolicyNet(_Scaled):
     """observation (B, obs_dim) → one raw logits tensor per head (B, spec.logit_sizes()[h]): n_choices, or one row
     per choice of the conditioning head (:func:`tamp_ocp.policy.heads.head_logits` picks the row). The body sees
-    observation / obs_scale at the spec's raw entries (``task_obs_index``; all by default), then tanh(entry / fine
-    scale) of the spec's fine entries, then the spec's threshold tests as 0/1 (these two read the whole observation).
+    observation / obs_scale, then tanh(entry / fine scale) of the spec's fine entries.
 
     ``members`` = K > 1 makes it an ensemble (not in the report): K bodies of the same widths, initialised apart, on
     the same inputs (:func:`ensemble_mlp`). ``forward`` gives the mean of their logits, which is the mean of their
@@ -116,13 +86,9 @@ class TaskPolicyNet(_Scaled):
         if int(members) < 1:
             raise ValueError(f"members={members}: an ensemble of at least 1 body (1: the report's single network)")
         self.members = int(members)
-        # None: every entry, read without a gather (this runs at every rollout step)
-        self.register_buffer("raw_index", None if spec.task_obs_index is None else torch.as_tensor(spec.task_obs_index, dtype=torch.long), persistent=False)
-        self.register_buffer("raw_scale", self.obs_scale if self.raw_index is None else self.obs_scale[self.raw_index], persistent=False)
         fine = spec.fine_indices()
         self.register_buffer("fine_index", torch.as_tensor(fine, dtype=torch.long), persistent=False)
         self.register_buffer("fine_scale", torch.as_tensor([spec.obs_fine_scale[i] for i in fine], dtype=torch.float32), persistent=False)
-        self.tests = ThresholdTests(spec) if spec.obs_tests else None
         # one member keeps the single network's layers and names (``body.*``), so its checkpoints load as before
         if self.members == 1:
             self.body = mlp(spec.task_input_dim(), sum(spec.logit_sizes()), hidden)
@@ -131,12 +97,9 @@ class TaskPolicyNet(_Scaled):
 
     def inputs(self, observation: torch.Tensor) -> torch.Tensor:
         """observation (B, obs_dim) → (B, spec.task_input_dim())."""
-        raw = observation if self.raw_index is None else observation[..., self.raw_index]
-        parts = [raw / self.raw_scale]
+        parts = [observation / self.obs_scale]
         if len(self.fine_index):
             parts.append(torch.tanh(observation[..., self.fine_index] / self.fine_scale))
-        if self.tests is not None:
-            parts.append(self.tests(observation))
         return torch.cat(parts, dim=-1) if len(parts) > 1 else parts[0]
 
     def member_logits(self, observation: torch.Tensor) -> tuple[torch.Tensor, ...]:
@@ -193,8 +156,7 @@ class AffineSelection(nn.Module):
 class MotionPolicyNet(_Scaled):
     """Stage 2: (observation, one-hot action, stage-1 parameters) → controls (B, control_dim), either one network
     conditioned on the action or one network per action (``separate=True``). It sees observation / obs_scale, the
-    action, params / param_scale, then tanh(params / param_fine_scale) and tanh(entry / fine scale) of the spec's
-    ``motion_obs_fine_scale`` entries where the spec sets them.
+    action, params / param_scale, then tanh(params / param_fine_scale) where the spec sets it.
 
     ``members`` = K > 1 makes each network an ensemble of K (not in the report; :func:`ensemble_mlp`): ``forward``
     gives the mean of the members' controls, :meth:`member_controls` each member's."""
@@ -205,10 +167,7 @@ class MotionPolicyNet(_Scaled):
             raise ValueError(f"members={members}: an ensemble of at least 1 network (1: the report's single network)")
         self.separate, self.members = separate, int(members)
         n_act = spec.heads["action"]
-        fine = spec.motion_fine_indices()
-        self.register_buffer("fine_index", torch.as_tensor(fine, dtype=torch.long), persistent=False)
-        self.register_buffer("fine_scale", torch.as_tensor([spec.motion_obs_fine_scale[i] for i in fine], dtype=torch.float32), persistent=False)
-        inp = spec.obs_dim + n_act + spec.param_dim * (2 if spec.param_fine_scale else 1) + len(fine)
+        inp = spec.obs_dim + n_act + spec.param_dim * (2 if spec.param_fine_scale else 1)
         make = (lambda: mlp(inp, spec.control_dim, hidden)) if self.members == 1 else (lambda: ensemble_mlp(self.members, inp, spec.control_dim, hidden))
         self.nets = nn.ModuleList([make() for _ in range(n_act if separate else 1)])
 
@@ -217,8 +176,6 @@ class MotionPolicyNet(_Scaled):
         parts = [observation / self.obs_scale, onehot, params / self.spec.param_scale]
         if self.spec.param_fine_scale:
             parts.append(torch.tanh(params / self.spec.param_fine_scale))
-        if len(self.fine_index):
-            parts.append(torch.tanh(observation[..., self.fine_index] / self.fine_scale))
         return torch.cat(parts, dim=-1)
 
     def forward(self, observation: torch.Tensor, action: torch.Tensor, params: torch.Tensor) -> torch.Tensor:

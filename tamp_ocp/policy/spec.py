@@ -12,8 +12,7 @@ dividing the pick2d velocities by their limits (8 m/s) in the loss made the poli
 With ``param_fine_scale`` set, stage 2 also sees tanh(params / param_fine_scale): the last few decimetres of a
 transfer, where placing within an object's radius is decided, are then of order one too. ``obs_fine_scale`` does
 the same for observation entries (0: none) in the task policy, which decides transfer → place in those decimetres
-(stage 2 did not gain from them on pick2d, offline). ``motion_obs_fine_scale`` does it for stage 2: e.g. the
-LIDAR within a metre or two, where steering around an object the robot must not push is decided.
+(stage 2 did not gain from them on pick2d, offline).
 
 Frames: with ``heading_index`` set, the observation carries the robot's heading (cos, sin) there, and the
 networks predict the planar velocity (controls 0 and 1) in the robot frame; they return it rotated into the
@@ -25,10 +24,6 @@ gripper: open or closed). The networks regress them like the others (L2), and wh
 (:func:`tamp_ocp.policy.hierarchical.executed_controls`). Otherwise a switch the network has half learnt leaves the
 fingers half open, and their hooks drag the object just placed as the robot backs away.
 
-Threshold tests (``obs_tests``): the task net also sees, as 0/1 inputs, whether ‖obs[a : a + w] − obs[b : b + w]‖ is
-within (or beyond) a bound, e.g. whether an object lies within its radius of its target: the geometric tests of
-the domain's predicates, exact, where an MLP on the raw entries only approximates a circle's edge.
-
 Conditioned heads (``conditioned``): a head with one row of logits per choice of an earlier head, e.g. the
 target per object (:mod:`tamp_ocp.policy.heads`).
 """
@@ -37,6 +32,12 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, fields
 
+from tamp_ocp.errors import CheckpointMismatch
+
+# fields of input options that measured no gain and were removed (the predicates' threshold tests, stage 2's fine
+# entries, the task net's subset of raw entries); checkpoints written before carry them, unset
+RETIRED_FIELDS = ("obs_tests", "motion_obs_fine_scale", "task_obs_index")
+
 
 @dataclass(frozen=True)
 class SelectionTerm:
@@ -44,18 +45,6 @@ class SelectionTerm:
     offset: int
     index_head: str
     width: int
-
-
-@dataclass(frozen=True)
-class ThresholdTest:
-    """1 where ‖obs[offset : offset + width] − obs[minus : minus + width]‖ ≤ bound (≥ with ``above``), else 0;
-    ``minus`` None: the norm of the slice itself. Units: the observation's."""
-
-    offset: int
-    width: int
-    bound: float
-    above: bool = False
-    minus: int | None = None
 
 
 @dataclass
@@ -72,11 +61,19 @@ class PolicySpec:
     heading_index: int | None = None  # observation index of cos(yaw), sin(yaw) following
     param_fine_scale: float | None = None  # also give stage 2 tanh(params / this): resolution near zero (m)
     obs_fine_scale: tuple[float, ...] | None = None  # (obs_dim,): also give the task net tanh(obs_i / this_i) where > 0
-    motion_obs_fine_scale: tuple[float, ...] | None = None  # (obs_dim,): the same for stage 2
     conditioned: dict[str, str] = field(default_factory=dict)  # head -> earlier head it has one row of logits per choice of
     binary_controls: tuple[int, ...] = ()  # control indices executed as their sign (±1)
-    obs_tests: tuple[ThresholdTest, ...] = ()  # 0/1 inputs of the task net, after the fine entries
-    task_obs_index: tuple[int, ...] | None = None  # observation entries the task net sees raw, ascending (None: all)
+
+    @classmethod
+    def from_saved(cls, saved: dict) -> "PolicySpec":
+        """The spec a checkpoint stores (its ``spec`` dict). One written before the :data:`RETIRED_FIELDS` were
+        removed carries them: unset (None or empty) they are dropped; set, the policy reads inputs this code no
+        longer builds, a :class:`~tamp_ocp.errors.CheckpointMismatch` naming them."""
+        used = [name for name in RETIRED_FIELDS if saved.get(name)]
+        if used:
+            raise CheckpointMismatch(f"the checkpoint's policy reads inputs of removed options ({', '.join(used)})",
+                                     hint="use it with the code it was trained with")
+        return cls(**{k: v for k, v in saved.items() if k not in RETIRED_FIELDS})
 
     def logit_sizes(self) -> list[int]:
         """Raw output size of each head: n_h, or n_h · n_cond for a head conditioned on head cond."""
@@ -92,19 +89,9 @@ class PolicySpec:
             if head not in self.heads or cond not in self.heads or names.index(cond) >= names.index(head):
                 raise ValueError(f"conditioned[{head!r}] = {cond!r}: both must be heads, the second before the first (heads: {names})")
         self.binary_controls = tuple(int(i) for i in self.binary_controls)
-        self.obs_tests = tuple(t if isinstance(t, ThresholdTest) else ThresholdTest(**t) if isinstance(t, dict) else ThresholdTest(*t)
-                               for t in self.obs_tests)
-        for t in self.obs_tests:
-            ends = [t.offset + t.width] + ([] if t.minus is None else [t.minus + t.width])
-            if t.width < 1 or min(t.offset, t.minus or 0) < 0 or max(ends) > self.obs_dim:
-                raise ValueError(f"obs_tests: {t} reads outside the observation (obs_dim = {self.obs_dim})")
         if any(not 0 <= i < self.control_dim for i in self.binary_controls):
             raise ValueError(f"binary_controls {self.binary_controls}: indices of the controls, 0 ≤ i < control_dim = {self.control_dim}")
-        if self.task_obs_index is not None:
-            self.task_obs_index = tuple(int(i) for i in self.task_obs_index)
-            if not self.task_obs_index or list(self.task_obs_index) != sorted(set(self.task_obs_index)) or not 0 <= self.task_obs_index[0] <= self.task_obs_index[-1] < self.obs_dim:
-                raise ValueError(f"task_obs_index: ascending distinct indices 0 ≤ i < obs_dim = {self.obs_dim}, at least one (None: all); got {self.task_obs_index}")
-        for name in ("obs_scale", "obs_fine_scale", "motion_obs_fine_scale"):
+        for name in ("obs_scale", "obs_fine_scale"):
             value = getattr(self, name)
             if value is not None and len(value) != self.obs_dim:
                 raise ValueError(f"{name} has {len(value)} entries, expected obs_dim = {self.obs_dim}")
@@ -113,22 +100,14 @@ class PolicySpec:
         """Observation entries the task net also sees at their fine scale."""
         return [i for i, s in enumerate(self.obs_fine_scale or ()) if s > 0]
 
-    def motion_fine_indices(self) -> list[int]:
-        """Observation entries stage 2 also sees at their fine scale."""
-        return [i for i, s in enumerate(self.motion_obs_fine_scale or ()) if s > 0]
-
-    def task_raw_indices(self) -> list[int]:
-        """Observation entries the task net sees raw (scaled by obs_scale): ``task_obs_index``, or all."""
-        return list(range(self.obs_dim)) if self.task_obs_index is None else list(self.task_obs_index)
-
     def task_input_dim(self) -> int:
-        """Size of what the task net sees of one observation: one per raw entry, one per fine entry, one per test."""
-        return len(self.task_raw_indices()) + len(self.fine_indices()) + len(self.obs_tests)
+        """Size of what the task net sees of one observation: every entry, then one per fine entry."""
+        return self.obs_dim + len(self.fine_indices())
 
 
 def spec_differences(saved: dict, current: dict) -> list[str]:
     """Names of the PolicySpec fields in which two specs (as dicts, e.g. a checkpoint's and the domain's) differ;
-    a field the saved one lacks takes its default."""
+    a field the saved one lacks takes its default (:meth:`PolicySpec.from_saved` reads both)."""
     def plain(value):  # tuples and lists compare alike
         if isinstance(value, (list, tuple)):
             return [plain(v) for v in value]
@@ -136,5 +115,5 @@ def spec_differences(saved: dict, current: dict) -> list[str]:
             return {k: plain(v) for k, v in value.items()}
         return value
 
-    a, b = asdict(PolicySpec(**saved)), asdict(PolicySpec(**current))
+    a, b = asdict(PolicySpec.from_saved(saved)), asdict(PolicySpec.from_saved(current))
     return [f.name for f in fields(PolicySpec) if plain(a[f.name]) != plain(b[f.name])]

@@ -17,7 +17,7 @@ from tamp_ocp.workers import published_weights
 def policy_from_checkpoint(state: dict, switch_margin: float = 0.0):
     """The checkpoint's published policy; ``switch_margin`` (nats) gives a hierarchical one the hysteresis of
     :class:`~tamp_ocp.policy.CommittedChoose` (the flat policy has no choice to hold)."""
-    spec = PolicySpec(**state["spec"])
+    spec = PolicySpec.from_saved(state["spec"])
     tr = state["trainers"]
     if state["policy"] == "hierarchical":
         return hierarchical_policy(spec, net_from_weights(spec, "task", published_weights(tr["task"])),
@@ -27,7 +27,7 @@ def policy_from_checkpoint(state: dict, switch_margin: float = 0.0):
 
 def motion_policy_from_checkpoint(state: dict):
     """Callable (obs (B, d), labels) → controls, for the motion planner's policy rollouts."""
-    spec = PolicySpec(**state["spec"])
+    spec = PolicySpec.from_saved(state["spec"])
     return motion_controls(spec, net_from_weights(spec, "motion", published_weights(state["trainers"]["motion"])))
 
 

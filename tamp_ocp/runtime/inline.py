@@ -1,14 +1,8 @@
 """``runtime=inline``: every worker in one process, round-robin, reproducible for a seed.
 
 One iteration = TaskPlanner.step → MotionPlanner.step → (feedback task/full, every ``rollout_every`` iterations:
-StructuredRollout.step) → each PolicyTrainer takes ``train_steps`` gradient steps (the task trainer
-``task_train_steps`` when given) → planners and rollouts receive copies of the weights (as Ray would broadcast them).
-With ``final_fit_s`` the last seconds of a wall budget only train: no planning and no rollouts, every trainer
-on the whole data the run gathered (``fit_only`` in the metrics). Not in the report. On 2-object pick2d a finished
-60-min run gained from 9 more minutes of it (65.0 → 80.0 % success), but inside the same hour the data it costs
-weighs more (59.0 % with the last 10 min fitting): docs/learning_pick2d.md has the figures. With ``final_fit_fresh_task`` the
-task trainer restarts (:meth:`PolicyTrainer.restart`) when the final fit begins, once per run, and fits the whole
-data anew; the motion trainer goes on. The weights it drops are kept as a snapshot first (``snapshots/``).
+StructuredRollout.step) → each PolicyTrainer takes ``train_steps`` gradient steps → planners and rollouts receive
+copies of the weights (as Ray would broadcast them).
 Every ``checkpoint_every_s`` the datasets are saved, then ``checkpoint.pt`` is written atomically; a killed
 run resumes from it with ``resume=RUN_DIR`` and loses no dataset row written before that checkpoint.
 Metrics go to ``metrics.csv`` and TensorBoard (``tb/``).
@@ -31,7 +25,7 @@ from tamp_ocp.errors import CheckpointMismatch
 from tamp_ocp.policy import PolicySpec, motion_controls, net_from_weights, spec_differences
 from tamp_ocp.runtime.metrics import MetricsLog
 from tamp_ocp.workers import (LEARNING_RATE, ROLLOUT_COUNTS, MotionPlanner, PlannerLabeller, PolicyTrainer, PriorityQueue, ProblemSampler,
-                              TaskPlanner, check_lr_decay, lr_scale)
+                              TaskPlanner)
 
 CHECKPOINT = "checkpoint.pt"
 TASK_MIX = {"optimal": 1.0, "rollout": 1.0}  # D_task's default sampling weights: planner and structured-rollout labels
@@ -50,46 +44,30 @@ class InlineRuntime:
                  snapshot_every_s: float | None = None, temperature: float = 1.0, eta: float = 0.5, rollout_max_steps: int = 300,
                  random_task_feedback: bool = False, task_mix: dict[str, float] | None = None, rollout_every: int = 1,
                  negative_weight: float = 1.0, recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice",
-                 task_train_steps: int | None = None, keep_goals: bool = False, final_fit_s: float = 0.0,
-                 relabel_detours: bool = False, lr: dict | None = None, planner_labels: bool = False, ema_decay: float | None = None,
-                 final_fit_fresh_task: bool = False, shove_tolerance: float | None = None, q_task_ties: str = "oldest",
-                 dataset_capacity: int = CAPACITY, lr_decay_start: float | None = None, lr_final_scale: float = 0.1,
-                 shove_measure: str = "open_fingers", stall_steps: int | None = None, planner_label_ties: str = "followed",
-                 planner_label_negatives: str = "keep", free_rollouts: float = 0.0, task_members: int = 1,
-                 motion_members: int = 1):
+                 lr: dict | None = None, planner_labels: bool = False, ema_decay: float | None = None,
+                 shove_tolerance: float | None = None, q_task_ties: str = "oldest", dataset_capacity: int = CAPACITY,
+                 planner_label_ties: str = "followed", free_rollouts: float = 0.0, task_members: int = 1, motion_members: int = 1):
         """``hidden``: {'task' | 'motion' | 'flat': hidden widths}; a network left out gets Appendix A's sizes.
         ``task_members``, ``motion_members``: the task and motion networks as ensembles of that many networks (1: one
         network; :class:`TaskPolicyNet`, :class:`MotionPolicyNet`).
         ``lr``: {'task' | 'motion' | 'flat': Adam learning rate}; a network left out gets Appendix A's 2e-4.
-        ``task_train_steps``: gradient steps of the task trainer per iteration (None: ``train_steps``, as every trainer).
-        ``final_fit_s``: the last seconds of a wall budget train only (0: none; no effect without a wall budget).
         ``planner_labels``: structured rollouts label D_task with the task planner's choices (:class:`PlannerLabeller`);
-        ``planner_label_ties``, ``planner_label_negatives``: its ``ties`` and ``negatives``.
+        ``planner_label_ties``: its ``ties``.
         ``ema_decay``: every trainer publishes a moving average of its weights (None: the last iterate; :class:`PolicyTrainer`).
-        ``final_fit_fresh_task``: the task net starts again from its initial weights when the final fit begins.
-        ``shove_tolerance``: structured rollouts push the state before a shove of more than this (m) to Q_task (None: off),
-        the travel measured as ``shove_measure`` says ('open_fingers' or 'unheld'; :class:`StructuredRollout`).
-        ``stall_steps``: structured rollouts push the state where the robot has stood still this many steps inside an
-        unfinished action to Q_task (None: off).
+        ``shove_tolerance``: structured rollouts push the state before a shove of more than this (m, the objects' travel
+        with the fingers open) to Q_task (None: off; :class:`StructuredRollout`).
         ``free_rollouts``: the fraction of rollout episodes run as evaluation runs the policy, labelled by the planner
         only (:class:`StructuredRollout`; needs ``planner_labels``).
         ``q_task_ties``: Q_task serves equal priorities 'oldest' or 'newest' first (:class:`PriorityQueue`).
-        ``dataset_capacity``: rows each dataset keeps per source (the oldest are overwritten).
-        ``lr_decay_start``, ``lr_final_scale``: every trainer's rate follows :func:`lr_scale` over the budget (the wall
-        budget, else the iterations; None: constant)."""
+        ``dataset_capacity``: rows each dataset keeps per source (the oldest are overwritten)."""
         hidden, lr = hidden or {}, lr or {}
-        check_lr_decay(lr_decay_start, lr_final_scale)
-        self.lr_decay = (lr_decay_start, lr_final_scale)
         self.domain, self.out_dir = domain, Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.policy, self.feedback, self.checkpoint_every_s = policy, feedback, checkpoint_every_s
         if rollout_every < 1:
             raise ValueError(f"rollout_every={rollout_every}: structured rollouts run every N ≥ 1 iterations")
         self.rollout_every = rollout_every
-        self.final_fit_s, self.fit_only = checked_final_fit(final_fit_s), False
-        self.final_fit_fresh_task = checked_fresh_task(final_fit_fresh_task, policy)
-        if task_train_steps is not None and task_train_steps < 1:
-            raise ValueError(f"task_train_steps={task_train_steps}: give N ≥ 1 gradient steps per iteration, or None for train_steps")
+        self.train_steps = train_steps
         self.spec = PolicySpec(**domain.policy_spec())
         self.q_task, self.q_motion = PriorityQueue("Q_task", ties=q_task_ties), PriorityQueue("Q_motion")
         self.d_task, self.d_motion, self.d_neg = make_datasets(task_mix, seed, dataset_capacity)
@@ -105,7 +83,6 @@ class InlineRuntime:
         else:
             self.trainers = {"flat": PolicyTrainer("flat", self.spec, self.d_motion, batch_size=batch_size, seed=seed, hidden=hidden.get("flat"),
                                                    lr=lr.get("flat", LEARNING_RATE), ema_decay=ema_decay)}
-        self.steps_per_iteration = {k: task_train_steps if k == "task" and task_train_steps else train_steps for k in self.trainers}
         use_policy = feedback in ("motion", "full") and policy == "hierarchical"
         self.motion_planner = MotionPlanner(domain, expert, self.q_motion, self.q_task, self.d_motion, self.d_task,
                                             use_policy=use_policy, deviation_weight=deviation_weight)
@@ -118,14 +95,11 @@ class InlineRuntime:
             self._rollout_motion_net = copy.deepcopy(self.trainers["motion"].net)
             motion = motion_controls(self.spec, self._rollout_motion_net)
             env = DomainEnv(domain, max_steps=rollout_max_steps, seed=seed + 7)
-            labeller = PlannerLabeller(domain, expert.planner, env.atoms, self.spec.heads, ties=planner_label_ties,
-                                       negatives=planner_label_negatives) if planner_labels else None
+            labeller = PlannerLabeller(domain, expert.planner, env.atoms, self.spec.heads, ties=planner_label_ties) if planner_labels else None
             self.rollouts = StructuredRollout(domain, env, self._rollout_task_net, motion,
                                               self.q_task, self.d_task, self.d_neg, temperature, eta, rollout_max_steps,
                                               random_feedback=random_task_feedback, recovery_pushes=recovery_pushes, seed=seed,
-                                              keep_goals=keep_goals, relabel_detours=relabel_detours, labeller=labeller,
-                                              shove_tolerance=shove_tolerance, shove_measure=shove_measure, stall_steps=stall_steps,
-                                              free_rollouts=free_rollouts)
+                                              labeller=labeller, shove_tolerance=shove_tolerance, free_rollouts=free_rollouts)
         self.iteration, self.elapsed_s = 0, 0.0
         self.snapshot_every_s = snapshot_every_s
         self.metrics_log = MetricsLog(self.out_dir)
@@ -185,12 +159,11 @@ class InlineRuntime:
                "D_motion": len(self.d_motion), "D_neg": len(self.d_neg), "plans_done": s.plans_done, "plans_failed": s.plans_failed,
                "problems_abandoned": s.problems_abandoned,
                "refine_s_per_step": s.time_per_supervised_step, "Q_task": len(self.q_task),
-               **(self.rollouts.counts() if self.rollouts else dict.fromkeys(ROLLOUT_COUNTS, 0)), "fit_only": int(self.fit_only),
+               **(self.rollouts.counts() if self.rollouts else dict.fromkeys(ROLLOUT_COUNTS, 0)),
                # the planner's calls (the task planner's, the labeller's, the replans': one planner) answered from its cache
                "task_plan_cache_hits": getattr(self.task_planner.planner, "cache_hits", 0),
                "task_plan_calls": getattr(self.task_planner.planner, "calls", 0)}
         row.update({f"loss_{k}": t.last_loss for k, t in self.trainers.items()})
-        row["lr_scale"] = next(iter(self.trainers.values())).lr_scale
         return row
 
     # -- the loop --------------------------------------------------------------------------------------
@@ -204,21 +177,13 @@ class InlineRuntime:
                 self.elapsed_s = time.perf_counter() - start
                 if (budget_s is not None and self.elapsed_s >= budget_s) or (max_iterations is not None and self.iteration >= max_iterations):
                     break
-                self.fit_only = fit_only(self.elapsed_s, budget_s, self.final_fit_s)
-                if self.fit_only and self.final_fit_fresh_task and self.trainers["task"].restarts == 0:
-                    self.snapshot()  # the policy as trained along, to compare with the refit
-                    self.trainers["task"].restart()
-                if not self.fit_only:
-                    self.task_planner.step()
-                    self.motion_planner.step()
-                    if self.rollouts is not None and len(self.d_motion) and len(self.d_task) and self.iteration % self.rollout_every == 0:
-                        self.rollouts.step()
-                scale = lr_scale(budget_progress(self.elapsed_s, budget_s, self.iteration, max_iterations), *self.lr_decay)
-                for k, t in self.trainers.items():
-                    t.set_lr_scale(scale)
-                    t.step(self.steps_per_iteration[k])
-                if not self.fit_only:  # nothing runs the copies while the trainers only train
-                    self._broadcast()
+                self.task_planner.step()
+                self.motion_planner.step()
+                if self.rollouts is not None and len(self.d_motion) and len(self.d_task) and self.iteration % self.rollout_every == 0:
+                    self.rollouts.step()
+                for t in self.trainers.values():
+                    t.step(self.train_steps)
+                self._broadcast()
                 self.iteration += 1
                 row = self.metrics()
                 self.metrics_log.write(row)
@@ -251,36 +216,6 @@ def write_snapshot(out_dir, iteration: int, elapsed_s: float, policy: str, spec:
     """The policy weights at this point of training, at ``snapshots/policy_it<iteration>.pt``."""
     return write_policy_file(Path(out_dir) / "snapshots" / f"policy_it{iteration:06d}.pt", policy, spec, nets,
                              iteration=iteration, elapsed_s=elapsed_s)
-
-
-def checked_final_fit(final_fit_s: float) -> float:
-    """``final_fit_s`` as seconds, or ValueError naming it when negative (both runtimes take it)."""
-    if final_fit_s < 0:
-        raise ValueError(f"final_fit_s={final_fit_s}: give the training-only seconds at the end of the budget, ≥ 0")
-    return float(final_fit_s)
-
-
-def checked_fresh_task(final_fit_fresh_task: bool, policy: str) -> bool:
-    """``final_fit_fresh_task``, or ValueError when the policy has no task net (both runtimes take it)."""
-    if final_fit_fresh_task and policy != "hierarchical":
-        raise ValueError(f"final_fit_fresh_task=True restarts the task net: a {policy} policy has none")
-    return bool(final_fit_fresh_task)
-
-
-def budget_progress(elapsed_s: float, budget_s: float | None, iteration: int, max_iterations: int | None) -> float:
-    """The fraction of the run's budget spent: of the wall budget where there is one (the one that ends the run
-    when both are given is not known in advance: the wall budget wins), else of the iterations."""
-    if budget_s is not None:
-        return elapsed_s / budget_s if budget_s > 0 else 1.0
-    if max_iterations:
-        return iteration / max_iterations
-    return 0.0
-
-
-def fit_only(elapsed_s: float, budget_s: float | None, final_fit_s: float) -> bool:
-    """Whether a run ``elapsed_s`` into a wall budget of ``budget_s`` is in its last ``final_fit_s`` seconds, where
-    the trainers only train (never without a wall budget)."""
-    return budget_s is not None and final_fit_s > 0 and elapsed_s >= budget_s - final_fit_s
 
 
 def check_resumable(run_dir, saved_spec: dict, spec: dict) -> None:

@@ -29,10 +29,9 @@ import torch
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.io import atomic_write_bytes
 from tamp_ocp.data import CAPACITY
-from tamp_ocp.runtime.inline import (CHECKPOINT, budget_progress, check_resumable, checked_final_fit, checked_fresh_task, fit_only, make_datasets,
-                                    write_snapshot)
+from tamp_ocp.runtime.inline import CHECKPOINT, check_resumable, make_datasets, write_snapshot
 from tamp_ocp.runtime.metrics import MetricsLog
-from tamp_ocp.workers import LEARNING_RATE, PlannerLabeller, check_lr_decay, count_columns, lr_scale
+from tamp_ocp.workers import LEARNING_RATE, PlannerLabeller, count_columns
 
 
 class _QueueActor:
@@ -69,11 +68,6 @@ class _DatasetActor:
 
     def size(self, name):
         return len(self.sets[name])
-
-    def contents(self, name):
-        """(capacity, mix, rows per source) of one set: what a copy elsewhere needs (``_TrainerActor.localise``)."""
-        d = self.sets[name]
-        return d.capacity, d.mix, d.rows()
 
     def save(self, directory):
         for d in self.sets.values():
@@ -131,13 +125,6 @@ class RemoteDataset:
             self._size, self._size_at = ray.get(self.h.size.remote(self.name)), time.perf_counter()
         return self._size
 
-    def local_copy(self, seed: int):
-        """A Dataset in this process holding the actor's rows now, with the same mix (its own generator, ``seed``)."""
-        from tamp_ocp.data import Dataset
-
-        capacity, mix, rows = ray.get(self.h.contents.remote(self.name))
-        return Dataset.from_rows(self.name, rows, capacity, mix, seed)
-
 
 class _PlannerActor:
     """A TaskPlanner or a MotionPlanner (``kind``) inside an actor."""
@@ -183,10 +170,8 @@ class _RolloutActor:
     pushing to the Q_task actor and writing D_task / D_neg through the dataset actor."""
 
     def __init__(self, make_expert, spec: dict, queues: dict, datasets, seed: int, temperature: float, eta: float,
-                 max_steps: int, random_feedback: bool, recovery_pushes: int = 0, keep_goals: bool = False,
-                 relabel_detours: bool = False, planner_labels: bool = False, shove_tolerance: float | None = None,
-                 shove_measure: str = "open_fingers", stall_steps: int | None = None, planner_label_ties: str = "followed",
-                 planner_label_negatives: str = "keep", free_rollouts: float = 0.0):
+                 max_steps: int, random_feedback: bool, recovery_pushes: int = 0, planner_labels: bool = False,
+                 shove_tolerance: float | None = None, planner_label_ties: str = "followed", free_rollouts: float = 0.0):
         torch.set_num_threads(1)
         from tamp_ocp.policy import PolicySpec
 
@@ -195,9 +180,7 @@ class _RolloutActor:
         self.spec, self.seed, self.max_steps = PolicySpec(**spec), seed, max_steps
         self.sinks = (RemoteQueue(queues["Q_task"]), RemoteDataset(datasets, "D_task"), RemoteDataset(datasets, "D_neg"))
         self.temperature, self.eta, self.random_feedback, self.recovery_pushes = temperature, eta, random_feedback, recovery_pushes
-        self.keep_goals, self.relabel_detours, self.shove_tolerance = keep_goals, relabel_detours, shove_tolerance
-        self.shove_measure, self.stall_steps, self.label_ties = shove_measure, stall_steps, planner_label_ties
-        self.label_negatives, self.free_rollouts = planner_label_negatives, free_rollouts
+        self.shove_tolerance, self.label_ties, self.free_rollouts = shove_tolerance, planner_label_ties, free_rollouts
         self.worker = None  # built with the first weights
         self.counts = {}  # a resumed run's saved counts, set on the worker once it is built
 
@@ -215,14 +198,12 @@ class _RolloutActor:
 
             self.task_net, self.motion_net = net_from_weights(self.spec, "task", task_weights), net_from_weights(self.spec, "motion", motion_weights)
             env = DomainEnv(self.domain, max_steps=self.max_steps, seed=self.seed + 7)
-            labeller = (PlannerLabeller(self.domain, self.planner, env.atoms, self.spec.heads, ties=self.label_ties,
-                                        negatives=self.label_negatives)
+            labeller = (PlannerLabeller(self.domain, self.planner, env.atoms, self.spec.heads, ties=self.label_ties)
                         if self.planner is not None else None)
             self.worker = StructuredRollout(self.domain, env, self.task_net, motion_controls(self.spec, self.motion_net), *self.sinks,
                                             self.temperature, self.eta, self.max_steps, random_feedback=self.random_feedback,
-                                            recovery_pushes=self.recovery_pushes, seed=self.seed, keep_goals=self.keep_goals,
-                                            relabel_detours=self.relabel_detours, labeller=labeller, shove_tolerance=self.shove_tolerance,
-                                            shove_measure=self.shove_measure, stall_steps=self.stall_steps, free_rollouts=self.free_rollouts)
+                                            recovery_pushes=self.recovery_pushes, seed=self.seed, labeller=labeller,
+                                            shove_tolerance=self.shove_tolerance, free_rollouts=self.free_rollouts)
             self.worker.restore_counts(self.counts)
         else:  # the first call built the networks from these weights
             self.task_net.load_state_dict(task_weights)
@@ -260,8 +241,7 @@ class _TrainerActor:
                                      separate=separate, seed=seed, negative_weight=negative_weight, hidden=hidden,
                                      negative_blame=negative_blame, lr=lr, ema_decay=ema_decay, members=members)
 
-    def run_for(self, seconds: float, steps_per_call: int, rate_scale: float = 1.0) -> dict:
-        self.trainer.set_lr_scale(rate_scale)  # the driver's lr_scale for this round
+    def run_for(self, seconds: float, steps_per_call: int) -> dict:
         end = time.perf_counter() + seconds
         while time.perf_counter() < end:
             if len(self.trainer.dataset) == 0:
@@ -270,28 +250,8 @@ class _TrainerActor:
             self.trainer.step(steps_per_call)
         return {"steps": self.trainer.steps, "loss": self.trainer.last_loss}
 
-    def localise(self) -> None:
-        """Sample from copies of its datasets in this actor from now on. For the final fit, when no worker writes
-        rows any more: a batch then costs no call to the dataset actor (the task trainer in the fit of a 2-object
-        hour: 69 steps/s through the actor, 137 on the copies; 168 in one process)."""
-        if not isinstance(self.trainer.dataset, RemoteDataset):
-            return  # already local
-        self.trainer.dataset = self.trainer.dataset.local_copy(self.trainer.seed + 11)
-        if self.trainer.negatives is not None:
-            self.trainer.negatives = self.trainer.negatives.local_copy(self.trainer.seed + 12)
-
-    def sizes(self) -> dict:
-        """The rows its datasets hold ({'dataset': n, 'negatives': n}) and whether they are local copies."""
-        sizes = {"dataset": len(self.trainer.dataset), "local": not isinstance(self.trainer.dataset, RemoteDataset)}
-        if self.trainer.negatives is not None:
-            sizes["negatives"] = len(self.trainer.negatives)
-        return sizes
-
     def weights(self):
         return self.trainer.weights()
-
-    def restart(self):
-        self.trainer.restart()
 
     def state(self):
         return self.trainer.state()
@@ -312,53 +272,38 @@ class RayRuntime:
                  round_s: float = 10.0, batch_size: int = 128, train_steps: int = 20, deviation_weight: float = 0.1,
                  separate_motion_nets: bool = False, p_new: float = 0.5, rollout_workers: int = 1, temperature: float = 1.0,
                  eta: float = 0.5, rollout_max_steps: int = 300, random_task_feedback: bool = False, negative_weight: float = 1.0,
-                 recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice", keep_goals: bool = False,
-                 final_fit_s: float = 0.0, task_mix: dict | None = None, checkpoint_every_s: float = 60.0, plans_ahead: int = 2,
-                 snapshot_every_s: float | None = None, relabel_detours: bool = False, lr: dict | None = None, planner_labels: bool = False,
-                 ema_decay: float | None = None, final_fit_fresh_task: bool = False, trainer_niceness: int = 0,
-                 shove_tolerance: float | None = None, q_task_ties: str = "oldest",
-                 dataset_capacity: int = CAPACITY, lr_decay_start: float | None = None, lr_final_scale: float = 0.1,
-                 shove_measure: str = "open_fingers", stall_steps: int | None = None, planner_label_ties: str = "followed",
-                 planner_label_negatives: str = "keep", free_rollouts: float = 0.0, task_members: int = 1,
-                 motion_members: int = 1):
+                 recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice",
+                 task_mix: dict | None = None, checkpoint_every_s: float = 60.0, plans_ahead: int = 2,
+                 snapshot_every_s: float | None = None, lr: dict | None = None, planner_labels: bool = False,
+                 ema_decay: float | None = None, trainer_niceness: int = 0, shove_tolerance: float | None = None,
+                 q_task_ties: str = "oldest", dataset_capacity: int = CAPACITY, planner_label_ties: str = "followed",
+                 free_rollouts: float = 0.0, task_members: int = 1, motion_members: int = 1):
         """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy.
         ``hidden``: {'task' | 'motion' | 'flat': hidden widths} (Appendix A's sizes for a network left out).
         ``task_members``, ``motion_members``: the task and motion networks as ensembles of that many networks (1: one
         network; ``TaskPolicyNet``, ``MotionPolicyNet``).
         ``lr``: {'task' | 'motion' | 'flat': Adam learning rate} (Appendix A's 2e-4 for a network left out).
-        ``final_fit_s``: the last seconds of a wall budget, rounds run the trainers alone (as the inline runtime), each
-        on copies of its datasets in its own actor (``_TrainerActor.localise``).
         ``task_mix``: D_task's sampling weights per source (planner vs structured rollouts), as the inline runtime.
         ``plans_ahead``: plans per motion planner the task planners keep waiting in Q_motion (≥ 1).
         ``snapshot_every_s``: also keep the policy weights every N s (``snapshots/``, for ``bench accel``).
         ``planner_labels``: the rollout actors label D_task with the task planner's choices (``PlannerLabeller``);
-        ``planner_label_ties``, ``planner_label_negatives``: its ``ties`` and ``negatives``.
+        ``planner_label_ties``: its ``ties``.
         ``ema_decay``: the trainers publish a moving average of their weights (None: the last iterate; ``PolicyTrainer``).
-        ``final_fit_fresh_task``: the task trainer restarts from its initial weights when the final fit begins (once;
-        the weights it drops are kept as a snapshot first).
         ``trainer_niceness``: the trainer actors' Unix niceness (0–19). On a machine with fewer cores than busy actors
         the trainers, which step without pause, take a share of the CPU equal to a planner's each (2 cores, 5 busy
         actors: two fifths); a higher niceness hands most of it to the planners and rollouts that make the data,
-        and the trainers take what is left (all of it in the final fit, when the others stop).
-        ``shove_tolerance``: the rollout actors push the state before a shove of more than this (m) to Q_task (None: off),
-        the travel measured as ``shove_measure`` says; ``stall_steps``: they push the state where the robot has stood
-        still this many steps inside an unfinished action (None: off; both as :class:`StructuredRollout`);
+        and the trainers take what is left.
+        ``shove_tolerance``: the rollout actors push the state before a shove of more than this (m) to Q_task (None: off;
+        as :class:`StructuredRollout`);
         ``free_rollouts``: the fraction of their episodes run as evaluation runs the policy (as :class:`StructuredRollout`).
         ``q_task_ties``: Q_task serves equal priorities 'oldest' or 'newest' first (:class:`PriorityQueue`).
-        ``dataset_capacity``: rows each dataset keeps per source (the oldest are overwritten).
-        ``lr_decay_start``, ``lr_final_scale``: the trainers' rates follow :func:`lr_scale` over the budget, set by
-        the driver at each round's start (None: constant)."""
-        check_lr_decay(lr_decay_start, lr_final_scale)
-        self.lr_decay = (lr_decay_start, lr_final_scale)
+        ``dataset_capacity``: rows each dataset keeps per source (the oldest are overwritten)."""
         if plans_ahead < 1:
             raise ConfigError("runtime.plans_ahead", plans_ahead, "an integer ≥ 1", hint="the motion planners need a plan waiting")
         if not 0 <= trainer_niceness <= 19:
             raise ConfigError("runtime.trainer_niceness", trainer_niceness, "an integer in 0–19 (Unix niceness)",
                               hint="0 shares the CPU equally with the planners; 5 gives the trainers about a third of a planner's share")
         hidden, lr = hidden or {}, lr or {}
-        self.final_fit_s = checked_final_fit(final_fit_s)
-        self.final_fit_fresh_task, self.task_restarted = checked_fresh_task(final_fit_fresh_task, policy), False
-        self.data_local = False  # the trainers sample copies of the datasets (in the final fit)
         self._worker_stats: tuple[list, list] = ([], [])  # the planners' and rollout workers' last reports
         self._task_stats: list[dict] = []  # the task planners' last reports
         if not ray.is_initialized():
@@ -400,9 +345,8 @@ class RayRuntime:
         if rollout_workers:
             R = ray.remote(num_cpus=1)(_RolloutActor)
             self.rollout_workers = [R.remote(make_expert, spec, self.queues, self.datasets, seed + 200 + i, temperature, eta,
-                                             rollout_max_steps, random_task_feedback, recovery_pushes, keep_goals, relabel_detours,
-                                             planner_labels, shove_tolerance, shove_measure, stall_steps, planner_label_ties,
-                                             planner_label_negatives, free_rollouts)
+                                             rollout_max_steps, random_task_feedback, recovery_pushes, planner_labels, shove_tolerance,
+                                             planner_label_ties, free_rollouts)
                                     for i in range(rollout_workers)]
         self.iteration, self.elapsed_s = 0, 0.0
         self.metrics_log = MetricsLog(self.out_dir, step_key="round")
@@ -417,26 +361,16 @@ class RayRuntime:
         stats = {}
         while (budget_s is None or time.perf_counter() - start < budget_s) and (max_iterations is None or self.iteration < max_iterations):
             r = self.round_s if budget_s is None else min(self.round_s, budget_s - (time.perf_counter() - start))
-            fitting = fit_only(time.perf_counter() - start, budget_s, self.final_fit_s)
-            if fitting and not self.data_local:  # no worker writes rows from now on
-                ray.get([t.localise.remote() for t in self.trainers.values()])
-                self.data_local = True
-            if fitting and self.final_fit_fresh_task and not self.task_restarted:
-                self.snapshot()  # the policy as trained along, to compare with the refit
-                ray.get(self.trainers["task"].restart.remote())
-                self.task_restarted = True
-            planners = [] if fitting else self.task_planners + self.motion_planners
-            workers = [] if fitting else self.rollout_workers
-            scale = lr_scale(budget_progress(time.perf_counter() - start, budget_s, self.iteration, max_iterations), *self.lr_decay)
+            planners, workers = self.task_planners + self.motion_planners, self.rollout_workers
             working = [a.run_for.remote(r) for a in planners + workers]
-            trained = ray.get([t.run_for.remote(r, self.train_steps, scale) for t in self.trainers.values()])
+            trained = ray.get([t.run_for.remote(r, self.train_steps) for t in self.trainers.values()])
             # a planner or rollout ends its round after its current plan or episode: train until the last one does
             while working and len(ray.wait(working, num_returns=len(working), timeout=0)[0]) < len(working):
-                trained = ray.get([t.run_for.remote(1.0, self.train_steps, scale) for t in self.trainers.values()])
+                trained = ray.get([t.run_for.remote(1.0, self.train_steps) for t in self.trainers.values()])
             results = ray.get(working) + trained
             motion = results[len(self.task_planners):len(planners)]
             rollouts = results[len(planners):len(planners) + len(workers)]
-            if not fitting and (self.use_policy or self.rollout_workers):
+            if self.use_policy or self.rollout_workers:
                 motion_ref = ray.put(ray.get(self.trainers["motion"].weights.remote()))  # once into the object store
                 if self.use_policy:
                     ray.get([m.set_motion_weights.remote(motion_ref) for m in self.motion_planners])
@@ -445,9 +379,8 @@ class RayRuntime:
                     ray.get([w.set_weights.remote(task_ref, motion_ref) for w in self.rollout_workers])
             self.iteration += 1
             self.elapsed_s = time.perf_counter() - start
-            if not fitting:  # the workers' counts are cumulative: a training-only round shows their last ones
-                self._worker_stats = motion, rollouts
-                self._task_stats = results[:len(self.task_planners)]
+            self._worker_stats = motion, rollouts
+            self._task_stats = results[:len(self.task_planners)]
             totals = summed_counts(*self._worker_stats)
             motion = totals["motion"]
             steps = motion.get("supervised_steps", 0)
@@ -460,8 +393,7 @@ class RayRuntime:
                      # the task planners' calls answered from the plan cache (since the run or its last resume started)
                      "task_plan_cache_hits": sum(t["plan_cache_hits"] for t in self._task_stats),
                      "task_plan_calls": sum(t["plan_calls"] for t in self._task_stats),
-                     **{f"steps_{k}": v["steps"] for k, v in zip(self.trainers, results[-len(self.trainers):])}, "fit_only": int(fitting),
-                     "lr_scale": scale}
+                     **{f"steps_{k}": v["steps"] for k, v in zip(self.trainers, results[-len(self.trainers):])}}
             self.metrics_log.write(stats)
             if progress:
                 print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in stats.items()), flush=True)
@@ -496,7 +428,6 @@ class RayRuntime:
         check_resumable(run_dir, state["spec"], self.spec)
         ray.get(self.datasets.load.remote(str(run_dir / "datasets")))
         ray.get([t.load_state.remote(state["trainers"][k]) for k, t in self.trainers.items()])
-        self.task_restarted = state["trainers"].get("task", {}).get("restarts", 0) > 0
         ray.get(self.queues["Q_task"].restore.remote(state.get("q_task", [])))
         self.iteration, self.elapsed_s = state["iteration"], state["elapsed_s"]
         # the workers' counts are cumulative: the first of each kind continues the saved totals (a checkpoint from

@@ -3,10 +3,10 @@
 
 from tamp_ocp.workers.planning import (MotionPlanner, MotionStats, ProblemItem, ProblemSampler, TaskPlanner, initialize_from_policy,
                                       motion_rows, policy_rollout, state_as_problem, task_rows)
-from tamp_ocp.workers.planner_labels import LABEL_COUNTS, LABEL_NEGATIVES, LABEL_TIES, PlannerLabeller, label_counts
+from tamp_ocp.workers.planner_labels import LABEL_COUNTS, LABEL_TIES, PlannerLabeller, label_counts
 from tamp_ocp.workers.queues import PriorityQueue, QueueFull
 from tamp_ocp.workers.rollouts import ROLLOUT_COUNTS, Decision, StructuredPolicy, StructuredRollout, count_columns, structured_step
-from tamp_ocp.workers.training import LEARNING_RATE, PolicyTrainer, check_lr_decay, lr_scale, published_weights
+from tamp_ocp.workers.training import LEARNING_RATE, PolicyTrainer, published_weights
 
-__all__ = ["published_weights", "lr_scale", "check_lr_decay", "LABEL_COUNTS", "LABEL_NEGATIVES", "LABEL_TIES", "PlannerLabeller", "label_counts", "ROLLOUT_COUNTS", "count_columns", "Decision", "StructuredPolicy", "StructuredRollout", "structured_step", "PriorityQueue", "QueueFull", "ProblemItem", "ProblemSampler", "TaskPlanner", "MotionPlanner", "MotionStats",
+__all__ = ["published_weights", "LABEL_COUNTS", "LABEL_TIES", "PlannerLabeller", "label_counts", "ROLLOUT_COUNTS", "count_columns", "Decision", "StructuredPolicy", "StructuredRollout", "structured_step", "PriorityQueue", "QueueFull", "ProblemItem", "ProblemSampler", "TaskPlanner", "MotionPlanner", "MotionStats",
            "LEARNING_RATE", "PolicyTrainer", "initialize_from_policy", "motion_rows", "task_rows", "policy_rollout", "state_as_problem"]

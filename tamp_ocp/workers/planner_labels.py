@@ -25,12 +25,8 @@ The default ``'followed'`` keeps every equally short choice, so the same state c
 whichever the rollout happened to take; a task net fitted to both ranks them nearly equal there, and the policy alone
 switched between them every few steps in 2-object failures (approaching obj0, obj1, obj0, ...).
 
-``negatives='drop'`` (``train.planner_label_negatives``) drops a structured rollout's negative where the step's label
-is the very action it rejects. Algorithm 4 rejects â ≠ a while a's post-conditions do not hold, so a rollout that
-approaches obj1 where the planner takes obj0 first makes obj0 a negative at every step it proposes obj0, the
-same states these labels mark obj0: the two losses pull the task net to a tie there, and the policy alone then
-switches between the objects at every step (the dithering failures of docs/learning_pick2d.md). The default
-``'keep'`` keeps every negative, as the report.
+The labels change D_task only: every negative of the rollout (Algorithm 4's rejections) still goes to D_neg, as in
+the report, even where the step's label is the very action the negative rejects.
 """
 
 from __future__ import annotations
@@ -44,31 +40,25 @@ from tamp_ocp.task import Literal, Problem, apply, ground_literals, missing_lite
 
 # which action a step keeps where the action followed is as short as the planner's (module docstring)
 LABEL_TIES = ("followed", "planner")
-# what becomes of a rollout's negative that rejects the step's own label (module docstring)
-LABEL_NEGATIVES = ("keep", "drop")
 
 
 class PlannerLabeller:
     """``domain``: the rollout's domain (its ``symbolic`` schemas, ``symbol_objects``, ``ground_action``,
     ``action_labels``, ``steps_per_knot``); ``planner``: a task planner (``plan(Problem) -> list[GroundAction]``);
     ``atoms``: the env's atom order (``DomainEnv.atoms``); ``heads``: the policy's head order (labels are tuples in
-    that order); ``stall_horizons``, ``ties`` (one of LABEL_TIES), ``negatives`` (one of LABEL_NEGATIVES): see the
-    module docstring."""
+    that order); ``stall_horizons``, ``ties`` (one of LABEL_TIES): see the module docstring."""
 
     def __init__(self, domain, planner, atoms, heads, stall_horizons: float = 2.0, cache_size: int = 20_000,
-                 ties: str = "followed", negatives: str = "keep"):
+                 ties: str = "followed"):
         if ties not in LABEL_TIES:
             raise ValueError(f"planner label ties {ties!r}: expected one of {LABEL_TIES}")
-        if negatives not in LABEL_NEGATIVES:
-            raise ValueError(f"planner label negatives {negatives!r}: expected one of {LABEL_NEGATIVES}")
         self.domain, self.planner, self.atoms, self.heads, self.ties = domain, planner, list(atoms), list(heads), ties
-        self.negatives = negatives
         self.stall_horizons = stall_horizons
         self.objects = domain.symbol_objects()
         self.cache_size = cache_size
         self._plans: OrderedDict = OrderedDict()  # (state, goal) → (plan length, first action labels, problem, plan) or None
         self._good: OrderedDict = OrderedDict()  # (labels, state, goal) → good(); asked at every step of a segment
-        self.plans = self.planning_failures = self.relabelled = self.rows = self.dropped_negatives = 0
+        self.plans = self.planning_failures = self.relabelled = self.rows = 0
 
     # -- the planner's view ------------------------------------------------------------------------------
     def _plan(self, state: frozenset, goal: frozenset):
@@ -179,20 +169,10 @@ class PlannerLabeller:
         self.relabelled += sum(not self._same_action(a, b) for a, b in zip(out, followed))
         return out
 
-    def kept_negatives(self, negatives: list[tuple[int, tuple]], labels: list[tuple]) -> list[int]:
-        """Which of an episode's ``negatives`` ((step, rejected action labels) pairs) to keep, by their positions in
-        the list, given the episode's ``labels`` (:meth:`label_episode`): all with ``negatives='keep'``; with
-        ``'drop'`` those whose step is past ``labels`` or labelled with another action."""
-        kept = [i for i, (t, rejected) in enumerate(negatives)
-                if self.negatives == "keep" or t >= len(labels) or not self._same_action(labels[t], rejected)]
-        self.dropped_negatives += len(negatives) - len(kept)
-        return kept
-
 
 # a labeller's metrics columns → its counters: rows labelled, rows whose label differs from the action followed,
-# planner calls and those that found no plan (their steps keep the action followed), negatives dropped as against a label
-LABEL_COUNTS = {"labelled_rows": "rows", "relabelled_rows": "relabelled", "label_plans": "plans", "label_plans_failed": "planning_failures",
-                "dropped_negatives": "dropped_negatives"}
+# planner calls and those that found no plan (their steps keep the action followed)
+LABEL_COUNTS = {"labelled_rows": "rows", "relabelled_rows": "relabelled", "label_plans": "plans", "label_plans_failed": "planning_failures"}
 
 
 def label_counts(labeller: PlannerLabeller) -> dict:

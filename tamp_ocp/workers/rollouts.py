@@ -8,21 +8,12 @@ At every step the task policy proposes â (sampled at temperature λ). With a th
 - â ≠ a and a.post does not hold → â is rejected: a negative, and x_prev goes to Q_task;
 - â = a and a.post holds → a is redundant: a negative, and x goes to Q_task.
 
-With ``keep_goals`` a proposal whose effects would undo a goal atom that holds (pick2d: grasping an object that
-lies on its own target) also counts as â.pre not met. The schemas allow it, the planner never plans it, and a task
-policy that grasps the object it has just placed, places it again and so on never finishes: the report's rules
-only ever see valid switches there (not in the report; such loops were in 5 of 10 and 6 of 12 failures on the first
-40 held-out problems of two 60-min 2-object pick2d runs).
-
 Then u = π_motion(x | a). An episode that reaches the goal labels D_task (source ``rollout``), each step with the
 action followed, except redundant steps: those get the action followed next, as the planner's rows label the steps
 at which an action's post-conditions already held (:func:`~tamp_ocp.workers.planning.task_rows`); labelled with
-the finished action, they contradicted their own negatives. With ``relabel_detours`` (not in the report) every
-action started in a symbolic state that the episode later starts an action in again is labelled with that later
-choice (:func:`relabel_detours`): labelled as followed, a goal-reaching episode that grasped an object lying on its
-own target, placed it back and then moved on teaches that loop (the figures, and why it is off: docs/learning_pick2d.md). One that
-does not reach the goal pushes x_prev, the state of its last action transition (the report's §1.3: π_motion
-failed to execute, so query from the last step where both policies were trusted; its Algorithm 4 listing pushes the final x instead, which hands the planner the
+the finished action, they contradicted their own negatives. One that does not reach the goal pushes x_prev, the
+state of its last action transition (the report's §1.3: π_motion failed to execute, so query from the last step
+where both policies were trusted; its Algorithm 4 listing pushes the final x instead, which hands the planner the
 policy's wreckage, e.g. an object shoved beside a finger). With ``recovery_pushes`` = k it also pushes k states
 evenly spaced inside that failed last action, after x_prev: states π_motion led itself into before the wreckage,
 from which the planner's solutions teach it to recover (DAgger-like; not in the report, 0 turns it off).
@@ -33,25 +24,18 @@ also has the mid-condition that the objects it does not hold stay where they are
 fingers open (the domain's ``pushed_distance``) exceeds the tolerance inside one action, the state
 ``SHOVE_LEAD_STEPS`` steps before (at most back to the action's start) goes to Q_task, once per action: the state
 π_motion drove itself into on its way to the shove, from which the planner's solution shows how to go around
-(DAgger-like; no negative: the task choice was not wrong). ``shove_measure`` says what counts as travel:
-``open_fingers`` (the objects' travel while the fingers are open) or ``unheld`` (every object's travel while it is
-not held: a transfer that drags the other object along with closed fingers is a shove too; the domain's
-``unheld_distance``). With ``stall_steps`` = N (``train.stall_steps``; not in the report) every action also has the
-mid-condition that the robot moves: once it has stayed within ``STALL_RADIUS`` of where it was N steps before
-while the action's post-conditions do not hold (the domain's ``robot_excursion``; e.g. a learnt grasp that halts a
-metre short of its object and waits out the episode), the current state goes to Q_task, once per action, at the
-shoves' priority: the planner's solution from where π_motion stopped shows how to go on. The objects'
-displacement and the robot's are not symbolic atoms, so these checks read the env's ``configuration`` key.
+(DAgger-like; no negative: the task choice was not wrong). The objects' displacement is not a symbolic atom, so
+this check reads the env's ``configuration`` key.
 With ``free_rollouts`` = p (``train.free_rollouts``; not in the report; needs a ``labeller``) a fraction p of the
 episodes runs the task policy as evaluation does: its argmax at every step, none of the rules above (no negatives,
-no pushes, no shove or stall checks), so a policy that switches objects every step does so here too; their steps
-go to D_task with the planner's labels only (DAgger on the states the policy alone visits: the structured episodes
-never leave an unfinished action, so they never visit those). They are counted apart (``free_rollouts``,
+no pushes, no shove check), so a policy that switches objects every step does so here too; their steps go to D_task
+with the planner's labels only (DAgger on the states the policy alone visits: the structured episodes never leave an
+unfinished action, so they never visit those). They are counted apart (``free_rollouts``,
 ``free_rollout_successes``: a running estimate of the policy-alone success rate).
 Pre/post-conditions are read from the env's ``symbolic`` key. This structure is enforced in training only, never
 in evaluation. The same mistake on consecutive steps is pushed once, and at most ``max_pushes`` states per episode
-go to Q_task besides the failed episode's x_prev and recovery states, the shoves' and stalls' first and at a higher
-priority (a full Q_task refuses; refusals are counted).
+go to Q_task besides the failed episode's x_prev and recovery states, the shoves' first and at a higher priority
+(a full Q_task refuses; refusals are counted).
 """
 
 from __future__ import annotations
@@ -66,15 +50,13 @@ from torch import nn
 
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.policy import PolicySpec, choose, culprit_heads
-from tamp_ocp.task import Problem, apply, ground_literals
+from tamp_ocp.task import ground_literals
 from tamp_ocp.workers.planner_labels import LABEL_COUNTS, label_counts
 from tamp_ocp.workers.planning import ProblemItem
 from tamp_ocp.workers.queues import PriorityQueue, QueueFull
 
 SHOVE_LEAD_STEPS = 5  # a shove's push goes this many steps back (0.5 s of control): before the fingers met the object
-SHOVE_MEASURES = {"open_fingers": "pushed_distance", "unheld": "unheld_distance"}  # train.shove_measure → domain method
-STALL_RADIUS = 0.1  # m (rad for the yaw): a robot that stayed this close to where it was stall_steps ago has stalled
-# Q_task priorities of the rollouts' pushes: below a failed refinement's replan (1.0, planning.py), a shove or stall
+# Q_task priorities of the rollouts' pushes: below a failed refinement's replan (1.0, planning.py), a shove
 # above the others: the planners answer fewer states than the rollouts push, and both are π_motion's own mistakes
 ROLLOUT_PRIORITY, SHOVE_PRIORITY = 0.5, 0.75
 
@@ -121,23 +103,6 @@ def relabel_redundant(labels: list, redundant: list) -> list:
     return out
 
 
-def relabel_detours(labels: list, states: list) -> list:
-    """Labels of a goal-reaching episode's steps (one action tuple per step) with every action that started in a
-    symbolic state (``states``: one hashable per step) the episode later starts an action in again relabelled, all
-    its steps, with the last action started in that state: the actions in between were a detour that ended where
-    it began, and that last choice is the one that led on to the goal. An action starts where the label changes
-    (and at step 0). The steps of a relabelled action at which its own post-conditions already held are for
-    :func:`relabel_redundant`, applied after this."""
-    starts = [t for t in range(len(labels)) if t == 0 or labels[t] != labels[t - 1]]
-    last = {states[t]: (t, labels[t]) for t in starts}  # later starts overwrite earlier ones
-    out = list(labels)
-    for t, end in zip(starts, starts[1:] + [len(labels)]):
-        later, label = last[states[t]]
-        if later > t:
-            out[t:end] = [label] * (end - t)
-    return out
-
-
 def recovery_indices(start: int, end: int, k: int) -> list[int]:
     """k step indices evenly spaced strictly inside the failed action that began at ``start`` (x_prev) and ran to
     the episode's last step ``end − 1`` (fewer when the action is too short)."""
@@ -152,16 +117,12 @@ class StructuredPolicy(nn.Module):
     Decisions, negatives and pushes of the current batch are kept in ``self.log`` for the worker to drain."""
 
     def __init__(self, domain, atoms, task_net, motion_policy, temperature: float = 1.0, eta: float = 0.5, max_resample: int = 5, seed: int = 0,
-                 keep_goals: bool = False, shove_tolerance: float | None = None, shove_measure: str = "open_fingers",
-                 stall_steps: int | None = None):
+                 shove_tolerance: float | None = None):
         super().__init__()
-        self.shove_tolerance = checked_shove_tolerance(domain, shove_tolerance, shove_measure)
-        self._shove_travel = getattr(domain, SHOVE_MEASURES[shove_measure]) if self.shove_tolerance is not None else None
+        self.shove_tolerance = checked_shove_tolerance(domain, shove_tolerance)
         self._recent, self._travel, self._shoved = deque(maxlen=SHOVE_LEAD_STEPS + 1), 0.0, False
-        self.stall_steps = checked_stall_steps(domain, stall_steps)
-        self._window, self._stalled = deque(maxlen=(self.stall_steps or 0) + 1), False
         self.domain, self.task_net, self.motion_policy = domain, task_net, motion_policy
-        self.temperature, self.eta, self.max_resample, self.keep_goals = temperature, eta, max_resample, keep_goals
+        self.temperature, self.eta, self.max_resample = temperature, eta, max_resample
         self.atoms = list(atoms)
         self.index = {a: i for i, a in enumerate(self.atoms)}
         self.task_spec = PolicySpec(**domain.policy_spec())  # not ``spec``: a TorchRL collector reads that as the policy's output spec
@@ -173,7 +134,7 @@ class StructuredPolicy(nn.Module):
 
     def clear_log(self) -> None:
         """Empty what the steps since the last call decided (the worker drains it once per batch). ``negatives``
-        holds (observation, rejected action, culprit heads, step index in the batch) tuples."""
+        holds (observation, rejected action, culprit heads) tuples."""
         self.log = {"negatives": [], "push": [], "labels": [], "redundant": [], "x_prev": [], "x_prev_index": []}
 
     def _holds(self, action: tuple, which: str, symbolic: torch.Tensor) -> bool:
@@ -185,38 +146,17 @@ class StructuredPolicy(nn.Module):
                 return False
         return True
 
-    def _undoes_goal(self, action: tuple, symbolic: torch.Tensor, goal_atoms: torch.Tensor) -> bool:
-        """Whether ``action``'s effects (conditional ones included) delete a goal atom that holds now."""
-        ga = self.domain.ground_action(dict(zip(self.heads, action)))
-        now = frozenset(a for a, true in zip(self.atoms, symbolic.tolist()) if true)
-        after = apply(Problem(self.domain.symbolic, self.domain.symbol_objects(), now, ()), ga, now)
-        return any(g and a in now and a not in after for a, g in zip(self.atoms, goal_atoms.tolist()))
-
-    def _pre_holds(self, action: tuple, symbolic: torch.Tensor, goal_atoms: torch.Tensor) -> bool:
-        return self._holds(action, "pre", symbolic) and not (self.keep_goals and self._undoes_goal(action, symbolic, goal_atoms))
-
     def _watch_for_shoves(self, conf: torch.Tensor, index: int, new_action: bool) -> None:
         """The shared mid-condition (module docstring): objects not held stay put while an action runs."""
         if new_action:
             self._recent.clear()
             self._travel, self._shoved = 0.0, False
         elif self._recent:
-            self._travel += self._shove_travel(np.stack([self._recent[-1].numpy(), conf.numpy()]))
+            self._travel += self.domain.pushed_distance(np.stack([self._recent[-1].numpy(), conf.numpy()]))
         self._recent.append(conf.clone())
         if not self._shoved and self._travel > self.shove_tolerance:
             self._shoved = True
             self.log["push"].append((index, self._recent[0].clone(), "shove"))
-
-    def _watch_for_stalls(self, conf: torch.Tensor, index: int, new_action: bool, finished: bool) -> None:
-        """The robot moves while an action runs (module docstring); ``finished``: its post-conditions hold."""
-        if new_action:
-            self._window.clear()
-            self._stalled = False
-        self._window.append(conf.clone())
-        if (not self._stalled and not finished and len(self._window) == self._window.maxlen
-                and self.domain.robot_excursion(torch.stack(list(self._window)).numpy()) < STALL_RADIUS):
-            self._stalled = True
-            self.log["push"].append((index, conf.clone(), "stall"))
 
     def _choose(self, obs: torch.Tensor, temperature: float) -> tuple:
         """The task net's choice (one index per head) at observation ``obs`` (d,): argmax at temperature 0."""
@@ -237,10 +177,10 @@ class StructuredPolicy(nn.Module):
                 self.x_prev_index = index
             else:
                 d = structured_step(self.current, lambda k: self._propose(obs, k), lambda a: self._holds(a, "post", sym),
-                                    lambda a: self._pre_holds(a, sym, td["goal_atoms"]), self.max_resample)
+                                    lambda a: self._holds(a, "pre", sym), self.max_resample)
                 for neg in d.negatives:
                     blamed = culprit_heads(self.task_spec, dict(zip(self.heads, self.current)), dict(zip(self.heads, neg)))
-                    self.log["negatives"].append((obs.clone(), neg, blamed, index))
+                    self.log["negatives"].append((obs.clone(), neg, blamed))
                 for which in d.push:
                     key = (which, self.current, d.action)
                     if key != self._last_push:  # the same mistake on consecutive steps is one problem, not many
@@ -254,8 +194,6 @@ class StructuredPolicy(nn.Module):
             new_action = int(td["step"]) == 0 or self.current != previous
             if self.shove_tolerance is not None and not self.free:
                 self._watch_for_shoves(conf, index, new_action)
-            if self.stall_steps is not None and not self.free:
-                self._watch_for_stalls(conf, index, new_action, finished=redundant)
             labels = {h: torch.tensor([v]) for h, v in zip(self.heads, self.current)}
             td["action"] = self.motion_policy(obs.unsqueeze(0), labels)[0].to(torch.float32)
         self.log["labels"].append(self.current)
@@ -266,37 +204,21 @@ class StructuredPolicy(nn.Module):
 
 
 # metrics column → StructuredRollout's counter; with a labeller its LABEL_COUNTS too (StructuredRollout.counts)
-ROLLOUT_COUNTS = {"rollouts": "episodes", "rollout_successes": "successes", "refused_pushes": "refused_pushes", "rollout_shoves": "shoves",
-                  "rollout_stalls": "stalls"}
+ROLLOUT_COUNTS = {"rollouts": "episodes", "rollout_successes": "successes", "refused_pushes": "refused_pushes", "rollout_shoves": "shoves"}
 FREE_COUNTS = {"free_rollouts": "free_episodes", "free_rollout_successes": "free_successes"}  # with free_rollouts > 0 only
 
 
-def checked_shove_tolerance(domain, tolerance: float | None, measure: str = "open_fingers") -> float | None:
-    """``train.shove_tolerance`` and ``train.shove_measure`` checked against the domain: a distance > 0 (m) on a
-    domain that measures shoves, with one of :data:`SHOVE_MEASURES`."""
-    if measure not in SHOVE_MEASURES:
-        raise ConfigError("train.shove_measure", measure, " or ".join(SHOVE_MEASURES), hint="e.g. train.shove_measure=unheld")
+def checked_shove_tolerance(domain, tolerance: float | None) -> float | None:
+    """``train.shove_tolerance`` checked against the domain: a distance > 0 (m) on a domain that measures shoves
+    (its ``pushed_distance``)."""
     if tolerance is None:
         return None
     if not tolerance > 0:
         raise ConfigError("train.shove_tolerance", tolerance, "a distance > 0 (m)", hint="e.g. 0.2, or null to turn the check off")
-    if not hasattr(domain, SHOVE_MEASURES[measure]):
+    if not hasattr(domain, "pushed_distance"):
         raise ConfigError("train.shove_tolerance", tolerance, f"null for domain {type(domain).__name__}",
-                          hint=f"the check needs the domain's {SHOVE_MEASURES[measure]} (pick2d has it)")
+                          hint="the check needs the domain's pushed_distance (pick2d has it)")
     return float(tolerance)
-
-
-def checked_stall_steps(domain, steps: int | None) -> int | None:
-    """``train.stall_steps`` checked against the domain: a whole number of control steps ≥ 2 on a domain that
-    measures the robot's excursion."""
-    if steps is None:
-        return None
-    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 2:
-        raise ConfigError("train.stall_steps", steps, "a whole number of control steps >= 2", hint="e.g. 20 (2 s on pick2d), or null to turn the check off")
-    if not hasattr(domain, "robot_excursion"):
-        raise ConfigError("train.stall_steps", steps, f"null for domain {type(domain).__name__}",
-                          hint="the check needs the domain's robot_excursion (pick2d has it)")
-    return int(steps)
 
 
 def episode_counts(free: bool) -> dict[str, str]:
@@ -327,11 +249,10 @@ class StructuredRollout:
 
     def __init__(self, domain, env, task_net, motion_policy, q_task: PriorityQueue, d_task, d_neg, temperature: float = 1.0,
                  eta: float = 0.5, max_steps: int = 300, random_feedback: bool = False, max_pushes: int = 4, recovery_pushes: int = 0,
-                 seed: int = 0, keep_goals: bool = False, relabel_detours: bool = False, labeller=None, shove_tolerance: float | None = None,
-                 shove_measure: str = "open_fingers", stall_steps: int | None = None, free_rollouts: float = 0.0):
+                 seed: int = 0, labeller=None, shove_tolerance: float | None = None, free_rollouts: float = 0.0):
         """``labeller``: a :class:`~tamp_ocp.workers.planner_labels.PlannerLabeller` (``train.planner_labels``): every
         episode, goal-reaching or not, labels D_task with the planner's choices at its states instead of the actions
-        followed (``relabel_detours`` and the redundant-step relabelling then do not apply: it covers both).
+        followed (the redundant-step relabelling then does not apply: the planner's labels cover those steps).
         ``free_rollouts``: the fraction of episodes run as evaluation runs the policy (module docstring); needs a
         ``labeller``."""
         from torchrl.collectors import Collector
@@ -339,14 +260,13 @@ class StructuredRollout:
         self.domain, self.env, self.q_task, self.d_task, self.d_neg = domain, env, q_task, d_task, d_neg
         self.random_feedback = random_feedback
         self.rng = np.random.default_rng(seed)
-        self.policy = StructuredPolicy(domain, env.atoms, task_net, motion_policy, temperature, eta, seed=seed, keep_goals=keep_goals,
-                                       shove_tolerance=shove_tolerance, shove_measure=shove_measure, stall_steps=stall_steps)
+        self.policy = StructuredPolicy(domain, env.atoms, task_net, motion_policy, temperature, eta, seed=seed, shove_tolerance=shove_tolerance)
         env.max_steps = max_steps
         self.collector = Collector(env, self.policy, frames_per_batch=max_steps, total_frames=-1, reset_at_each_iter=True)
         self._iterator = iter(self.collector)
-        self.max_pushes, self.recovery_pushes, self.relabel_detours, self.labeller = max_pushes, recovery_pushes, relabel_detours, labeller
+        self.max_pushes, self.recovery_pushes, self.labeller = max_pushes, recovery_pushes, labeller
         self.free_rollouts = checked_free_rollouts(free_rollouts, labeller is not None)
-        self.episodes = self.successes = self.refused_pushes = self.shoves = self.stalls = 0
+        self.episodes = self.successes = self.refused_pushes = self.shoves = 0
         self.free_episodes = self.free_successes = 0
         self.last_episode = None
 
@@ -378,15 +298,12 @@ class StructuredRollout:
             return success
         self.episodes += 1
         if self.labeller is None:
-            if self.relabel_detours and success:
-                labels = relabel_detours(labels, [tuple(row) for row in episode["symbolic"].tolist()])
             labels = relabel_redundant(labels, self.policy.log["redundant"][:end])
         # the batch's steps after ``end`` belong to the next episode (cut short by the reset): not this goal's
         pushed = [(conf, kind) for index, conf, kind in self.policy.log["push"] if index < end]
         mids, others = [c for c, kind in pushed if kind], [c for c, kind in pushed if kind is None]
         self.shoves += sum(kind == "shove" for _, kind in pushed)
-        self.stalls += sum(kind == "stall" for _, kind in pushed)
-        mids = mids[:self.max_pushes]  # shoves and stalls first: they are π_motion's own mistakes
+        mids = mids[:self.max_pushes]  # shoves first: they are π_motion's own mistakes
         room = self.max_pushes - len(mids)
         if len(others) > room:  # keep an even spread over the episode
             others = [others[int(i)] for i in np.linspace(0, len(others) - 1, room)] if room else []
@@ -399,13 +316,11 @@ class StructuredRollout:
             for conf in others:
                 self._push(conf, goal)
         negs = self.policy.log["negatives"]
-        if self.labeller is not None:
-            negs = [negs[i] for i in self.labeller.kept_negatives([(t, a) for _, a, _, t in negs], labels)]
         if negs:
             heads = self.policy.heads
-            self.d_neg.extend(TensorDict({"observation": torch.stack([o for o, _, _, _ in negs]),
-                                          **{h: torch.tensor([a[i] for _, a, _, _ in negs]) for i, h in enumerate(heads)},
-                                          **{f"{h}_culprit": torch.tensor([c[h] for _, _, c, _ in negs]) for h in heads}},
+            self.d_neg.extend(TensorDict({"observation": torch.stack([o for o, _, _ in negs]),
+                                          **{h: torch.tensor([a[i] for _, a, _ in negs]) for i, h in enumerate(heads)},
+                                          **{f"{h}_culprit": torch.tensor([c[h] for _, _, c in negs]) for h in heads}},
                                          batch_size=[len(negs)]), "negative")
         if success:
             self.successes += 1

@@ -3,8 +3,6 @@
 
 from __future__ import annotations
 
-import math
-
 import torch
 from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
@@ -14,29 +12,6 @@ from tamp_ocp.policy import (AffineSelection, FlatPolicyNet, MotionPolicyNet, Po
 
 
 LEARNING_RATE = 2e-4  # Appendix A, every network
-
-
-def lr_scale(progress: float, decay_start: float | None, final_scale: float = 0.1) -> float:
-    """The factor on a trainer's learning rate at ``progress`` (the fraction of the run's budget spent, clipped to
-    [0, 1]): 1 until ``decay_start`` (a fraction in [0, 1); None: 1 throughout), then a half cosine down to
-    ``final_scale`` at the end of the budget. Not in the report, which trains at a constant rate: with the data
-    still growing the rate stays up until the budget's last part, where a smaller step lets the weights settle
-    on the data gathered instead of wherever the last minibatches left them."""
-    if decay_start is None:
-        return 1.0
-    progress = min(max(float(progress), 0.0), 1.0)
-    if progress <= decay_start:
-        return 1.0
-    phase = (progress - decay_start) / (1.0 - decay_start)
-    return final_scale + (1.0 - final_scale) * 0.5 * (1.0 + math.cos(math.pi * phase))
-
-
-def check_lr_decay(decay_start: float | None, final_scale: float) -> None:
-    """Raise ValueError naming the bad value of a :func:`lr_scale` schedule."""
-    if decay_start is not None and not 0.0 <= decay_start < 1.0:
-        raise ValueError(f"lr decay start {decay_start}: a fraction of the budget in [0, 1) (e.g. 0.5), or None for a constant rate")
-    if not 0.0 <= final_scale <= 1.0:
-        raise ValueError(f"lr final scale {final_scale}: the factor on the rate at the budget's end, in [0, 1] (e.g. 0.1)")
 
 
 class PolicyTrainer:
@@ -49,9 +24,7 @@ class PolicyTrainer:
     ``ema_decay`` (in [0, 1), None: off) keeps an exponential moving average of the weights (Polyak averaging,
     ``torch.optim.swa_utils``): after every step ``w̄ ← d·w̄ + (1 − d)·w``. The average is what :meth:`weights`
     publishes and a checkpoint's policy reads (:func:`published_weights`); the optimiser keeps stepping the raw
-    weights. Not in the report: constant-rate Adam leaves the last iterate wherever the minibatch noise put it.
-
-    :meth:`set_lr_scale` multiplies the configured rate (the runtimes follow :func:`lr_scale` over the budget)."""
+    weights. Not in the report: constant-rate Adam leaves the last iterate wherever the minibatch noise put it."""
 
     def __init__(self, kind: str, spec: PolicySpec, dataset, negatives=None, lr: float = LEARNING_RATE, weight_decay: float = 1e-4,
                  batch_size: int = 128, hidden=None, separate: bool = False, seed: int = 0, negative_weight: float = 1.0,
@@ -72,45 +45,18 @@ class PolicyTrainer:
             raise ValueError(f"ema_decay={ema_decay}: the average's decay must be in [0, 1) (e.g. 0.999), or None for no average")
         if kind == "flat" and members != 1:
             raise ValueError(f"members={members}: the task and motion networks can be ensembles, not the flat one")
-        self.hidden, self.separate, self.seed, self.members = hidden, separate, seed, int(members)
-        self.lr, self.weight_decay, self.ema_decay = float(lr), weight_decay, ema_decay
-        self.lr_scale = 1.0
-        self._initialise()
+        self.lr = float(lr)
+        if kind == "task":
+            self.net = TaskPolicyNet(spec, hidden or (96, 96), members=members)
+        elif kind == "motion":
+            self.net = MotionPolicyNet(spec, hidden or (64, 64), separate=separate, members=members)
+        else:
+            self.net = FlatPolicyNet(spec, hidden or (96, 96))
+        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=self.lr, weight_decay=weight_decay)
+        self.averaged = None if ema_decay is None else AveragedModel(self.net, multi_avg_fn=get_ema_multi_avg_fn(ema_decay), use_buffers=True)
         self.version = 0
         self.steps = 0
-        self.restarts = 0
         self.last_loss = float("nan")
-
-    def _initialise(self) -> None:
-        """The network (the global torch generator's next draws), its Adam state and its moving average, new."""
-        if self.kind == "task":
-            self.net = TaskPolicyNet(self.spec, self.hidden or (96, 96), members=self.members)
-        elif self.kind == "motion":
-            self.net = MotionPolicyNet(self.spec, self.hidden or (64, 64), separate=self.separate, members=self.members)
-        else:
-            self.net = FlatPolicyNet(self.spec, self.hidden or (96, 96))
-        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=self.lr * self.lr_scale, weight_decay=self.weight_decay)
-        self.averaged = None if self.ema_decay is None else AveragedModel(self.net, multi_avg_fn=get_ema_multi_avg_fn(self.ema_decay),
-                                                                           use_buffers=True)
-
-    def restart(self) -> None:
-        """Start the network again from the weights it was built with (``seed``), with a new Adam state and a new
-        average: what it learnt so far is dropped, the data stay. The step count goes on; ``restarts`` counts the
-        calls and the version moves on, so the workers take the new weights. The global torch generator is left
-        as it was."""
-        with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(self.seed)
-            self._initialise()
-        self.restarts += 1
-        self.version += 1
-
-    def set_lr_scale(self, scale: float) -> None:
-        """Step at ``scale`` times the configured rate from now on (:func:`lr_scale`)."""
-        if not scale >= 0:
-            raise ValueError(f"lr scale {scale}: a factor ≥ 0 on the configured rate")
-        self.lr_scale = float(scale)
-        for group in self.optimizer.param_groups:
-            group["lr"] = self.lr * self.lr_scale
 
     def _over_members(self, loss_fn, observation: torch.Tensor, *per_row: dict | None) -> torch.Tensor:
         """A task-net loss (a batch mean) over every member at once, each member on its own logits: the members'
@@ -167,8 +113,7 @@ class PolicyTrainer:
 
     def state(self) -> dict:
         """Weights, optimiser state and counters, for a checkpoint ("averaged": the moving average's weights)."""
-        state = {"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict(), "version": self.version, "steps": self.steps,
-                 "restarts": self.restarts}
+        state = {"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict(), "version": self.version, "steps": self.steps}
         if self.averaged is not None:
             state["averaged"] = self.averaged.module.state_dict()
             state["n_averaged"] = int(self.averaged.n_averaged)
@@ -187,8 +132,9 @@ class PolicyTrainer:
             self.averaged.module.load_state_dict(state.get("averaged", state["net"]))
             self.averaged.n_averaged.fill_(int(state.get("n_averaged", 1)))
         self.optimizer.load_state_dict(state["optimizer"])
-        self.set_lr_scale(self.lr_scale)  # the saved groups carry the old run's rate: the one configured now wins
-        self.version, self.steps, self.restarts = state["version"], state["steps"], state.get("restarts", 0)
+        for group in self.optimizer.param_groups:  # the saved groups carry the old run's rate: the one configured now wins
+            group["lr"] = self.lr
+        self.version, self.steps = state["version"], state["steps"]
 
     def weights(self) -> dict:
         """The published weights (:attr:`policy_net`), detached copies."""

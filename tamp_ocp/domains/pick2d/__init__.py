@@ -13,14 +13,14 @@ import numpy as np
 from tamp_ocp.domains.pick2d.actions import Pick2DOcpParams, build_ocp, controls, detour_inits, moving_knots
 from tamp_ocp.domains.pick2d.layout import MAX_OBJECTS, N_TARGETS, TARGETS, Pick2DLayout
 from tamp_ocp.domains.pick2d.observation import (DISPLACEMENT_SCALE, FINE_DISPLACEMENT_SCALE, observation, observation_fine_scale, observation_scale,
-                                                 observation_slices, predicate_tests)
-from tamp_ocp.domains.pick2d.plan_order import LEG_COSTS, check_plan_order, order_by_clear_legs
+                                                 observation_slices)
+from tamp_ocp.domains.pick2d.plan_order import check_plan_order, order_by_unblocked_legs
 from tamp_ocp.domains.pick2d.sampler import Pick2DProblem, check_n_objects, sample_problem
 from tamp_ocp.domains.pick2d.sim import Pick2DSim, Pick2DState, build_scene
 from tamp_ocp.domains.pick2d.symbolic import (GRASP_MARGIN, IN_GRIPPER_HALF_DEPTH, IN_GRIPPER_HALF_WIDTH, make_domain, obj_index,
                                               task_problem)
 from tamp_ocp.domains.tracking import track
-from tamp_ocp.errors import ConfigError, OcpInfeasible
+from tamp_ocp.errors import OcpInfeasible
 from tamp_ocp.robot import build_planar_gripper_robot
 from tamp_ocp.task import Atom, GroundAction, check_literals, evaluate_state, ground_literals
 
@@ -37,14 +37,7 @@ class Pick2DDomain:
     horizons: dict[str, int] | None = None  # per-action minimum knots; default: the schemas' (20 / 20 / 7)
     # policies execute the gripper command as its sign, as the planner commands it (PolicySpec.binary_controls)
     binary_gripper: bool = True
-    # the task net also sees the predicates' geometric tests on the observation (PolicySpec.obs_tests)
-    predicate_inputs: bool = False
-    # stage 2 also sees tanh(entry / scale) of these observation slices, e.g. {"lidar": 1.0} (PolicySpec.motion_obs_fine_scale)
-    motion_fine_inputs: dict[str, float] | None = None
-    # the observation slices the task net sees raw (PolicySpec.task_obs_index); None: all. Without velocity and lidar,
-    # 2 objects lost 16 points in an hour (docs/learning_pick2d.md)
-    task_inputs: list[str] | None = None
-    # the order of the task plans' objects: Fast Downward's, or one with clearer straight legs (plan_order.py)
+    # the order of the task plans' objects: Fast Downward's, or one whose straight legs keep clear of the others (plan_order.py)
     plan_order: str = "planner"
     name: str = "pick2d"
 
@@ -55,19 +48,6 @@ class Pick2DDomain:
         self.symbolic = make_domain()
         if isinstance(self.ocp, dict):
             self.ocp = Pick2DOcpParams(**self.ocp)
-        if self.motion_fine_inputs:
-            fine = dict(self.motion_fine_inputs)
-            if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in fine.values()):
-                raise ConfigError("domain.motion_fine_inputs", fine, "slice names with scales in m", hint="e.g. domain.motion_fine_inputs={lidar: 1.0}")
-            self.motion_fine_inputs = {str(k): float(v) for k, v in fine.items()}
-            observation_fine_scale(self.n_objects, fine_scales=self.motion_fine_inputs)  # unknown slices raise ConfigError
-        if self.task_inputs is not None:
-            self.task_inputs = list(self.task_inputs) if not isinstance(self.task_inputs, str) else [self.task_inputs]
-            names = list(observation_slices(self.n_objects))
-            unknown = [n for n in self.task_inputs if n not in names]
-            if unknown or not self.task_inputs:
-                raise ConfigError("domain.task_inputs", self.task_inputs, names,
-                                  hint="a list of observation slices, e.g. domain.task_inputs=[goal,grip_to_obj,obj_to_targ,grip_to_targ,heading,gripper]; null: all")
         for name in self.horizons or {}:
             self.symbolic.action(name)  # unknown action names raise ConfigError listing the actions
 
@@ -105,7 +85,7 @@ class Pick2DDomain:
         if self.plan_order == "planner":
             return plan
         c = np.asarray(configuration, float)
-        return order_by_clear_legs(problem, plan, c[:2], self._object_positions(c[None])[0], *LEG_COSTS[self.plan_order])
+        return order_by_unblocked_legs(problem, plan, c[:2], self._object_positions(c[None])[0])
 
     def failed_post(self, action: GroundAction, state: Pick2DState) -> list:
         return check_literals(self.symbolic, ground_literals(self.symbolic, action, "post"), state)
@@ -159,10 +139,8 @@ class Pick2DDomain:
         """Plain-data description for :class:`tamp_ocp.policy.PolicySpec`: heads (action 3, object n, target 8;
         the target head has a row per object, so the target is read for the chosen object), which heads each action
         uses, stage 1 as affine selections of the observation, the scales of the observation and of the parameters
-        (m), where the heading is (planar controls in the robot frame), and the gripper command as a binary control
-        (``binary_gripper``); with ``predicate_inputs``, the predicates' tests as task-net inputs; with
-        ``motion_fine_inputs``, those slices at their fine scale as stage-2 inputs; with ``task_inputs``, the task
-        net's raw entries are those slices' only."""
+        (m), the task net's fine entries (``observation_fine_scale``), where the heading is (planar controls in the
+        robot frame), and the gripper command as a binary control (``binary_gripper``)."""
         sl = observation_slices(self.n_objects)
         g_obj, g_targ = sl["grip_to_obj"].start, sl["grip_to_targ"].start
         to_object = ((1.0, g_obj, "object", 2),)
@@ -173,12 +151,7 @@ class Pick2DDomain:
                 "selection": {"moveto_and_grasp": to_object, "transfer": object_to_target, "place_and_retreat": object_to_target},
                 "obs_scale": observation_scale(self.n_objects).tolist(), "param_scale": DISPLACEMENT_SCALE,
                 "heading_index": sl["heading"].start, "conditioned": {"target": "object"}, "param_fine_scale": FINE_DISPLACEMENT_SCALE,
-                "obs_fine_scale": observation_fine_scale(self.n_objects).tolist(), "binary_controls": (self.gripper_dof,) if self.binary_gripper else (),
-                "obs_tests": predicate_tests(self.n_objects, self.layout) if self.predicate_inputs else [],
-                "motion_obs_fine_scale": (observation_fine_scale(self.n_objects, fine_scales=self.motion_fine_inputs).tolist()
-                                          if self.motion_fine_inputs else None),
-                "task_obs_index": (sorted(i for name in self.task_inputs for i in range(sl[name].start, sl[name].stop))
-                                   if self.task_inputs is not None else None)}
+                "obs_fine_scale": observation_fine_scale(self.n_objects).tolist(), "binary_controls": (self.gripper_dof,) if self.binary_gripper else ()}
 
     def action_labels(self, action: str) -> dict[str, int]:
         """'transfer(obj1, targ4)' → {'action': 1, 'object': 1, 'target': 4} (unused heads get 0)."""
@@ -260,12 +233,6 @@ class Pick2DDomain:
         c = np.asarray(configurations, float)
         held = self.held_objects(c)
         return float(self._object_travel(c)[~held[:-1] & ~held[1:]].sum())
-
-    def robot_excursion(self, configurations: np.ndarray) -> float:
-        """How far the robot got from the first of :meth:`configuration` rows (T, 4 + 2n): the largest deviation of x,
-        y (m), yaw (rad) or the finger opening (m) over the rows. Near 0 over a second or more: the robot is stuck."""
-        q = np.asarray(configurations, float)[:, :self.robot.nq]
-        return float(np.abs(q - q[0]).max())
 
     def state_summary(self, state: Pick2DState) -> dict:
         """What result.json reports of the final state."""

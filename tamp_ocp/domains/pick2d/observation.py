@@ -26,9 +26,6 @@ import numpy as np
 from tamp_ocp.domains.observations import entry_scales, named_slices
 from tamp_ocp.domains.pick2d.layout import N_TARGETS
 from tamp_ocp.domains.pick2d.sim import Pick2DState
-from tamp_ocp.errors import ConfigError
-from tamp_ocp.domains.pick2d.symbolic import (AT_RADII, COVERS_RADII, GRASP_MARGIN, IN_GRIPPER_HALF_DEPTH, IN_GRIPPER_HALF_WIDTH, OVER_RADII,
-                                              SETTLED_SPEED, retreat_distance)
 
 
 def observation_slices(n_objects: int, lidar_rays: int = 39) -> dict[str, slice]:
@@ -56,38 +53,11 @@ def observation_scale(n_objects: int, lidar_rays: int = 39) -> np.ndarray:
     return entry_scales(observation_slices(n_objects, lidar_rays), SLICE_SCALES)
 
 
-def observation_fine_scale(n_objects: int, lidar_rays: int = 39, fine_scales: dict[str, float] | None = None) -> np.ndarray:
-    """(obs_dim,) fine scale of each observation entry (m), 0 where the entry has none: ``fine_scales`` per slice
-    name (default: the task net's, :data:`FINE_SLICES` at :data:`FINE_DISPLACEMENT_SCALE`)."""
-    if fine_scales is None:
-        fine_scales = dict.fromkeys(FINE_SLICES, FINE_DISPLACEMENT_SCALE)
-    unknown = sorted(set(fine_scales) - set(SLICE_SCALES))
-    if unknown:
-        raise ConfigError("domain.motion_fine_inputs", unknown, sorted(SLICE_SCALES), hint="keys are observation slices, values their fine scale in m")
-    if any(not float(v) > 0 for v in fine_scales.values()):
-        raise ConfigError("domain.motion_fine_inputs", dict(fine_scales), "scales > 0 (m)", hint="e.g. {lidar: 1.0}")
-    return entry_scales(observation_slices(n_objects, lidar_rays), {name: float(fine_scales.get(name, 0.0)) for name in SLICE_SCALES})
-
-
-def predicate_tests(n_objects: int, layout, lidar_rays: int = 39) -> list[dict]:
-    """The geometric tests of the predicates of symbolic.py on the observation, as ``PolicySpec.obs_tests``
-    (plain dicts): per object i, its grip-frame depth and width within the fingers' box and its distance from the
-    grip beyond the retreat distance; its distance from its goal target within over / at / covers; its distance
-    from every target within covers; then the fingers closed enough to hold, and the robot still. The predicates
-    are conjunctions of these and of ``in_gripper`` (e.g. holding = depth ∧ width ∧ closed), which the net composes.
-    2 objects: 30 tests."""
-    sl = observation_slices(n_objects, lidar_rays)
-    g_obj, o_targ, g_targ = sl["grip_to_obj"].start, sl["obj_to_targ"].start, sl["grip_to_targ"].start
-    r = layout.object_radius
-    tests = []
-    for i in range(n_objects):
-        grip_to_obj = g_obj + 2 * i
-        tests += [dict(offset=grip_to_obj, width=1, bound=IN_GRIPPER_HALF_DEPTH), dict(offset=grip_to_obj + 1, width=1, bound=IN_GRIPPER_HALF_WIDTH),
-                  dict(offset=grip_to_obj, width=2, bound=retreat_distance(layout), above=True)]
-        tests += [dict(offset=o_targ + 2 * i, width=2, bound=k * r) for k in (OVER_RADII, AT_RADII, COVERS_RADII)]
-        tests += [dict(offset=g_targ + 2 * j, width=2, bound=COVERS_RADII * r, minus=grip_to_obj) for j in range(N_TARGETS)]
-    tests += [dict(offset=sl["gripper"].start, width=1, bound=r + GRASP_MARGIN), dict(offset=sl["velocity"].start, width=2, bound=SETTLED_SPEED)]
-    return tests
+def observation_fine_scale(n_objects: int, lidar_rays: int = 39) -> np.ndarray:
+    """(obs_dim,) fine scale of each observation entry (m), 0 where the entry has none: :data:`FINE_SLICES` at
+    :data:`FINE_DISPLACEMENT_SCALE` (the task net's, ``PolicySpec.obs_fine_scale``)."""
+    return entry_scales(observation_slices(n_objects, lidar_rays), {name: FINE_DISPLACEMENT_SCALE if name in FINE_SLICES else 0.0
+                                                                    for name in SLICE_SCALES})
 
 
 def observation(state: Pick2DState) -> np.ndarray:

@@ -7,16 +7,11 @@ demonstrations are rare (139 of 79.6k grasp rows of such a run have the other ob
 way ahead) and the motion policy drives through or pushes the object: 10 of the 12 failures of a 94.0 % hour were among
 the 63 of 200 held-out problems with such a leg in one order, and only 1 of them has one in both orders.
 
-``clear_legs`` permutes the plan's per-object blocks (from a ``moveto_and_grasp`` to the next one) to the order whose
-straight legs are shortest, each metre by which a leg passes closer than :data:`LEG_CLEARANCE` to another object
-counting :data:`INTRUSION_COST` metres more (half of the 2-object problems change order). ``unblocked_legs`` counts
-the intrusions only: the planner's order stays unless another order's legs intrude less (a quarter of them change).
-``unblocked_object_legs`` counts them as ``unblocked_legs`` does but leaves out the robot → first object leg, so the
-order depends on where the objects lie and not on where the robot stands: the first action the planner labels
-(``train.planner_label_ties=planner``) then stays the same while the robot drives to an object, instead of flipping as
-the robot's straight way to one object comes to pass the other.
-Only orders that the symbolic domain accepts are considered (:func:`~tamp_ocp.task.validate`), so e.g. an object
-lying on another's target still goes first; equal costs keep the planner's order.
+``unblocked_legs`` permutes the plan's per-object blocks (from a ``moveto_and_grasp`` to the next one) to the order
+whose straight legs intrude least into :data:`LEG_CLEARANCE` of the other objects: the planner's order stays unless
+another order's legs intrude less (a quarter of the 2-object problems change order). Only orders that the symbolic
+domain accepts are considered (:func:`~tamp_ocp.task.validate`), so e.g. an object lying on another's target still
+goes first; equal costs keep the planner's order.
 """
 
 from __future__ import annotations
@@ -30,18 +25,16 @@ from tamp_ocp.domains.pick2d.symbolic import obj_index
 from tamp_ocp.errors import ConfigError, InvalidPlan
 from tamp_ocp.task import GroundAction, Problem, validate
 
-PLAN_ORDERS = ("planner", "clear_legs", "unblocked_legs", "unblocked_object_legs")
-# per geometric plan order: (what a metre of straight leg costs, whether the robot → first object leg counts)
-LEG_COSTS = {"clear_legs": (1.0, True), "unblocked_legs": (0.0, True), "unblocked_object_legs": (0.0, False)}
+PLAN_ORDERS = ("planner", "unblocked_legs")
 LEG_CLEARANCE = 1.2  # m between an object's centre and a straight leg: body radius 0.4 + object radius 0.3 + 0.5
-INTRUSION_COST = 10.0  # m of path length per m a leg intrudes into LEG_CLEARANCE
+INTRUSION_COST = 10.0  # cost per m a leg intrudes into LEG_CLEARANCE
 LEG_START_SKIP = 1.0  # m: a leg's first metre is not checked (the object just released lies there)
 MAX_BLOCKS = 5  # more blocks keep the planner's order (5! orders at most)
 
 
 def check_plan_order(order: str) -> str:
     if order not in PLAN_ORDERS:
-        raise ConfigError("domain.plan_order", order, PLAN_ORDERS, hint="planner: Fast Downward's order; clear_legs, unblocked_legs, unblocked_object_legs: see tamp_ocp/domains/pick2d/plan_order.py")
+        raise ConfigError("domain.plan_order", order, PLAN_ORDERS, hint="planner: Fast Downward's order; unblocked_legs: see tamp_ocp/domains/pick2d/plan_order.py")
     return order
 
 
@@ -56,12 +49,10 @@ def leg_intrusion(point: np.ndarray, start: np.ndarray, end: np.ndarray, clearan
     return max(0.0, clearance - float(np.linalg.norm(point - (start + t * d))))
 
 
-def straight_leg_cost(plan: list[GroundAction], robot_xy: np.ndarray, objects: np.ndarray, length_weight: float = 1.0,
-                      robot_leg: bool = True) -> float:
-    """``length_weight`` times the path length (m) of the straight legs of ``plan`` from the robot at ``robot_xy``
-    (2,) with the objects at ``objects`` (n, 2): robot → object for each grasp, object → target for each transfer,
-    plus :data:`INTRUSION_COST` times each leg's :func:`leg_intrusion` for every other object where it lies then.
-    ``robot_leg=False`` leaves out the first leg where it starts at ``robot_xy`` (a grasp before any transfer)."""
+def straight_leg_cost(plan: list[GroundAction], robot_xy: np.ndarray, objects: np.ndarray) -> float:
+    """:data:`INTRUSION_COST` times the :func:`leg_intrusion` of every other object, where it lies then, into each
+    straight leg of ``plan`` from the robot at ``robot_xy`` (2,) with the objects at ``objects`` (n, 2): robot →
+    object for each grasp, object → target for each transfer."""
     robot, objects = np.array(robot_xy, float), np.array(objects, float)
     cost = 0.0
     for action in plan:
@@ -70,10 +61,8 @@ def straight_leg_cost(plan: list[GroundAction], robot_xy: np.ndarray, objects: n
         moving = obj_index(action.args[0])
         start = robot if action.name == "moveto_and_grasp" else objects[moving]
         end = objects[moving] if action.name == "moveto_and_grasp" else TARGETS[int(action.args[1].removeprefix("targ"))]
-        if robot_leg or action.name == "transfer":
-            others = [j for j in range(len(objects)) if j != moving]
-            cost += length_weight * float(np.linalg.norm(end - start)) + INTRUSION_COST * sum(leg_intrusion(objects[j], start, end) for j in others)
-        robot_leg = True  # every later leg starts where the plan put the robot
+        others = [j for j in range(len(objects)) if j != moving]
+        cost += INTRUSION_COST * sum(leg_intrusion(objects[j], start, end) for j in others)
         robot = end.copy()
         if action.name == "transfer":
             objects[moving] = end
@@ -89,16 +78,15 @@ def blocks(plan: list[GroundAction]) -> tuple[list[GroundAction], list[list[Grou
     return list(plan[:cuts[0]]), [list(plan[i:j]) for i, j in zip(cuts, cuts[1:] + [len(plan)])]
 
 
-def order_by_clear_legs(problem: Problem, plan: list[GroundAction], robot_xy: np.ndarray, objects: np.ndarray,
-                        length_weight: float = 1.0, robot_leg: bool = True) -> list[GroundAction]:
+def order_by_unblocked_legs(problem: Problem, plan: list[GroundAction], robot_xy: np.ndarray, objects: np.ndarray) -> list[GroundAction]:
     """``plan`` with its blocks in the valid order of least :func:`straight_leg_cost` (the planner's on ties)."""
     prefix, parts = blocks(plan)
     if len(parts) < 2 or len(parts) > MAX_BLOCKS:
         return list(plan)
-    best, best_cost = list(plan), straight_leg_cost(plan, robot_xy, objects, length_weight, robot_leg)
+    best, best_cost = list(plan), straight_leg_cost(plan, robot_xy, objects)
     for order in permutations(range(len(parts))):
         candidate = prefix + [a for i in order for a in parts[i]]
-        cost = straight_leg_cost(candidate, robot_xy, objects, length_weight, robot_leg)
+        cost = straight_leg_cost(candidate, robot_xy, objects)
         if cost >= best_cost - 1e-9:
             continue
         try:
