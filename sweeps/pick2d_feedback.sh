@@ -6,7 +6,8 @@
 #   flat1 / flat2       the flat baseline, no feedback, 1 / 2 objects
 # The inline runtime is one process on one core: two runs side by side each have a core of this 2-core machine.
 #   RUNS="h1_full h2_full" MINUTES=60 OUT=out/cmp sweeps/pick2d_feedback.sh
-# EXTRA adds overrides to every run, e.g. EXTRA="train.task_steps_per_iteration=120".
+# EXTRA adds overrides to every run, e.g. EXTRA="train.extensions.ema_decay=0.999".
+# These are the plain inline comparisons; the named Ray runs of docs/results.md are sweeps/experiment.sh NAME.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-out/pick2d_feedback}
