@@ -43,11 +43,12 @@ import numpy as np
 from rich.progress import Progress
 
 from tamp_ocp.domains import make_domain
-from tamp_ocp.errors import OcpInfeasible
+from tamp_ocp.errors import CheckpointMismatch, OcpInfeasible
 from tamp_ocp.io import write_json
 from tamp_ocp.ocp import RecordIterates, solve
-from tamp_ocp.task import make_planner
+from tamp_ocp.schema import TrainConfig
 from tamp_ocp.tamp import TampExpert, solver_options
+from tamp_ocp.task import make_planner
 
 
 def _pct(values, q):
@@ -60,7 +61,8 @@ def bench_tamp(args) -> dict:
     with Progress() as progress:
         for n in args.objects:
             domain = make_domain(args.domain, n_objects=n)
-            expert = TampExpert(domain, make_planner("fast_downward", timeout_s=args.planner_timeout), solver=args.solver, solver_options=solver_options(domain, args.solver))
+            expert = TampExpert(domain, make_planner("fast_downward", timeout_s=args.planner_timeout), solver=args.solver,
+                                solver_options=solver_options(domain, args.solver))
             sim = domain.make_sim()
             rows = []
             task = progress.add_task(f"{args.domain} {n} objects", total=args.problems)
@@ -91,7 +93,8 @@ def bench_ocp(args) -> dict:
     rows = []
     for n in args.objects:
         domain = make_domain(args.domain, n_objects=n)
-        expert = TampExpert(domain, make_planner("fast_downward", timeout_s=args.planner_timeout), solver=args.solver, solver_options=solver_options(domain, args.solver), record=False)
+        expert = TampExpert(domain, make_planner("fast_downward", timeout_s=args.planner_timeout), solver=args.solver,
+                            solver_options=solver_options(domain, args.solver), record=False)
         sim = domain.make_sim()
         seen = []
         original = domain.build_ocp
@@ -177,7 +180,8 @@ def bench_accel(args) -> dict:
                 row = {"seed": seed}
                 for label, initializer in (("cold", None), ("policy", init)) if i % 2 == 0 else (("policy", init), ("cold", None)):
                     timer["init"] = 0.0
-                    r = TampExpert(domain, planner, solver=args.solver, solver_options=solver_options(domain, args.solver), initializer=initializer).solve(sim, domain.sample_problem(seed))
+                    r = TampExpert(domain, planner, solver=args.solver, solver_options=solver_options(domain, args.solver),
+                                   initializer=initializer).solve(sim, domain.sample_problem(seed))
                     steps = sum(len(a.observations) for a in r.actions if a.success and a.observations is not None)
                     solve_s = sum(a.solve_time_s for a in r.actions)
                     row[label] = {"success": r.success, "refine_time_s": solve_s + timer["init"], "solve_time_s": solve_s,
@@ -203,71 +207,62 @@ def bench_learn(args) -> dict:
     from pathlib import Path
 
     import torch
-    from hydra import compose, initialize_config_dir
 
-    from tamp_ocp.config import build_expert, build_runtime, switch_margin
+    from tamp_ocp.config import build_expert, build_runtime, load_config
     from tamp_ocp.runtime import CHECKPOINT, evaluate_held_out, policy_from_checkpoint
 
-    conf_dir = Path(__file__).resolve().parents[1] / "conf"
     runs = []
     for n in args.objects:
-        overrides = [f"domain.name={args.domain}", f"domain.n_objects={n}", "mode=train", *args.set]
-        with initialize_config_dir(config_dir=str(conf_dir), version_base=None):
-            cfg = compose("config", overrides=overrides)
+        overrides = [f"domain={args.domain}", f"domain.n_objects={n}", "mode=train", *args.set]
+        cfg = load_config(overrides)
         run_dir = Path(args.run_dir) / f"{args.domain}_{n}obj"
         domain, expert = build_expert(cfg)
         runtime = build_runtime(cfg, domain, expert, run_dir)
         t0 = time.perf_counter()
         final = runtime.run(budget_s=60.0 * args.minutes, max_iterations=args.iterations)
         train_s = time.perf_counter() - t0
-        if cfg.runtime.name == "ray":
-            runtime.shutdown()
-        policy = policy_from_checkpoint(torch.load(run_dir / CHECKPOINT, weights_only=False), switch_margin=switch_margin(cfg))
-        result = evaluate_held_out(domain, policy, int(cfg.eval.seed_offset), args.problems, max_steps=int(cfg.eval.max_steps))
+        runtime.shutdown()
+        policy = policy_from_checkpoint(torch.load(run_dir / CHECKPOINT, weights_only=False), switch_margin=cfg.eval.switch_margin)
+        result = evaluate_held_out(domain, policy, cfg.eval.seed_offset, args.problems, max_steps=cfg.eval.max_steps)
         runs.append({"n_objects": n, "overrides": overrides, "run_dir": str(run_dir), "train_wall_s": train_s, "train": final, "eval": result})
         print(f"{n} objects ({' '.join(args.set) or 'defaults'}): success {result['success_rate']:.1%} on {args.problems} held-out problems "
               f"after {train_s / 60:.1f} min, {final.get('iteration')} iterations")
     return {"benchmark": "learn", "domain": args.domain, "minutes": args.minutes, "runs": runs}
 
 
-REFIT_INPUTS = {"task": ("obs_fine_scale",), "motion": ()}  # PolicySpec fields only that net reads
-
-
 def bench_refit(args) -> dict:
     """Fresh nets of kind ``--net`` trained offline on a run's saved datasets at each ``--lrs`` rate, each evaluated
     with the run's other net on the run's held-out problems (one JSON)."""
+    import dataclasses
     from pathlib import Path
 
     import torch
     from omegaconf import OmegaConf
 
-    from tamp_ocp.config import build_domain, separate_motion_nets
-    from tamp_ocp.data import CAPACITY
-    from tamp_ocp.policy import PolicySpec, hierarchical_policy, net_from_weights, spec_differences
+    from tamp_ocp.config import build_domain, load_config
+    from tamp_ocp.policy import PolicySpec, hierarchical_policy, net_from_weights
     from tamp_ocp.runtime import CHECKPOINT, evaluate_held_out
-    from tamp_ocp.runtime.inline import make_datasets, write_policy_file
+    from tamp_ocp.runtime.inline import check_resumable, make_datasets, write_policy_file
     from tamp_ocp.workers import PolicyTrainer, published_weights
 
     run, kind = Path(args.run or ""), args.net
-    if not (run / CHECKPOINT).is_file() or not (run / ".hydra" / "config.yaml").is_file():
-        raise SystemExit(f"error: --run {str(run)!r} is not a run directory (it needs {CHECKPOINT} and .hydra/config.yaml, as run.py "
+    overrides_file = run / ".hydra" / "overrides.yaml"
+    if not (run / CHECKPOINT).is_file() or not overrides_file.is_file():
+        raise SystemExit(f"error: --run {str(run)!r} is not a run directory (it needs {CHECKPOINT} and .hydra/overrides.yaml, as run.py "
                          "mode=train writes them)")
-    cfg = OmegaConf.merge(OmegaConf.load(run / ".hydra" / "config.yaml"), OmegaConf.from_dotlist(list(args.set)))
-    cfg = OmegaConf.to_container(cfg, resolve=True)
+    cfg = load_config([*OmegaConf.load(overrides_file), *args.set])  # the run's config, with --set on top
     state = torch.load(run / CHECKPOINT, weights_only=False)
     if state["policy"] != "hierarchical":
         raise SystemExit(f"error: {run} trained a {state['policy']} policy; refit needs a hierarchical one (a task and a motion net)")
     torch.set_num_threads(1)
     domain = build_domain(cfg)
-    # the refitted net's inputs may change (REFIT_INPUTS); what the kept net reads may not
-    spec_dict = state["spec"] if not args.set else domain.policy_spec()
+    try:  # the kept net must read what the domain builds now (--set may not change its inputs)
+        check_resumable(run, state["spec"], domain.policy_spec())
+    except CheckpointMismatch as e:
+        raise SystemExit(f"error: {e}") from None
+    spec_dict = state["spec"]
     spec = PolicySpec.from_saved(spec_dict)
-    other = [f for f in spec_differences(state["spec"], spec_dict) if f not in REFIT_INPUTS[kind]]
-    if other:
-        raise SystemExit(f"error: --set {' '.join(args.set)} changes the policy spec's {other}; refit --net {kind} keeps the run's other net, so "
-                         f"it may only change the {kind} net's own inputs ({', '.join(REFIT_INPUTS[kind]) or 'none'})")
-    train = cfg["train"]
-    d_task, d_motion, d_neg = make_datasets(train.get("task_mix"), capacity=int(train.get("dataset_capacity", CAPACITY)))
+    d_task, d_motion, d_neg = make_datasets(cfg.train)
     kept_kind = "motion" if kind == "task" else "task"
     kept = net_from_weights(spec, kept_kind, published_weights(state["trainers"][kept_kind]))
     if kind == "task":
@@ -279,18 +274,20 @@ def bench_refit(args) -> dict:
         # one net per action or one conditioned net: as the run's motion net unless --set policy.separate_motion_nets=…
         separate = any(k.startswith("nets.1") for k in published_weights(state["trainers"]["motion"]))
         if any(kv.split("=", 1)[0] == "policy.separate_motion_nets" for kv in args.set):
-            separate = separate_motion_nets(cfg, domain)
-    hidden = tuple(args.hidden) if args.hidden else tuple(int(w) for w in cfg["policy"][f"{kind}_hidden"])
+            separate = cfg.policy.separate(domain)
+    hidden = tuple(args.hidden) if args.hidden else cfg.policy.hidden(kind)
+    extensions = dataclasses.replace(cfg.train.extensions, ema_decay=args.ema)
+
+    def refit_config(lr: float):
+        """The run's config with this fit's rate, widths and moving average."""
+        policy = dataclasses.replace(cfg.policy, **{f"{kind}_lr": lr, f"{kind}_hidden": list(hidden)})
+        return dataclasses.replace(cfg, policy=policy, train=dataclasses.replace(cfg.train, extensions=extensions))
+
     fits = []
     with Progress() as progress:
         for lr in args.lrs:
-            if kind == "task":
-                trainer = PolicyTrainer("task", spec, d_task, d_neg, lr=lr, batch_size=int(train["batch_size"]), hidden=hidden, seed=args.seed,
-                                        negative_weight=float(train.get("negative_weight", 1.0)),
-                                        negative_blame=str(train.get("negative_blame", "choice")), ema_decay=args.ema)
-            else:
-                trainer = PolicyTrainer("motion", spec, d_motion, lr=lr, batch_size=int(train["batch_size"]), hidden=hidden, seed=args.seed,
-                                        separate=separate, ema_decay=args.ema)
+            sources = (d_task, d_neg) if kind == "task" else (d_motion, None)
+            trainer = PolicyTrainer(kind, spec, *sources, cfg=refit_config(lr), separate=kind == "motion" and separate, seed=args.seed)
             bar = progress.add_task(f"{kind} lr {lr:g}: {args.steps} steps", total=args.steps)
             t0 = time.perf_counter()
             while trainer.steps < args.steps:
@@ -300,8 +297,8 @@ def bench_refit(args) -> dict:
 
             def evaluate(net):
                 task_net, motion_net = (net, kept) if kind == "task" else (kept, net)
-                return evaluate_held_out(domain, hierarchical_policy(spec, task_net, motion_net), int(cfg["eval"]["seed_offset"]), args.problems,
-                                         max_steps=int(cfg["eval"]["max_steps"]))
+                return evaluate_held_out(domain, hierarchical_policy(spec, task_net, motion_net), cfg.eval.seed_offset, args.problems,
+                                         max_steps=cfg.eval.max_steps)
 
             result = evaluate(trainer.net)
             fit = {"net": kind, "lr": lr, "hidden": list(hidden), "steps": args.steps, "final_loss": trainer.last_loss, "train_s": train_s,
@@ -347,7 +344,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m tamp_ocp.bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("which", choices=["tamp", "ocp", "accel", "policy", "learn", "refit"])
     parser.add_argument("--checkpoints", nargs="*", default=[], help="accel: policy checkpoints (points of training)")
-    parser.add_argument("--deviation-weight", type=float, default=0.1)
+    parser.add_argument("--deviation-weight", type=float, default=TrainConfig.deviation_weight)
     parser.add_argument("--domain", default="pick2d")
     parser.add_argument("--objects", type=int, nargs="+", default=[1, 2, 5])
     parser.add_argument("--problems", type=int, default=20)
@@ -366,7 +363,8 @@ def main(argv=None):
     parser.add_argument("--lrs", type=float, nargs="+", default=[2e-4, 1e-3], help="refit: learning rates, one fit each")
     parser.add_argument("--hidden", type=int, nargs="*", default=None, help="refit: task-net widths (default: the run's)")
     parser.add_argument("--seed", type=int, default=0, help="refit: initialisation seed")
-    parser.add_argument("--ema", type=float, default=None, help="refit: also keep a moving average of the weights with this decay, evaluated beside the last iterate")
+    parser.add_argument("--ema", type=float, default=None,
+                        help="refit: also keep a moving average of the weights with this decay, evaluated beside the last iterate")
     parser.add_argument("--save", default=None, help="refit: also write each refitted policy to DIR/refit_<net>_lr<lr>.pt (mode=eval reads it)")
     parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)

@@ -1,158 +1,147 @@
-"""Turn a Hydra/OmegaConf config into tamp_ocp objects, checking every choice against its registry."""
+"""From conf/ to tamp_ocp objects: the schema registered in Hydra's ConfigStore, the composed config turned into
+:class:`~tamp_ocp.schema.Config`, and the builders of the domain, the TAMP expert and the runtime.
+
+``run.py`` composes through ``@hydra.main``; Python code and tests compose the same files with
+:func:`load_config`. Hydra's own errors (an unknown key, a wrong type, an unknown group option or experiment) are
+turned into :class:`~tamp_ocp.errors.ConfigError` naming the key and the valid choices by :func:`explain`.
+"""
 
 from __future__ import annotations
 
-import functools
-import math
-from typing import Any
+import dataclasses
+import re
+from pathlib import Path
+from typing import Sequence
 
 import torch
 
-from tamp_ocp.data import CAPACITY
+from tamp_ocp import schema
 from tamp_ocp.domains import make_domain
 from tamp_ocp.errors import ConfigError
-from tamp_ocp.ocp import SOLVERS
-from tamp_ocp.task import make_planner
+from tamp_ocp.schema import Config
 from tamp_ocp.tamp import TampExpert, solver_options
-from tamp_ocp.workers.planner_labels import LABEL_TIES
-from tamp_ocp.workers.queues import TIES
-from tamp_ocp.workers.rollouts import checked_free_rollouts, checked_shove_tolerance
+from tamp_ocp.task import make_planner
 
-MODES = ("plan", "train", "eval")
-FEEDBACK = ("none", "motion", "task", "full")
-POLICIES = ("hierarchical", "flat")
+CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+# ConfigStore name → schema: the root, and each group's base that its YAML options start from (conf/<group>/*.yaml)
+BASES = {"domain": {"base_pick2d": schema.Pick2DConfig, "base_robosuite": schema.RobosuiteConfig},
+         "planner": {"base_planner": schema.PlannerConfig}, "ocp": {"base_ocp": schema.OcpConfig},
+         "feedback": {"base_feedback": schema.FeedbackConfig}, "policy": {"base_policy": schema.PolicyConfig},
+         "runtime": {"base_inline": schema.InlineConfig, "base_ray": schema.RayConfig}}
 
 
-def _plain(cfg) -> dict:
+def register_configs() -> None:
+    """Register the schema in Hydra's ConfigStore (idempotent): ``base_config`` and every group's ``base_*``."""
+    from hydra.core.config_store import ConfigStore
+
+    store = ConfigStore.instance()
+    store.store(name="base_config", node=Config)
+    for group, bases in BASES.items():
+        for name, node in bases.items():
+            store.store(group=group, name=name, node=node)
+
+
+def to_config(cfg) -> Config:
+    """The composed DictConfig as :class:`Config` (every ``__post_init__`` check runs here)."""
+    from omegaconf import OmegaConf
+
+    config = OmegaConf.to_object(cfg)
+    if not isinstance(config, Config) or config.domain is None or config.runtime is None:
+        raise ConfigError("defaults", type(config).__name__, "a config composed from conf/config.yaml",
+                          hint="compose through run.py or tamp_ocp.config.load_config")
+    return config
+
+
+def load_config(overrides: Sequence[str] = (), config_name: str = "config") -> Config:
+    """The config ``python run.py OVERRIDES`` runs, composed from conf/ (e.g. ``["+experiment=pick2d_2obj"]``)."""
+    from hydra import compose, initialize_config_dir
+
+    register_configs()
     try:
-        from omegaconf import OmegaConf
-
-        return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
-    except Exception:
-        return dict(cfg)
-
-
-# pick2d's observation options that measured no gain and were removed: conf/domain/pick2d.yaml and the
-# .hydra/config.yaml of past runs (which bench refit reads) still carry them, off (false or null)
-RETIRED_DOMAIN_KEYS = ("predicate_inputs", "motion_fine_inputs", "task_inputs")
-
-
-def build_domain(cfg: Any):
-    """The domain of a config's ``domain`` section (its ``name`` and the domain's keyword arguments); a
-    :data:`RETIRED_DOMAIN_KEYS` key is dropped while off and refused when set."""
-    d = dict(_plain(cfg)["domain"])
-    for key in RETIRED_DOMAIN_KEYS:
-        value = d.pop(key, None)
-        if value not in (None, False, {}):
-            raise ConfigError(f"domain.{key}", value, "false or null (the option was removed: it measured no gain)",
-                              hint=f"drop the domain.{key} override")
-    return make_domain(d.pop("name"), **d)
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+            return to_config(compose(config_name, overrides=list(overrides)))
+    except ConfigError:
+        raise
+    except Exception as e:
+        explained = explain(e)
+        if explained is None:
+            raise
+        raise explained from e
 
 
-def build_expert(cfg: Any):
-    """(domain, expert) from a config with ``domain``, ``planner``, ``ocp`` and ``tamp`` sections."""
-    cfg = _plain(cfg)
+def explain(exc: BaseException) -> ConfigError | None:
+    """Hydra's or OmegaConf's composition error as a ConfigError naming the key and what is valid (None: not one)."""
+    from hydra.errors import MissingConfigException
+    from omegaconf.errors import ConfigAttributeError, ConfigKeyError, ValidationError
+
+    if isinstance(exc, ConfigError):
+        return exc
+    if isinstance(exc, MissingConfigException):
+        found = re.search(r"Could not find '([^']+)'", str(exc))
+        group, _, name = (found.group(1) if found else "config/?").rpartition("/")
+        options = [o for o in (exc.options or []) if not o.startswith("base_")]
+        return ConfigError(group or "config", name, options or "an existing config", hint=f"the options in conf/{group}/")
+    cause = next((e for e in _chain(exc) if isinstance(e, (ConfigAttributeError, ConfigKeyError, ValidationError))), None)
+    key = getattr(cause, "full_key", None)
+    if not key:
+        return None
+    parent = getattr(cause, "object_type", None)
+    source = re.search(r"In '([^']+)'", str(exc))  # a key a config file sets, not the command line
+    value = _override_value(exc, key) or (f"set in conf/{source.group(1)}.yaml" if source else None)
+    if isinstance(cause, ValidationError):
+        return ConfigError(key, value, str(cause).splitlines()[0])
+    valid = [f.name for f in dataclasses.fields(parent)] if dataclasses.is_dataclass(parent) else "the keys of tamp_ocp/schema.py"
+    section = key.rpartition(".")[0] or "the config"
+    where = f" ({parent.__name__})" if dataclasses.is_dataclass(parent) else ""
+    return ConfigError(key, value, valid, hint=f"{key} is not a key of {section}{where}")
+
+
+def _chain(exc: BaseException):
+    """``exc`` and the exceptions it was raised from."""
+    while exc is not None:
+        yield exc
+        exc = exc.__cause__ or exc.__context__
+
+
+def _override_value(exc: BaseException, key: str):
+    """The value a command-line override gave ``key`` (as Hydra's message quotes it), or None."""
+    found = re.search(rf"{re.escape(key)}=(\S+)", str(exc))
+    return found.group(1).rstrip("'.") if found else None
+
+
+# -- builders ------------------------------------------------------------------------------------------------------
+def build_domain(cfg: Config):
+    """The domain of ``cfg.domain`` (its fields are the domain's options)."""
+    return make_domain(**dataclasses.asdict(cfg.domain))
+
+
+def build_expert(cfg: Config):
+    """(domain, expert): the domain, the task planner of ``cfg.planner`` and the TAMP expert refining with
+    ``cfg.ocp``'s solver."""
     domain = build_domain(cfg)
-    p = dict(cfg["planner"])
-    planner = make_planner(p.pop("name"), **p)
-    o = dict(cfg["ocp"])
-    solver = o.pop("solver")
-    if solver not in SOLVERS:
-        raise ConfigError("ocp.solver", solver, SOLVERS)
-    options = solver_options(domain, solver, o.get("options"))
-    tamp = cfg.get("tamp", {}) or {}
-    expert = TampExpert(domain, planner, solver=solver, solver_options=options, max_replans=int(tamp.get("max_replans", 5)))
-    return domain, expert
+    planner = make_planner(cfg.planner.name, **cfg.planner.options)
+    options = solver_options(domain, cfg.ocp.solver, cfg.ocp.options)
+    return domain, TampExpert(domain, planner, solver=cfg.ocp.solver, solver_options=options, max_replans=cfg.tamp.max_replans)
 
 
-def check_mode(mode: str) -> str:
-    if mode not in MODES:
-        raise ConfigError("mode", mode, MODES)
-    return mode
+def check_for_domain(cfg: Config, domain) -> None:
+    """The checks that need the domain: the shove check needs the domain's ``pushed_distance``."""
+    tolerance = cfg.train.extensions.shove_tolerance
+    if tolerance is not None and not hasattr(domain, "pushed_distance"):
+        raise ConfigError("train.extensions.shove_tolerance", tolerance, f"null for domain {domain.name}",
+                          hint="the shove check needs the domain's pushed_distance (pick2d has it)")
 
 
-def switch_margin(cfg: Any) -> float:
-    """``eval.switch_margin`` (nats, ≥ 0; missing: 0): the hysteresis of the evaluated task policy
-    (:class:`~tamp_ocp.policy.CommittedChoose`); 0 is the report's argmax at every step."""
-    given = (cfg.get("eval") or {}).get("switch_margin")
-    try:
-        margin = float(given or 0.0)
-    except (TypeError, ValueError):
-        margin = math.nan
-    if not 0.0 <= margin < math.inf:
-        raise ConfigError("eval.switch_margin", given, "a number of nats ≥ 0",
-                          hint="0: the task policy's argmax at every step (the report); e.g. 1.0: keep the last choice unless the new one is e times likelier")
-    return margin
+def build_runtime(cfg: Config, domain, expert, out_dir):
+    """The training runtime of ``cfg.runtime``: :class:`InlineRuntime` or :class:`RayRuntime`."""
+    check_for_domain(cfg, domain)
+    if cfg.runtime.name == "ray":
+        import functools
 
-
-def separate_motion_nets(cfg: Any, domain) -> bool:
-    """``policy.separate_motion_nets``: one stage-2 net per action (True) or one conditioned on it; null: the domain's
-    choice (Appendix A: conditioned for pick2d, one per action for robosuite)."""
-    separate = cfg["policy"].get("separate_motion_nets")
-    return bool(getattr(domain, "separate_motion_nets", False) if separate is None else separate)
-
-
-def build_runtime(cfg: Any, domain, expert, out_dir):
-    """The training runtime of ``cfg.runtime`` (inline only, for now)."""
-    from tamp_ocp.runtime import RUNTIMES, InlineRuntime
-
-    cfg = _plain(cfg)
-    if cfg["runtime"]["name"] not in RUNTIMES:
-        raise ConfigError("runtime", cfg["runtime"]["name"], RUNTIMES)
-    if cfg["feedback"]["name"] not in FEEDBACK:
-        raise ConfigError("feedback", cfg["feedback"]["name"], FEEDBACK)
-    if cfg["policy"]["name"] not in POLICIES:
-        raise ConfigError("policy", cfg["policy"]["name"], POLICIES)
-    if cfg["policy"]["name"] == "flat" and cfg["feedback"]["name"] != "none":
-        # said, not dropped: a flat run asked for feedback would otherwise train as feedback=none under another name
-        raise ConfigError("feedback", cfg["feedback"]["name"], "none while policy=flat",
-                          hint="the flat baseline takes no feedback (structured rollouts need π_task, the OCP warm start a π_motion "
-                               "rollout): use feedback=none with policy=flat, or policy=hierarchical")
-    t = cfg["train"]
-    separate = separate_motion_nets(cfg, domain)
-    hidden = {k: tuple(int(w) for w in cfg["policy"][f"{k}_hidden"]) for k in ("task", "motion", "flat") if cfg["policy"].get(f"{k}_hidden")}
-    lr = {k: float(cfg["policy"][f"{k}_lr"]) for k in ("task", "motion", "flat") if cfg["policy"].get(f"{k}_lr") is not None}
-    members = {k: cfg["policy"].get(f"{k}_members", 1) for k in ("task", "motion")}
-    for k, n in members.items():
-        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-            raise ConfigError(f"policy.{k}_members", n, "an integer ≥ 1", hint=f"1: one {k} network (the report); e.g. 2 for an ensemble of 2")
-    for k, v in lr.items():
-        if not v > 0:
-            raise ConfigError(f"policy.{k}_lr", v, "a learning rate > 0", hint="null keeps Appendix A's 2e-4")
-    ema_decay = None if t.get("ema_decay") is None else float(t["ema_decay"])
-    if ema_decay is not None and not 0.0 <= ema_decay < 1.0:
-        raise ConfigError("train.ema_decay", ema_decay, "a decay in [0, 1)", hint="e.g. 0.999 (an average over about 1000 steps), or null for none")
-    capacity = int(t.get("dataset_capacity", CAPACITY))
-    if capacity < 1:
-        raise ConfigError("train.dataset_capacity", capacity, "an integer ≥ 1 (rows per source)", hint=f"e.g. {CAPACITY}")
-    ties = str(t.get("q_task_ties", "oldest"))
-    if ties not in TIES:
-        raise ConfigError("train.q_task_ties", ties, TIES, hint="newest: the planners answer the latest policies' states first")
-    shove_tolerance = t.get("shove_tolerance")
-    shove_tolerance = checked_shove_tolerance(domain, None if shove_tolerance is None else float(shove_tolerance))
-    free_rollouts = checked_free_rollouts(t.get("free_rollouts", 0.0), bool(t.get("planner_labels", False)))
-    label_ties = str(t.get("planner_label_ties", "followed"))
-    if label_ties not in LABEL_TIES:
-        raise ConfigError("train.planner_label_ties", label_ties, LABEL_TIES,
-                          hint="planner: a rollout step keeps the action followed only where it is the planner's own first action")
-    # what both runtimes take from the same keys
-    common = dict(policy=cfg["policy"]["name"], feedback=cfg["feedback"]["name"], seed=int(cfg["seed"]), batch_size=int(t["batch_size"]),
-                  train_steps=int(t["steps_per_iteration"]), deviation_weight=float(t["deviation_weight"]), separate_motion_nets=separate,
-                  p_new=float(t["p_new"]), temperature=float(t.get("temperature", 1.0)), eta=float(t.get("eta", 0.5)),
-                  rollout_max_steps=int(t.get("rollout_max_steps", 300)), random_task_feedback=bool(cfg["feedback"].get("random", False)),
-                  negative_weight=float(t.get("negative_weight", 1.0)), recovery_pushes=int(t.get("recovery_pushes", 0)), hidden=hidden, lr=lr,
-                  negative_blame=str(t.get("negative_blame", "choice")), planner_labels=bool(t.get("planner_labels", False)),
-                  planner_label_ties=label_ties, free_rollouts=free_rollouts, task_mix=t.get("task_mix"),
-                  checkpoint_every_s=float(t["checkpoint_every_s"]), snapshot_every_s=t.get("snapshot_every_s"), ema_decay=ema_decay,
-                  shove_tolerance=shove_tolerance, q_task_ties=ties, dataset_capacity=capacity,
-                  task_members=members["task"], motion_members=members["motion"])
-    if cfg["runtime"]["name"] == "ray":
         from tamp_ocp.runtime.ray_runtime import RayRuntime
 
-        r = cfg["runtime"]
-        return RayRuntime(functools.partial(build_expert, cfg), domain, out_dir, motion_workers=int(r["motion_workers"]),
-                          task_workers=int(r["task_workers"]), address=r.get("address"), num_cpus=r.get("num_cpus"),
-                          round_s=float(r["round_s"]), rollout_workers=int(r.get("rollout_workers", 1)),
-                          plans_ahead=int(r.get("plans_ahead", 2)), trainer_niceness=int(r.get("trainer_niceness", 0)), **common)
-    torch.set_num_threads(int(cfg["runtime"].get("torch_threads", 1)))
-    return InlineRuntime(domain, expert, out_dir, rollout_every=int(t.get("rollout_every", 1)), **common)
+        return RayRuntime(functools.partial(build_expert, cfg), domain, out_dir, cfg)
+    from tamp_ocp.runtime import InlineRuntime
+
+    torch.set_num_threads(cfg.runtime.torch_threads)
+    return InlineRuntime(domain, expert, out_dir, cfg)

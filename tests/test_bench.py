@@ -78,7 +78,7 @@ def test_bench_refit_trains_a_fresh_net_on_the_runs_datasets(tmp_path):
         assert fit["eval"][key] == independent[key], key
     r = subprocess.run([sys.executable, "-m", "tamp_ocp.bench", "refit", "--run", str(run_dir), "--set", "domain.n_objects=2"], cwd=ROOT,
                        capture_output=True, text=True, timeout=120)
-    assert r.returncode != 0 and "changes the policy spec's" in r.stderr and "obs_dim" in r.stderr
+    assert r.returncode != 0 and "another policy spec" in r.stderr and "obs_dim" in r.stderr
     # a key that changes what the kept net's policy reads is refused for either net
     for net in ("task", "motion"):
         r = subprocess.run([sys.executable, "-m", "tamp_ocp.bench", "refit", "--run", str(run_dir), "--net", net, "--set", "domain.binary_gripper=false"],

@@ -1,11 +1,12 @@
-"""The import direction of DESIGN.md §2, checked by parsing every module's imports (bench drives the loop as run.py
+"""The import direction of DESIGN.md §2, checked by parsing every module's imports (schema, the configuration dataclasses,
+stands just above errors, so every layer can take them; bench drives the loop as run.py
 does, through config: it stands above it)."""
 
 import ast
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "tamp_ocp"
-LEVEL = {"errors": 0, "io": 0, "task": 1, "robot": 1, "ocp": 2, "domains": 3, "tamp": 4, "envs": 5, "policy": 5,
+LEVEL = {"errors": 0, "io": 0, "schema": 0.5, "task": 1, "robot": 1, "ocp": 2, "domains": 3, "tamp": 4, "envs": 5, "policy": 5,
          "data": 5, "workers": 6, "runtime": 7, "config": 8, "bench": 9, "__init__": 0}
 FORBIDDEN = {"ocp": {"torch", "mujoco", "dm_control", "robosuite", "tensordict", "torchrl"},
              "policy": {"casadi", "pinocchio", "coal", "mujoco", "dm_control", "robosuite"},

@@ -89,8 +89,10 @@ def test_unblocked_legs_never_returns_an_order_the_symbolic_domain_rejects(plann
     plan = plan_task(domain, planner, sim, state)
     validate(task, plan)
     assert str(plan[0]) == "moveto_and_grasp(obj1)"
-    obj0_first = [GroundAction("moveto_and_grasp", ("obj0",)), GroundAction("transfer", ("obj0", "targ4")), GroundAction("place_and_retreat", ("obj0", "targ4")),
-                  GroundAction("moveto_and_grasp", ("obj1",)), GroundAction("transfer", ("obj1", "targ7")), GroundAction("place_and_retreat", ("obj1", "targ7"))]
+    obj0_first = [GroundAction("moveto_and_grasp", ("obj0",)), GroundAction("transfer", ("obj0", "targ4")), GroundAction("place_and_retreat",
+                                                                                                                         ("obj0", "targ4")),
+                  GroundAction("moveto_and_grasp", ("obj1",)), GroundAction("transfer", ("obj1", "targ7")), GroundAction("place_and_retreat",
+                                                                                                                         ("obj1", "targ7"))]
     with pytest.raises(InvalidPlan, match="occupied"):
         validate(task, obj0_first)
     assert straight_leg_cost(obj0_first, state.robot[:2], state.objects) < straight_leg_cost(plan, state.robot[:2], state.objects)

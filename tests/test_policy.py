@@ -6,11 +6,27 @@ import pytest
 import torch
 from tensordict import TensorDict
 
+from tamp_ocp.config import load_config
 from tamp_ocp.domains import make_domain
 from tamp_ocp.domains.pick2d import observation_slices
-from tamp_ocp.policy import (AffineSelection, CommittedChoose, FlatPolicyNet, MotionPolicyNet, PolicySpec, TaskPolicyNet, choose, flat_policy,
-                             culprit_heads, head_logits, hierarchical_policy, log_likelihood, motion_loss, negative_loss, net_from_weights,
-                             task_loss)
+from tamp_ocp.policy import (
+    AffineSelection,
+    CommittedChoose,
+    FlatPolicyNet,
+    MotionPolicyNet,
+    PolicySpec,
+    TaskPolicyNet,
+    choose,
+    culprit_heads,
+    flat_policy,
+    head_logits,
+    hierarchical_policy,
+    log_likelihood,
+    motion_loss,
+    negative_loss,
+    net_from_weights,
+    task_loss,
+)
 
 DOMAIN = make_domain("pick2d", n_objects=2)
 SPEC = PolicySpec(**DOMAIN.policy_spec())
@@ -225,7 +241,7 @@ def test_policies_execute_the_gripper_as_its_sign_and_train_the_raw_output():
     # the trainer fits the raw output: against the executed controls as targets its loss is the gripper's gap alone
     from tamp_ocp.workers import PolicyTrainer
 
-    trainer = PolicyTrainer("motion", SPEC, dataset=None)
+    trainer = PolicyTrainer("motion", SPEC, None, cfg=load_config())
     trainer.net.load_state_dict(motion.state_dict())
     rows = TensorDict({"observation": obs, "control": td["action"], **labels}, batch_size=[64])
     gap = motion_loss(raw, td["action"]).item()
@@ -300,8 +316,8 @@ def test_trainer_weighs_the_negative_term():
     positive = {"action": torch.tensor(0), "object": torch.tensor(1), "target": torch.tensor(0)}
     rejected = {"action": torch.tensor(1), "object": torch.tensor(0), "target": torch.tensor(3)}
     obs, neg_obs = batch(1, seed=1), batch(1, seed=2)
-    trainers = {w: PolicyTrainer("task", SPEC, one_row(obs, positive), one_row(neg_obs, rejected), batch_size=4, negative_weight=w)
-                for w in (0.0, 0.3)}
+    trainers = {w: PolicyTrainer("task", SPEC, one_row(obs, positive), one_row(neg_obs, rejected),
+                              cfg=load_config(["train.batch_size=4", f"train.negative_weight={w}"])) for w in (0.0, 0.3)}
     trainers[0.3].net.load_state_dict(trainers[0.0].net.state_dict())
     net, labels = trainers[0.0].net, {h: v.expand(4) for h, v in positive.items()}
     pos_batch = TensorDict({"observation": obs.expand(4, -1), **labels}, batch_size=[4])
@@ -356,18 +372,16 @@ def test_a_task_ensemble_averages_its_members_logits_and_trains_each_on_its_own(
     labels = {"action": torch.tensor([0, 1, 2, 0, 1, 2]), "object": torch.tensor([1, 0, 1, 0, 1, 0]), "target": torch.tensor([3, 5, 7, 0, 1, 2])}
     rows = Dataset("d", mix={"optimal": 1.0})
     rows.extend(TensorDict({"observation": obs, **labels}, batch_size=[6]), "optimal")
-    trainer = PolicyTrainer("task", SPEC, rows, batch_size=6, hidden=(32, 16), members=3)
+    trainer = PolicyTrainer("task", SPEC, rows, cfg=load_config(["train.batch_size=6", "policy.task_hidden=[32,16]", "policy.task_members=3"]))
     trainer.net.load_state_dict(net.state_dict())
     with torch.no_grad():
         expected = sum(task_loss(SPEC, member(k), labels) for k in range(3)) / 3
         assert trainer.loss(TensorDict({"observation": obs, **labels}, batch_size=[6])).item() == pytest.approx(expected.item(), rel=1e-5)
     with pytest.raises(ValueError, match="members=0"):
         TaskPolicyNet(SPEC, members=0)
-    with pytest.raises(ValueError, match="not the flat one"):
-        PolicyTrainer("flat", SPEC, rows, members=2)
     from tamp_ocp.errors import CheckpointMismatch
     with pytest.raises(CheckpointMismatch, match="policy.task_members"):  # a resume with another ensemble size
-        PolicyTrainer("task", SPEC, rows, hidden=(32, 16)).load_state(trainer.state())
+        PolicyTrainer("task", SPEC, rows, cfg=load_config(["policy.task_hidden=[32,16]"])).load_state(trainer.state())
 
 
 @pytest.mark.parametrize("separate", [False, True])
@@ -411,7 +425,8 @@ def test_a_motion_ensemble_averages_its_members_controls_and_trains_each_on_its_
     controls = torch.randn(5, SPEC.control_dim)
     rows = Dataset("d", mix={"optimal": 1.0})
     rows.extend(TensorDict({"observation": obs, "control": controls, **choices}, batch_size=[5]), "optimal")
-    trainer = PolicyTrainer("motion", SPEC, rows, batch_size=5, hidden=(16, 8), separate=separate, members=3)
+    trainer = PolicyTrainer("motion", SPEC, rows, separate=separate,
+                            cfg=load_config(["train.batch_size=5", "policy.motion_hidden=[16,8]", "policy.motion_members=3"]))
     trainer.net.load_state_dict(net.state_dict())
     with torch.no_grad():
         expected = sum(motion_loss(by_hand[k], controls) for k in range(3)) / 3
@@ -467,7 +482,9 @@ def test_trainer_blames_the_culprit_heads_when_asked():
     d_task.extend(TensorDict({"observation": obs, **positive}, batch_size=[1]))
     d_neg.extend(TensorDict({"observation": neg_obs, **rejected, **{f"{h}_culprit": torch.tensor([v]) for h, v in blame.items()}},
                             batch_size=[1]), "negative")
-    trainers = {b: PolicyTrainer("task", SPEC, d_task, d_neg, batch_size=2, negative_weight=1.0, negative_blame=b) for b in ("choice", "culprit")}
+    trainers = {b: PolicyTrainer("task", SPEC, d_task, d_neg, cfg=load_config(["train.batch_size=2", "train.negative_weight=1.0",
+                                                                          f"train.extensions.negative_blame={b}"]))
+                for b in ("choice", "culprit")}
     trainers["culprit"].net.load_state_dict(trainers["choice"].net.state_dict())
     net, pos = trainers["choice"].net, TensorDict({"observation": obs.expand(2, -1), **{h: v.expand(2) for h, v in positive.items()}}, batch_size=[2])
     with torch.no_grad():
@@ -477,15 +494,13 @@ def test_trainer_blames_the_culprit_heads_when_asked():
         assert trainers["choice"].loss(pos).item() == pytest.approx((ce + whole).item(), rel=1e-5)
         assert trainers["culprit"].loss(pos).item() == pytest.approx((ce + blamed).item(), rel=1e-5)
     assert blamed.item() != pytest.approx(whole.item())
-    with pytest.raises(ValueError, match="negative_blame"):
-        PolicyTrainer("task", SPEC, d_task, d_neg, negative_blame="heads")
 
 
 def test_trainer_steps_at_its_learning_rate_and_keeps_it_on_resume():
     """Adam's first step moves every weight with a gradient by about lr (|m̂ / √v̂| = 1): the rate given is the
     rate used; a trainer built with another rate that loads the first one's state (a resume) steps at its own."""
     from tamp_ocp.data import Dataset
-    from tamp_ocp.workers import LEARNING_RATE, PolicyTrainer
+    from tamp_ocp.workers import PolicyTrainer
 
     d_task = Dataset("D_task")
     d_task.extend(TensorDict({"observation": batch(4), "action": torch.tensor([0, 1, 2, 0]), "object": torch.tensor([1, 0, 1, 0]),
@@ -496,15 +511,13 @@ def test_trainer_steps_at_its_learning_rate_and_keeps_it_on_resume():
         trainer.step(1)
         return max(float((p.detach() - b).abs().max()) for p, b in zip(trainer.net.parameters(), before))
 
-    assert PolicyTrainer("task", SPEC, d_task).lr == LEARNING_RATE == 2e-4  # Appendix A
-    first = PolicyTrainer("task", SPEC, d_task, batch_size=4, lr=1e-3, weight_decay=0.0)
+    assert PolicyTrainer("task", SPEC, d_task, cfg=load_config()).lr == 2e-4  # Appendix A
+    first = PolicyTrainer("task", SPEC, d_task, cfg=load_config(["train.batch_size=4", "policy.task_lr=1e-3"]))
     assert largest_move(first) == pytest.approx(1e-3, rel=1e-3)
-    resumed = PolicyTrainer("task", SPEC, d_task, batch_size=4, lr=3e-4, weight_decay=0.0)
+    resumed = PolicyTrainer("task", SPEC, d_task, cfg=load_config(["train.batch_size=4", "policy.task_lr=3e-4"]))
     resumed.load_state(first.state())
     assert [g["lr"] for g in resumed.optimizer.param_groups] == [3e-4]
     assert largest_move(resumed) <= 3e-4 * 1.01
-    with pytest.raises(ValueError, match="learning rate must be > 0"):
-        PolicyTrainer("task", SPEC, d_task, lr=0.0)
 
 
 def test_spec_differences_name_what_a_checkpoint_was_trained_without():
@@ -523,10 +536,9 @@ def test_spec_differences_name_what_a_checkpoint_was_trained_without():
     assert spec_differences(old, current) == ["obs_fine_scale"]
     with pytest.raises(CheckpointMismatch, match="obs_fine_scale differ.*fix: resume it with the code it was trained with"):
         check_resumable("RUN", old, current)
-    before_removal = {**current, "obs_tests": (), "motion_obs_fine_scale": None, "task_obs_index": None}
-    assert PolicySpec.from_saved(before_removal) == SPEC and spec_differences(before_removal, current) == []
-    with pytest.raises(CheckpointMismatch, match=r"removed options \(obs_tests, task_obs_index\)"):
-        PolicySpec.from_saved({**before_removal, "obs_tests": [{"offset": 0, "width": 2, "bound": 1.0}], "task_obs_index": [0, 1]})
+    assert PolicySpec.from_saved(current) == SPEC
+    with pytest.raises(CheckpointMismatch, match="fields this code does not know: obs_tests.*fix: resume it with the code"):
+        PolicySpec.from_saved({**current, "obs_tests": ()})
 
 
 def test_trainer_publishes_the_moving_average_of_its_weights():
@@ -541,7 +553,8 @@ def test_trainer_publishes_the_moving_average_of_its_weights():
     d_task.extend(TensorDict({"observation": batch(4), "action": torch.tensor([0, 1, 2, 0]), "object": torch.tensor([1, 0, 1, 0]),
                               "target": torch.tensor([3, 5, 7, 1])}, batch_size=[4]))
     decay = 0.9
-    trainer = PolicyTrainer("task", SPEC, d_task, batch_size=4, lr=1e-2, ema_decay=decay)
+    averaged = load_config(["train.batch_size=4", "policy.task_lr=1e-2", f"train.extensions.ema_decay={decay}"])
+    trainer = PolicyTrainer("task", SPEC, d_task, cfg=averaged)
     expected = None
     for _ in range(5):
         trainer.step(1)
@@ -558,14 +571,12 @@ def test_trainer_publishes_the_moving_average_of_its_weights():
         logits = policy_from_checkpoint(checkpoint)(TensorDict({"observation": batch(3)}, batch_size=[3]))["plan", "action_logits"]
         average_net, raw_net = net_from_weights(SPEC, "task", expected), net_from_weights(SPEC, "task", raw)
         assert torch.allclose(logits, average_net(batch(3))[0], atol=1e-5) and not torch.allclose(logits, raw_net(batch(3))[0], atol=1e-5)
-    resumed = PolicyTrainer("task", SPEC, d_task, batch_size=4, lr=1e-2, ema_decay=decay)
+    resumed = PolicyTrainer("task", SPEC, d_task, cfg=averaged)
     resumed.load_state(state)
     resumed.step(1)
     raw = resumed.net.state_dict()
     assert all(torch.allclose(resumed.weights()[k], decay * expected[k] + (1 - decay) * raw[k], atol=1e-6) for k in raw)
 
-    from_plain = PolicyTrainer("task", SPEC, d_task, batch_size=4, ema_decay=decay)
-    from_plain.load_state(PolicyTrainer("task", SPEC, d_task, batch_size=4).state())
+    from_plain = PolicyTrainer("task", SPEC, d_task, cfg=averaged)
+    from_plain.load_state(PolicyTrainer("task", SPEC, d_task, cfg=load_config(["train.batch_size=4", "policy.task_lr=1e-2"])).state())
     assert all(torch.equal(from_plain.weights()[k], v) for k, v in from_plain.net.state_dict().items())
-    with pytest.raises(ValueError, match="decay must be in"):
-        PolicyTrainer("task", SPEC, d_task, ema_decay=1.0)

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import torch
 
+from tamp_ocp.config import load_config
 from tamp_ocp.data import Dataset
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,7 +25,8 @@ def ray_train(run_dir, *extra):
 
 
 def test_ray_rounds_supervise_roll_out_train_checkpoint_and_resume(tmp_path):
-    r = ray_train(tmp_path, "budget.iterations=2", "train.snapshot_every_s=1", "train.planner_labels=true", "train.planner_label_ties=planner")
+    r = ray_train(tmp_path, "budget.iterations=2", "train.snapshot_every_s=1", "train.extensions.planner_labels=true",
+                  "train.extensions.planner_label_ties=planner")
     assert r.returncode == 0, r.stderr[-3000:]
     state = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
     assert state["iteration"] == 2 and set(state["trainers"]) == {"task", "motion"}
@@ -45,7 +47,7 @@ def test_ray_rounds_supervise_roll_out_train_checkpoint_and_resume(tmp_path):
     assert counts["motion"]["supervised_steps"] == int(rows[1]["supervised_steps"]) and counts["rollouts"]["rollouts"] == int(rows[1]["rollouts"])
     assert int(rows[0]["labelled_rows"]) == 0 < counts["rollouts"]["labelled_rows"] == int(rows[1]["labelled_rows"])  # every step of every episode
 
-    r = ray_train(tmp_path, f"resume={tmp_path}", "budget.iterations=3", "train.planner_labels=true")
+    r = ray_train(tmp_path, f"resume={tmp_path}", "budget.iterations=3", "train.extensions.planner_labels=true")
     assert r.returncode == 0, r.stderr[-3000:]
     assert f"resumed from {tmp_path} at iteration 2" in r.stdout
     after = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
@@ -65,7 +67,7 @@ def test_more_actors_than_cpus_is_refused_with_the_fix(tmp_path):
     assert "runtime.num_cpus=4" in r.stderr and "for 4 actors" in r.stderr
     r = subprocess.run([sys.executable, "run.py", "mode=train", "runtime=ray", "runtime.trainer_niceness=25", f"hydra.run.dir={tmp_path}"],
                        cwd=ROOT, capture_output=True, text=True, timeout=120)
-    assert r.returncode == 2 and "runtime.trainer_niceness" in r.stderr and "0–19" in r.stderr
+    assert r.returncode == 2 and "runtime.trainer_niceness" in r.stderr and "[0, 19]" in r.stderr
 
 
 def test_the_dataset_actor_samples_the_rollout_labels_of_d_task_as_the_inline_runtime():
@@ -73,7 +75,7 @@ def test_the_dataset_actor_samples_the_rollout_labels_of_d_task_as_the_inline_ru
 
     from tamp_ocp.runtime.ray_runtime import _DatasetActor  # the actor's class, called in this process
 
-    sets = _DatasetActor(seed=0)
+    sets = _DatasetActor(load_config().train, 0)
     for source, label in (("optimal", 0), ("rollout", 1)):
         sets.extend("D_task", TensorDict({"label": torch.full((40,), label)}, batch_size=[40]), source)
     share = (sets.sample("D_task", 2000)["label"] == 1).float().mean().item()
@@ -89,7 +91,7 @@ def test_prefetched_batches_are_drawn_from_every_source():
 
     ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
     try:
-        actor = ray.remote(num_cpus=0)(_DatasetActor).remote(0)
+        actor = ray.remote(num_cpus=0)(_DatasetActor).remote(load_config().train, 0)
         for source, label in (("optimal", 0), ("rollout", 1)):
             RemoteDataset(actor, "D_task").extend(TensorDict({"label": torch.full((40,), label)}, batch_size=[40]), source)
         d = RemoteDataset(actor, "D_task", prefetch=8)
@@ -114,10 +116,11 @@ def test_a_trainer_actor_runs_at_its_niceness_and_trains_on_the_dataset_actors_r
 
     ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
     try:
-        actor = ray.remote(num_cpus=0)(_DatasetActor).remote(0)
+        cfg = load_config(["runtime=ray", "runtime.trainer_niceness=3", "train.batch_size=8"])
+        actor = ray.remote(num_cpus=0)(_DatasetActor).remote(cfg.train, 0)
         for name, source, n, action in (("D_task", "optimal", 30, 0), ("D_task", "rollout", 20, 1), ("D_neg", "negative", 10, 2)):
             RemoteDataset(actor, name).extend(rows(n, action), source)
-        trainer = ray.remote(num_cpus=0)(_TrainerActor).remote("task", spec, actor, 8, 0, False, 1.0, niceness=3)
+        trainer = ray.remote(num_cpus=0)(_TrainerActor).remote("task", spec, actor, 0, cfg, False)
         niceness = [ray.get(a.__ray_call__.remote(lambda self: os.nice(0))) for a in (trainer, actor)]
         assert niceness[0] == niceness[1] + 3  # runtime.trainer_niceness, on top of the niceness Ray starts its workers at
         assert ray.get(trainer.run_for.remote(0.5, 4))["steps"] > 0

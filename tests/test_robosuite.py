@@ -131,13 +131,15 @@ def test_env_specs_and_a_visited_state_as_a_problem(cereal):
 
 
 def test_one_inline_training_step_writes_the_datasets(cereal, tmp_path):
+    from tamp_ocp.config import load_config
     from tamp_ocp.runtime import InlineRuntime
     from tamp_ocp.tamp import TampExpert
 
     domain, _ = cereal
     expert = TampExpert(domain, FastDownwardPlanner(timeout_s=20), solver_options=SqpOptions(**domain.solver_defaults))
-    rt = InlineRuntime(domain, expert, tmp_path, feedback="full", train_steps=2, batch_size=8, p_new=1.0, rollout_max_steps=10,
-                       separate_motion_nets=True)
+    cfg = load_config(["domain=robosuite", "feedback=full", "train.steps_per_iteration=2", "train.batch_size=8", "train.p_new=1.0",
+                       "rollouts.max_steps=10", "runtime.rollout_every=1", "policy.separate_motion_nets=true"])
+    rt = InlineRuntime(domain, expert, tmp_path, cfg)
     metrics = rt.run(max_iterations=1, progress=False)
     assert metrics["plans_done"] == 1 and metrics["D_motion"] > 0 and metrics["D_task"] > 0 and metrics["D_neg"] > 0
     assert all(t.steps == 2 for t in rt.trainers.values())

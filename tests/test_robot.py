@@ -7,8 +7,18 @@ import pinocchio as pin
 import pytest
 
 from tamp_ocp.errors import ConfigError
-from tamp_ocp.robot import (Scene, SymbolicKinematics, broad_phase, build_planar_gripper_robot, distance_gradient,
-                            forward_kinematics, frame_jacobian, geometry_placements, pair_distance, robot_scene_distances)
+from tamp_ocp.robot import (
+    Scene,
+    SymbolicKinematics,
+    broad_phase,
+    build_planar_gripper_robot,
+    distance_gradient,
+    forward_kinematics,
+    frame_jacobian,
+    geometry_placements,
+    pair_distance,
+    robot_scene_distances,
+)
 
 
 def random_arm(seed=0) -> pin.Model:

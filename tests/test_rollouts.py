@@ -4,15 +4,24 @@ import numpy as np
 import pytest
 import torch
 
+from tamp_ocp.config import load_config
 from tamp_ocp.data import Dataset
 from tamp_ocp.domains import make_domain
 from tamp_ocp.envs import DomainEnv
+from tamp_ocp.errors import ConfigError
 from tamp_ocp.policy import PolicySpec, TaskPolicyNet
 from tamp_ocp.workers import PriorityQueue, StructuredRollout, structured_step
-from tamp_ocp.errors import ConfigError
 from tamp_ocp.workers.rollouts import SHOVE_LEAD_STEPS, checked_shove_tolerance, recovery_indices, relabel_redundant
 
 GRASP, TRANSFER = (0, 0, 0), (1, 0, 3)
+
+
+def rollout_cfg(**options):
+    """The default run config with these rollout options: ``temperature`` and ``max_steps`` (rollouts.*), the others
+    train.extensions.* (free rollouts with the planner's labels, as the schema requires)."""
+    overrides = [f"{'rollouts' if k in ('temperature', 'max_steps') else 'train.extensions'}.{k}={'null' if v is None else v}"
+                 for k, v in options.items()]
+    return load_config(overrides + (["train.extensions.planner_labels=true"] if options.get("free_rollouts") else []))
 
 
 def scripted(*proposals):
@@ -61,7 +70,7 @@ def test_one_episode_writes_negatives_and_pushes_problems():
     q_task, d_task, d_neg = PriorityQueue("Q_task"), Dataset("D_task"), Dataset("D_neg", mix={"negative": 1.0})
     # a motion policy that stands still: the grasp never completes, so proposals of other actions are rejected
     still = lambda obs, labels: torch.zeros(obs.shape[0], 4)  # noqa: E731
-    worker = StructuredRollout(domain, DomainEnv(domain, seed=3), task_net, still, q_task, d_task, d_neg, temperature=2.0, max_steps=10)
+    worker = StructuredRollout(domain, DomainEnv(domain, seed=3), task_net, still, (q_task, d_task, d_neg), rollout_cfg(temperature=2.0, max_steps=10))
     try:
         assert worker.step() is False
     finally:
@@ -88,7 +97,7 @@ def test_a_failed_episode_pushes_the_state_of_its_last_action_transition():
     q_task, d_task, d_neg = PriorityQueue("Q_task"), Dataset("D_task"), Dataset("D_neg", mix={"negative": 1.0})
     drive = lambda obs, labels: torch.tensor([[0.0, 2.0, 0.0, -1.0]]).expand(obs.shape[0], 4)  # noqa: E731  (2 m/s up, open)
     env = DomainEnv(domain, problems=[problem])
-    worker = StructuredRollout(domain, env, TaskPolicyNet(spec), drive, q_task, d_task, d_neg, temperature=0.5, max_steps=10)
+    worker = StructuredRollout(domain, env, TaskPolicyNet(spec), drive, (q_task, d_task, d_neg), rollout_cfg(temperature=0.5, max_steps=10))
     try:
         assert worker.step() is False
     finally:
@@ -106,7 +115,7 @@ def one_failed_episode(domain, problem, motion, max_steps: int = 20, **rollout_o
     torch.manual_seed(0)
     q_task, d_task, d_neg = PriorityQueue("Q_task"), Dataset("D_task"), Dataset("D_neg", mix={"negative": 1.0})
     worker = StructuredRollout(domain, DomainEnv(domain, problems=[problem]), TaskPolicyNet(PolicySpec(**domain.policy_spec())), motion,
-                               q_task, d_task, d_neg, temperature=0.5, max_steps=max_steps, **rollout_options)
+                               (q_task, d_task, d_neg), rollout_cfg(temperature=0.5, max_steps=max_steps, **rollout_options))
     try:
         assert worker.step() is False
     finally:
@@ -139,8 +148,8 @@ def test_a_shove_pushes_the_state_lead_steps_before_it_once_per_action():
         assert np.allclose(items[0].problem.robot_q, lead[:4], atol=1e-5) and np.allclose(items[0].problem.objects.ravel(), lead[4:], atol=1e-5)
         assert len(items) > 1 and all(np.allclose(it.problem.objects, problem.objects) for it in items[1:])
         assert lead[5] < problem.objects[0, 1] + 0.05  # the object had barely moved in the state pushed
-    with pytest.raises(ConfigError, match="shove_tolerance"):
-        checked_shove_tolerance(domain, 0.0)
+    with pytest.raises(ConfigError, match="train.extensions.shove_tolerance"):
+        load_config(["train.extensions.shove_tolerance=0.0"])
     with pytest.raises(ConfigError, match="pushed_distance"):
         checked_shove_tolerance(object(), 0.2)
 
@@ -168,8 +177,8 @@ def test_recovery_pushes_add_states_from_inside_the_failed_action():
     problem = domain.sample_problem(5)
     q_task, d_task, d_neg = PriorityQueue("Q_task"), Dataset("D_task"), Dataset("D_neg", mix={"negative": 1.0})
     drive = lambda obs, labels: torch.tensor([[0.0, 2.0, 0.0, -1.0]]).expand(obs.shape[0], 4)  # noqa: E731
-    worker = StructuredRollout(domain, DomainEnv(domain, problems=[problem]), TaskPolicyNet(spec), drive, q_task, d_task, d_neg,
-                               temperature=0.5, max_steps=10, recovery_pushes=1)
+    worker = StructuredRollout(domain, DomainEnv(domain, problems=[problem]), TaskPolicyNet(spec), drive, (q_task, d_task, d_neg),
+                               rollout_cfg(temperature=0.5, max_steps=10, recovery_pushes=1))
     try:
         assert worker.step() is False
     finally:
@@ -184,7 +193,7 @@ def test_recovery_pushes_add_states_from_inside_the_failed_action():
 def test_grasping_an_object_on_its_own_target_again_is_a_valid_switch():
     """obj0 lies on its goal target, the fingers are clear of it (place_and_retreat(obj0) finished): the schemas
     allow grasping it again, so Alg. 4 follows that proposal with no negative (the planner never plans it)."""
-    from tamp_ocp.domains.pick2d import Pick2DProblem, TARGETS
+    from tamp_ocp.domains.pick2d import TARGETS, Pick2DProblem
     from tamp_ocp.task import Atom
     from tamp_ocp.workers.rollouts import StructuredPolicy
 
@@ -196,7 +205,7 @@ def test_grasping_an_object_on_its_own_target_again_is_a_valid_switch():
     grasp0, grasp1, place0 = (0, 0, 0), (0, 1, 0), (2, 0, 3)
     still = lambda obs, labels: torch.zeros(obs.shape[0], 4)  # noqa: E731
     net = TaskPolicyNet(PolicySpec(**domain.policy_spec()))
-    policy = StructuredPolicy(domain, env.atoms, net, still)
+    policy = StructuredPolicy(domain, env.atoms, net, still, load_config())
     proposals = iter([grasp0, grasp1])
     policy._propose = lambda obs, k: next(proposals)  # scripted proposals: first grasp obj0, then obj1
     policy.current, policy.x_prev = place0, td["configuration"].clone()
@@ -239,8 +248,8 @@ def test_planner_label_ties_planner_relabel_an_equally_short_choice_to_the_plann
     grasps either is labelled with the first action of the TAMP expert's task plan (plan_task, the planner's own
     order), so the two episodes' labels agree; a bad ties value is refused by name."""
     from tamp_ocp.domains.pick2d import Pick2DProblem
-    from tamp_ocp.task import make_planner
     from tamp_ocp.tamp import plan_task
+    from tamp_ocp.task import make_planner
     from tamp_ocp.workers import PlannerLabeller
 
     domain = make_domain("pick2d", n_objects=2)
@@ -265,8 +274,8 @@ def _two_objects_off_their_targets():
     """(domain, planner, spec, problem): 2-object pick2d, Fast Downward, and a problem with both objects off their
     targets where the TAMP expert's first action (plan_task) is grasp(obj0)."""
     from tamp_ocp.domains.pick2d import Pick2DProblem
-    from tamp_ocp.task import make_planner
     from tamp_ocp.tamp import plan_task
+    from tamp_ocp.task import make_planner
 
     domain = make_domain("pick2d", n_objects=2)
     planner = make_planner("fast_downward")
@@ -289,7 +298,7 @@ def test_planner_labels_keep_the_negatives_that_reject_the_planners_own_choice()
     q_task, d_task, d_neg = PriorityQueue("Q_task"), Dataset("D_task", mix={"rollout": 1.0}), Dataset("D_neg", mix={"negative": 1.0})
     env = DomainEnv(domain, problems=[both_off])
     labeller = PlannerLabeller(domain, planner, env.atoms, spec.heads, ties="planner")
-    worker = StructuredRollout(domain, env, TaskPolicyNet(spec), still, q_task, d_task, d_neg, max_steps=10, labeller=labeller)
+    worker = StructuredRollout(domain, env, TaskPolicyNet(spec), still, (q_task, d_task, d_neg), rollout_cfg(max_steps=10), labeller=labeller)
     proposals = iter([grasp1])  # then grasp0 for ever
     worker.policy._propose = lambda obs, k: next(proposals, grasp0)
     try:
@@ -316,7 +325,7 @@ def test_with_planner_labels_a_failed_episode_labels_d_task_with_the_planners_ch
     still = lambda obs, labels: torch.zeros(obs.shape[0], 4)  # noqa: E731
     env = DomainEnv(domain, seed=3)
     labeller = PlannerLabeller(domain, make_planner("fast_downward"), env.atoms, spec.heads)
-    worker = StructuredRollout(domain, env, TaskPolicyNet(spec), still, q_task, d_task, d_neg, temperature=2.0, max_steps=10, labeller=labeller)
+    worker = StructuredRollout(domain, env, TaskPolicyNet(spec), still, (q_task, d_task, d_neg), rollout_cfg(temperature=2.0, max_steps=10), labeller=labeller)
     worker.policy._propose = lambda obs, k: TRANSFER
     try:
         assert worker.step() is False
@@ -389,8 +398,8 @@ def test_a_free_rollout_runs_the_argmax_without_alg4s_rules_and_writes_planner_l
         q_task, d_task, d_neg = PriorityQueue("Q_task"), Dataset("D_task", mix={"rollout": 1.0}), Dataset("D_neg", mix={"negative": 1.0})
         env = DomainEnv(domain, problems=[both_off])
         labeller = PlannerLabeller(domain, planner, env.atoms, spec.heads, ties="planner")
-        worker = StructuredRollout(domain, env, _AlternatingTaskNet(spec), still, q_task, d_task, d_neg, max_steps=10, labeller=labeller,
-                                   free_rollouts=free)
+        worker = StructuredRollout(domain, env, _AlternatingTaskNet(spec), still, (q_task, d_task, d_neg), rollout_cfg(max_steps=10,
+                                                                                                                       free_rollouts=free), labeller=labeller)
         try:
             assert worker.step() is False
         finally:
@@ -403,9 +412,8 @@ def test_a_free_rollout_runs_the_argmax_without_alg4s_rules_and_writes_planner_l
     switching, negatives, pushes, counts = seen[1.0]
     assert all(a != b for a, b in zip(switching, switching[1:])) and negatives == 0 and pushes == 0
     assert counts["rollouts"] == 0 and counts["free_rollouts"] == 1 and counts["free_rollout_successes"] == 0
-    with pytest.raises(ConfigError, match="planner_labels"):
-        StructuredRollout(domain, DomainEnv(domain, problems=[both_off]), TaskPolicyNet(spec), still, q_task, d_task, d_neg, max_steps=10,
-                          free_rollouts=0.5)
-    with pytest.raises(ConfigError, match="free_rollouts"):
-        StructuredRollout(domain, DomainEnv(domain, problems=[both_off]), TaskPolicyNet(spec), still, q_task, d_task, d_neg, max_steps=10,
-                          labeller=labeller, free_rollouts=1.5)
+    with pytest.raises(ValueError, match="give a labeller"):
+        StructuredRollout(domain, DomainEnv(domain, problems=[both_off]), TaskPolicyNet(spec), still, (q_task, d_task, d_neg),
+                          rollout_cfg(max_steps=10, free_rollouts=0.5))
+    with pytest.raises(ConfigError, match="train.extensions.free_rollouts"):
+        load_config(["train.extensions.free_rollouts=0.5"])  # the schema: free episodes need the planner's labels

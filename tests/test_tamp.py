@@ -7,8 +7,8 @@ import pytest
 
 from tamp_ocp.domains import make_domain
 from tamp_ocp.domains.pick2d import Pick2DProblem
-from tamp_ocp.task import FastDownwardPlanner, validate
 from tamp_ocp.tamp import TampExpert, write_run
+from tamp_ocp.task import FastDownwardPlanner, validate
 
 HORIZONS = {"moveto_and_grasp": 10, "transfer": 10, "place_and_retreat": 7}
 

@@ -5,11 +5,12 @@ import numpy as np
 import pytest
 import torch
 
+from tamp_ocp.config import load_config
 from tamp_ocp.domains import make_domain
 from tamp_ocp.domains.pick2d import Pick2DProblem
 from tamp_ocp.runtime import InlineRuntime
-from tamp_ocp.task import FastDownwardPlanner
 from tamp_ocp.tamp import TampExpert
+from tamp_ocp.task import FastDownwardPlanner
 from tamp_ocp.workers import PriorityQueue, QueueFull, policy_rollout
 
 HORIZONS = {"moveto_and_grasp": 10, "transfer": 10, "place_and_retreat": 7}
@@ -68,17 +69,19 @@ class NearProblems:
         return Pick2DProblem(np.array([x, -2.2, np.pi / 2]), np.array([[x, 0.2]]), np.array([t]), seed=int(seed))
 
 
-def near_runtime(out_dir, **kwargs) -> InlineRuntime:
-    """A tiny inline runtime on :class:`NearProblems` (1 object, horizons ≤ 10)."""
+SMALL = ["train.steps_per_iteration=3", "train.batch_size=16", "train.p_new=1.0", "rollouts.max_steps=20", "runtime.rollout_every=1"]
+
+
+def near_runtime(out_dir, *overrides) -> InlineRuntime:
+    """A tiny inline runtime on :class:`NearProblems` (1 object, horizons ≤ 10), with config ``overrides``."""
     domain = make_domain("pick2d", n_objects=1, horizons=HORIZONS)
     domain.sample_problem = NearProblems(domain)
-    return InlineRuntime(domain, TampExpert(domain, FastDownwardPlanner(timeout_s=20)), out_dir, train_steps=3, batch_size=16, p_new=1.0,
-                         rollout_max_steps=20, **kwargs)
+    return InlineRuntime(domain, TampExpert(domain, FastDownwardPlanner(timeout_s=20)), out_dir, load_config([*SMALL, *overrides]))
 
 
 @pytest.mark.parametrize("feedback", ["none", "motion", "full"])
 def test_one_inline_iteration_writes_datasets_and_trains(feedback, tmp_path):
-    rt = near_runtime(tmp_path, feedback=feedback)
+    rt = near_runtime(tmp_path, f"feedback={feedback}")
     before = {k: [p.detach().clone() for p in t.net.parameters()] for k, t in rt.trainers.items()}
     metrics = rt.run(max_iterations=2, progress=False)
     assert metrics["plans_done"] == 2 and metrics["D_motion"] > 0 and metrics["D_task"] >= metrics["D_motion"]
@@ -98,7 +101,7 @@ def test_the_inline_runtime_publishes_the_moving_average(tmp_path):
     has followed every gradient step and differs from the raw weights the checkpoint keeps for a resume."""
     from tamp_ocp.workers import published_weights
 
-    rt = near_runtime(tmp_path, feedback="full", ema_decay=0.5)
+    rt = near_runtime(tmp_path, "feedback=full", "train.extensions.ema_decay=0.5")
     rt.run(max_iterations=2, progress=False)
     state = torch.load(rt.checkpoint(), weights_only=False)["trainers"]
     for kind, trainer in rt.trainers.items():
@@ -110,26 +113,18 @@ def test_the_inline_runtime_publishes_the_moving_average(tmp_path):
 
 
 def test_a_resumed_run_keeps_its_rollout_and_label_counts(tmp_path):
-    from tamp_ocp.workers import LABEL_COUNTS, ROLLOUT_COUNTS
+    from tamp_ocp.workers import LABEL_COUNTS
 
-    rt = near_runtime(tmp_path, feedback="full", planner_labels=True)
+    labelled = ("feedback=full", "train.extensions.planner_labels=true")
+    rt = near_runtime(tmp_path, *labelled)
     before = rt.run(max_iterations=1, progress=False)
-    resumed = near_runtime(tmp_path, feedback="full", planner_labels=True)
+    resumed = near_runtime(tmp_path, *labelled)
     assert resumed.metrics()["labelled_rows"] == 0
     resumed.resume(tmp_path)
     after = resumed.metrics()
     assert before["rollouts"] == 1 and before["labelled_rows"] > 0 and before["label_plans"] > 0
     kept = ("rollouts", "rollout_successes", "refused_pushes", "plans_done", *LABEL_COUNTS)
     assert all(after[k] == before[k] for k in kept)
-    # a checkpoint written before 2026-12-17: the rollout counters by attribute, the labeller's apart
-    state = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
-    counts = state.pop("rollout_counts")
-    state["rollout_counts"] = {attr: counts[column] for column, attr in ROLLOUT_COUNTS.items()}
-    state["label_counts"] = {column: counts[column] for column in LABEL_COUNTS}
-    torch.save(state, tmp_path / "checkpoint.pt")
-    old = near_runtime(tmp_path / "old", feedback="full", planner_labels=True)
-    old.resume(tmp_path)
-    assert all(old.metrics()[k] == before[k] for k in kept)
 
 
 def test_steps_after_the_post_conditions_hold_are_labelled_with_the_next_action():
@@ -159,7 +154,7 @@ def test_a_problem_the_expert_cannot_refine_is_abandoned_after_two_failures():
     expert = TampExpert(domain, FastDownwardPlanner(timeout_s=20), solver_options=SqpOptions(max_iterations=8, max_time_s=2.0))
     q_task, q_motion = PriorityQueue("Q_task"), PriorityQueue("Q_motion")
     planner = TaskPlanner(domain, expert.planner, ProblemSampler(domain, q_task, p_new=0.0), q_motion)
-    motion = MotionPlanner(domain, expert, q_motion, q_task, None, None, max_failures=2)
+    motion = MotionPlanner(domain, expert, q_motion, q_task, None, None, load_config())
     q_task.push(ProblemItem(problem), 0.0)
     assert planner.step() and not motion.step()
     assert len(q_task) == 1 and motion.stats.plans_failed == 1 and motion.stats.problems_abandoned == 0
@@ -181,4 +176,4 @@ def test_the_task_planner_waits_while_plans_ahead_plans_wait_in_q_motion():
     q_motion.pop()  # a motion planner takes one
     assert planner.step() and len(q_motion) == 2 and planner.plans == 3
     with pytest.raises(ValueError, match="plans_ahead=0"):
-        TaskPlanner(domain, FastDownwardPlanner(), ProblemSampler(domain, q_task), q_motion, plans_ahead=0)
+        TaskPlanner(domain, FastDownwardPlanner(), ProblemSampler(domain, q_task, p_new=0.5), q_motion, plans_ahead=0)

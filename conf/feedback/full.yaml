@@ -1,4 +1,4 @@
+# both loops: motion and task feedback
+defaults:
+  - base_feedback
 name: full
-motion_init: true
-structured_rollouts: true
-random: false

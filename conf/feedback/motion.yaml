@@ -1,3 +1,4 @@
+# motion-policy rollouts initialise the OCPs, with the velocity-norm deviation cost
+defaults:
+  - base_feedback
 name: motion
-motion_init: true
-structured_rollouts: false

@@ -1,4 +1,3 @@
-# plain behaviour cloning of the planner
-name: none
-motion_init: false   # initialise the OCP from a motion-policy rollout (+ the deviation cost)
-structured_rollouts: false
+# plain behaviour cloning of the planner (tamp_ocp.schema.FeedbackConfig)
+defaults:
+  - base_feedback

@@ -1,5 +1,5 @@
-# the report's baseline: random rollout states instead of the structured ones
+# the report's baseline: random visited rollout states to Q_task instead of the structured ones
+defaults:
+  - base_feedback
 name: task
-motion_init: false
-structured_rollouts: true
 random: true

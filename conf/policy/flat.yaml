@@ -1,4 +1,4 @@
+# the flat baseline: observation + goal to controls (takes feedback=none only)
+defaults:
+  - base_policy
 name: flat
-separate_motion_nets: null
-flat_hidden: [96, 96]
-flat_lr: null                 # Adam learning rate; null: Appendix A's 2e-4

@@ -24,10 +24,12 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, ReplayBuffer
 
+from tamp_ocp.schema import TrainConfig
+
 logging.getLogger("torchrl").setLevel(logging.WARNING)
 
 
-CAPACITY = 200_000  # rows per source (train.dataset_capacity)
+CAPACITY = TrainConfig.dataset_capacity  # rows per source (train.dataset_capacity)
 
 
 def _saved_capacity(path: Path) -> int:

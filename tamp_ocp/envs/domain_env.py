@@ -82,7 +82,7 @@ class DomainEnv(EnvBase):
         self.domain.reset(self.sim, problem)
         self.steps = 0
         out = self._observe()
-        goal = {l.atom for l in self.domain.task_problem(self.state).goal if l.positive}
+        goal = {lit.atom for lit in self.domain.task_problem(self.state).goal if lit.positive}
         self._goal_atoms = out["goal_atoms"] = torch.tensor([a in goal for a in self.atoms], dtype=torch.bool)
         false = torch.zeros(1, dtype=torch.bool)
         return TensorDict({**out, "done": false.clone(), "terminated": false.clone(), "truncated": false.clone()}, batch_size=[])

@@ -13,8 +13,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from tamp_ocp.robot import (RobotModel, Scene, broad_phase, distance_gradient, forward_kinematics, geometry_placements,
-                            robot_scene_distances)
+from tamp_ocp.robot import RobotModel, Scene, broad_phase, distance_gradient, forward_kinematics, geometry_placements, robot_scene_distances
 
 
 @dataclass
@@ -101,7 +100,8 @@ class FramePosition:
         for k in problem.knots(self.knots):
             p = _world_point(problem, problem.Q[k, :].T, self.frame, np.asarray(self.offset, float))
             rows += [p[a] for a in self.axes]
-        target = np.tile(np.asarray(self.target, float)[list(self.axes)] if len(self.target) == 3 else np.asarray(self.target, float), len(problem.knots(self.knots)))
+        target = np.tile(np.asarray(self.target, float)[list(self.axes)] if len(self.target) == 3 else np.asarray(self.target, float),
+                         len(problem.knots(self.knots)))
         return ca.vertcat(*rows), target - self.tolerance, target + self.tolerance
 
     def value(self, problem, Q):

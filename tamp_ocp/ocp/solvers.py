@@ -32,8 +32,8 @@ from tamp_ocp.errors import ConfigError, OcpInfeasible
 from tamp_ocp.ocp.constraints import StartState
 from tamp_ocp.ocp.problem import TrajectoryProblem
 from tamp_ocp.ocp.solution import Solution
+from tamp_ocp.schema import SOLVERS
 
-SOLVERS = ("sqp", "ipopt")
 _LOG = logging.getLogger("tamp_ocp.ocp")
 
 

@@ -44,7 +44,7 @@ class CommittedChoose(Choose):
     The report's task policy is queried at every step with no memory; at a near tie between two objects its argmax
     can switch back and forth as the robot moves, and the robot never reaches either (the structured rollouts never
     show this: Alg. 4 keeps an unfinished action). A finished action's successor is normally much likelier than the
-    finished action, so a margin of about a nat does not hold it back (a margin of 4 nats did: docs/learning_pick2d.md).
+    finished action, so a margin of about a nat does not hold it back (a margin of 4 nats did: docs/notes/learning_pick2d.md).
 
     forward(*raw_logits, committed (…, n_heads) int64, −1 for none) → (*choices (…,), committed (…, n_heads))."""
 

@@ -34,10 +34,6 @@ from dataclasses import asdict, dataclass, field, fields
 
 from tamp_ocp.errors import CheckpointMismatch
 
-# fields of input options that measured no gain and were removed (the predicates' threshold tests, stage 2's fine
-# entries, the task net's subset of raw entries); checkpoints written before carry them, unset
-RETIRED_FIELDS = ("obs_tests", "motion_obs_fine_scale", "task_obs_index")
-
 
 @dataclass(frozen=True)
 class SelectionTerm:
@@ -66,14 +62,12 @@ class PolicySpec:
 
     @classmethod
     def from_saved(cls, saved: dict) -> "PolicySpec":
-        """The spec a checkpoint stores (its ``spec`` dict). One written before the :data:`RETIRED_FIELDS` were
-        removed carries them: unset (None or empty) they are dropped; set, the policy reads inputs this code no
-        longer builds, a :class:`~tamp_ocp.errors.CheckpointMismatch` naming them."""
-        used = [name for name in RETIRED_FIELDS if saved.get(name)]
-        if used:
-            raise CheckpointMismatch(f"the checkpoint's policy reads inputs of removed options ({', '.join(used)})",
-                                     hint="use it with the code it was trained with")
-        return cls(**{k: v for k, v in saved.items() if k not in RETIRED_FIELDS})
+        """The spec a checkpoint stores (its ``spec`` dict); one with fields this code does not have (written by other
+        code) is a :class:`~tamp_ocp.errors.CheckpointMismatch` naming them."""
+        unknown = sorted(set(saved) - {f.name for f in fields(cls)})
+        if unknown:
+            raise CheckpointMismatch(f"the checkpoint's policy spec has fields this code does not know: {', '.join(unknown)}")
+        return cls(**saved)
 
     def logit_sizes(self) -> list[int]:
         """Raw output size of each head: n_h, or n_h · n_cond for a head conditioned on head cond."""

@@ -4,6 +4,4 @@ imported only when chosen so the inline path does not start Ray)."""
 from tamp_ocp.runtime.evaluation import evaluate, evaluate_held_out, motion_policy_from_checkpoint, policy_from_checkpoint
 from tamp_ocp.runtime.inline import CHECKPOINT, InlineRuntime
 
-RUNTIMES = ("inline", "ray")
-
 __all__ = ["InlineRuntime", "CHECKPOINT", "evaluate", "evaluate_held_out", "policy_from_checkpoint", "motion_policy_from_checkpoint", "RUNTIMES"]

@@ -19,89 +19,66 @@ from pathlib import Path
 import torch
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-from tamp_ocp.data import CAPACITY, Dataset
-from tamp_ocp.io import atomic_write_bytes
+from tamp_ocp.data import Dataset
 from tamp_ocp.errors import CheckpointMismatch
+from tamp_ocp.io import atomic_write_bytes
 from tamp_ocp.policy import PolicySpec, motion_controls, net_from_weights, spec_differences
 from tamp_ocp.runtime.metrics import MetricsLog
-from tamp_ocp.workers import (LEARNING_RATE, ROLLOUT_COUNTS, MotionPlanner, PlannerLabeller, PolicyTrainer, PriorityQueue, ProblemSampler,
-                              TaskPlanner)
+from tamp_ocp.workers import ROLLOUT_COUNTS, MotionPlanner, PlannerLabeller, PolicyTrainer, PriorityQueue, ProblemSampler, TaskPlanner
 
 CHECKPOINT = "checkpoint.pt"
-TASK_MIX = {"optimal": 1.0, "rollout": 1.0}  # D_task's default sampling weights: planner and structured-rollout labels
 
 
-def make_datasets(task_mix: dict | None = None, seed: int = 0, capacity: int = CAPACITY) -> tuple[Dataset, Dataset, Dataset]:
-    """D_task (sampled by ``task_mix``, default :data:`TASK_MIX`), D_motion and D_neg, ``capacity`` rows per source."""
-    return (Dataset("D_task", capacity, task_mix or TASK_MIX, seed), Dataset("D_motion", capacity, seed=seed + 1),
+def make_datasets(train, seed: int = 0) -> tuple[Dataset, Dataset, Dataset]:
+    """D_task (sampled by ``train.task_mix``), D_motion and D_neg, ``train.dataset_capacity`` rows per source
+    (``train``: a :class:`~tamp_ocp.schema.TrainConfig`)."""
+    capacity = train.dataset_capacity
+    return (Dataset("D_task", capacity, dict(train.task_mix), seed), Dataset("D_motion", capacity, seed=seed + 1),
             Dataset("D_neg", capacity, {"negative": 1.0}, seed + 2))
 
 
+def make_trainers(cfg, spec: PolicySpec, datasets: tuple, domain, seed: int) -> dict:
+    """One :class:`PolicyTrainer` per network of ``cfg.policy`` on its datasets (D_task, D_motion, D_neg)."""
+    d_task, d_motion, d_neg = datasets
+    separate = cfg.policy.separate(domain)
+    sources = {"task": (d_task, d_neg), "motion": (d_motion, None), "flat": (d_motion, None)}
+    return {k: PolicyTrainer(k, spec, *sources[k], cfg=cfg, separate=separate and k == "motion", seed=seed) for k in cfg.policy.kinds()}
+
+
+def make_labeller(cfg, domain, planner, env, spec: PolicySpec):
+    """The structured rollouts' :class:`PlannerLabeller` with ``train.extensions.planner_labels``, else None."""
+    extensions = cfg.train.extensions
+    return PlannerLabeller(domain, planner, env.atoms, spec.heads, ties=extensions.planner_label_ties) if extensions.planner_labels else None
+
+
 class InlineRuntime:
-    def __init__(self, domain, expert, out_dir: str | Path, policy: str = "hierarchical", feedback: str = "none",
-                 seed: int = 0, train_steps: int = 20, batch_size: int = 128, p_new: float = 0.5,
-                 checkpoint_every_s: float = 60.0, deviation_weight: float = 0.1, separate_motion_nets: bool = False,
-                 snapshot_every_s: float | None = None, temperature: float = 1.0, eta: float = 0.5, rollout_max_steps: int = 300,
-                 random_task_feedback: bool = False, task_mix: dict[str, float] | None = None, rollout_every: int = 1,
-                 negative_weight: float = 1.0, recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice",
-                 lr: dict | None = None, planner_labels: bool = False, ema_decay: float | None = None,
-                 shove_tolerance: float | None = None, q_task_ties: str = "oldest", dataset_capacity: int = CAPACITY,
-                 planner_label_ties: str = "followed", free_rollouts: float = 0.0, task_members: int = 1, motion_members: int = 1):
-        """``hidden``: {'task' | 'motion' | 'flat': hidden widths}; a network left out gets Appendix A's sizes.
-        ``task_members``, ``motion_members``: the task and motion networks as ensembles of that many networks (1: one
-        network; :class:`TaskPolicyNet`, :class:`MotionPolicyNet`).
-        ``lr``: {'task' | 'motion' | 'flat': Adam learning rate}; a network left out gets Appendix A's 2e-4.
-        ``planner_labels``: structured rollouts label D_task with the task planner's choices (:class:`PlannerLabeller`);
-        ``planner_label_ties``: its ``ties``.
-        ``ema_decay``: every trainer publishes a moving average of its weights (None: the last iterate; :class:`PolicyTrainer`).
-        ``shove_tolerance``: structured rollouts push the state before a shove of more than this (m, the objects' travel
-        with the fingers open) to Q_task (None: off; :class:`StructuredRollout`).
-        ``free_rollouts``: the fraction of rollout episodes run as evaluation runs the policy, labelled by the planner
-        only (:class:`StructuredRollout`; needs ``planner_labels``).
-        ``q_task_ties``: Q_task serves equal priorities 'oldest' or 'newest' first (:class:`PriorityQueue`).
-        ``dataset_capacity``: rows each dataset keeps per source (the oldest are overwritten)."""
-        hidden, lr = hidden or {}, lr or {}
-        self.domain, self.out_dir = domain, Path(out_dir)
+    def __init__(self, domain, expert, out_dir: str | Path, cfg):
+        """``cfg``: the run's :class:`~tamp_ocp.schema.Config`; what each part reads is said where it is built
+        (the trainers: :class:`PolicyTrainer`, the rollouts: :class:`StructuredRollout`, …)."""
+        self.domain, self.out_dir, self.cfg = domain, Path(out_dir), cfg
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        self.policy, self.feedback, self.checkpoint_every_s = policy, feedback, checkpoint_every_s
-        if rollout_every < 1:
-            raise ValueError(f"rollout_every={rollout_every}: structured rollouts run every N ≥ 1 iterations")
-        self.rollout_every = rollout_every
-        self.train_steps = train_steps
+        self.policy, self.feedback, self.checkpoint_every_s = cfg.policy.name, cfg.feedback.name, cfg.train.checkpoint_every_s
+        self.rollout_every, self.train_steps = cfg.runtime.rollout_every, cfg.train.steps_per_iteration
         self.spec = PolicySpec(**domain.policy_spec())
-        self.q_task, self.q_motion = PriorityQueue("Q_task", ties=q_task_ties), PriorityQueue("Q_motion")
-        self.d_task, self.d_motion, self.d_neg = make_datasets(task_mix, seed, dataset_capacity)
-        self.sampler = ProblemSampler(domain, self.q_task, p_new=p_new, seed=seed)
+        self.q_task, self.q_motion = PriorityQueue("Q_task", ties=cfg.train.extensions.q_task_ties), PriorityQueue("Q_motion")
+        self.d_task, self.d_motion, self.d_neg = make_datasets(cfg.train, cfg.seed)
+        self.sampler = ProblemSampler(domain, self.q_task, p_new=cfg.train.p_new, seed=cfg.seed)
         self.task_planner = TaskPlanner(domain, expert.planner, self.sampler, self.q_motion)
-        if policy == "hierarchical":
-            self.trainers = {"task": PolicyTrainer("task", self.spec, self.d_task, self.d_neg, batch_size=batch_size, seed=seed,
-                                                   negative_weight=negative_weight, negative_blame=negative_blame, hidden=hidden.get("task"),
-                                                   lr=lr.get("task", LEARNING_RATE), ema_decay=ema_decay, members=task_members),
-                             "motion": PolicyTrainer("motion", self.spec, self.d_motion, batch_size=batch_size, separate=separate_motion_nets, seed=seed,
-                                                     hidden=hidden.get("motion"), lr=lr.get("motion", LEARNING_RATE), ema_decay=ema_decay,
-                                                     members=motion_members)}
-        else:
-            self.trainers = {"flat": PolicyTrainer("flat", self.spec, self.d_motion, batch_size=batch_size, seed=seed, hidden=hidden.get("flat"),
-                                                   lr=lr.get("flat", LEARNING_RATE), ema_decay=ema_decay)}
-        use_policy = feedback in ("motion", "full") and policy == "hierarchical"
-        self.motion_planner = MotionPlanner(domain, expert, self.q_motion, self.q_task, self.d_motion, self.d_task,
-                                            use_policy=use_policy, deviation_weight=deviation_weight)
+        self.trainers = make_trainers(cfg, self.spec, (self.d_task, self.d_motion, self.d_neg), domain, cfg.seed)
+        self.motion_planner = MotionPlanner(domain, expert, self.q_motion, self.q_task, self.d_motion, self.d_task, cfg)
         self.rollouts = None
-        if feedback in ("task", "full") and policy == "hierarchical":
+        if cfg.structured_rollouts:
             from tamp_ocp.envs import DomainEnv
             from tamp_ocp.workers import StructuredRollout
 
             self._rollout_task_net = copy.deepcopy(self.trainers["task"].net)
             self._rollout_motion_net = copy.deepcopy(self.trainers["motion"].net)
             motion = motion_controls(self.spec, self._rollout_motion_net)
-            env = DomainEnv(domain, max_steps=rollout_max_steps, seed=seed + 7)
-            labeller = PlannerLabeller(domain, expert.planner, env.atoms, self.spec.heads, ties=planner_label_ties) if planner_labels else None
-            self.rollouts = StructuredRollout(domain, env, self._rollout_task_net, motion,
-                                              self.q_task, self.d_task, self.d_neg, temperature, eta, rollout_max_steps,
-                                              random_feedback=random_task_feedback, recovery_pushes=recovery_pushes, seed=seed,
-                                              labeller=labeller, shove_tolerance=shove_tolerance, free_rollouts=free_rollouts)
+            env = DomainEnv(domain, max_steps=cfg.rollouts.max_steps, seed=cfg.seed + 7)
+            self.rollouts = StructuredRollout(domain, env, self._rollout_task_net, motion, (self.q_task, self.d_task, self.d_neg), cfg,
+                                              labeller=make_labeller(cfg, domain, expert.planner, env, self.spec), seed=cfg.seed)
         self.iteration, self.elapsed_s = 0, 0.0
-        self.snapshot_every_s = snapshot_every_s
+        self.snapshot_every_s = cfg.train.snapshot_every_s
         self.metrics_log = MetricsLog(self.out_dir)
 
     # -- weights ---------------------------------------------------------------------------------------
@@ -141,12 +118,8 @@ class InlineRuntime:
             t.load_state(state["trainers"][k])
         for key, value in state["stats"].items():
             setattr(self.motion_planner.stats, key, value)
-        if self.rollouts is not None:  # the counts go on (the labeller's plan cache starts empty)
-            # checkpoints before 2026-12-17 named the rollout counters by attribute and kept the labeller's apart;
-            # one from before any was saved resumes them from 0
-            saved = {**state.get("rollout_counts", {}), **state.get("label_counts", {})}
-            saved.update({column: saved[attr] for column, attr in ROLLOUT_COUNTS.items() if column not in saved and attr in saved})
-            self.rollouts.restore_counts(saved)
+        if self.rollouts is not None:  # the counts go on (the labeller's plan cache starts empty; a run without rollouts had none)
+            self.rollouts.restore_counts(state.get("rollout_counts", {}))
         self.q_task.restore(state["q_task"])
         self.sampler.rng.bit_generator.state = state["sampler_rng"]
         self.iteration, self.elapsed_s = state["iteration"], state["elapsed_s"]
@@ -201,6 +174,10 @@ class InlineRuntime:
         if self.rollouts is not None:
             self.rollouts.shutdown()
         return self.metrics()
+
+    def shutdown(self) -> None:
+        """Nothing is left running once :meth:`run` returns (it stops the rollouts' collector); the Ray runtime's
+        stops its cluster."""
 
 
 def write_policy_file(path, policy: str, spec: dict, nets: dict, **extra) -> Path:

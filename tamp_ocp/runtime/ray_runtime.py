@@ -28,10 +28,11 @@ import torch
 
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.io import atomic_write_bytes
-from tamp_ocp.data import CAPACITY
-from tamp_ocp.runtime.inline import CHECKPOINT, check_resumable, make_datasets, write_snapshot
+from tamp_ocp.runtime.inline import CHECKPOINT, check_resumable, make_datasets, make_labeller, write_snapshot
 from tamp_ocp.runtime.metrics import MetricsLog
-from tamp_ocp.workers import LEARNING_RATE, PlannerLabeller, count_columns
+from tamp_ocp.workers import count_columns
+
+QUEUE_CAPACITY = 10_000  # items Q_task and Q_motion hold (a full queue refuses; refusals are counted)
 
 
 class _QueueActor:
@@ -57,8 +58,8 @@ class _QueueActor:
 
 
 class _DatasetActor:
-    def __init__(self, seed: int, task_mix: dict | None = None, capacity: int = CAPACITY):
-        self.sets = dict(zip(("D_task", "D_motion", "D_neg"), make_datasets(task_mix, seed, capacity)))
+    def __init__(self, train, seed: int):
+        self.sets = dict(zip(("D_task", "D_motion", "D_neg"), make_datasets(train, seed)))
 
     def extend(self, name, rows, source="optimal"):
         self.sets[name].extend(rows, source)
@@ -129,8 +130,7 @@ class RemoteDataset:
 class _PlannerActor:
     """A TaskPlanner or a MotionPlanner (``kind``) inside an actor."""
 
-    def __init__(self, kind: str, make_expert, p_new: float, queues: dict, datasets, seed: int, use_policy: bool, deviation_weight: float,
-                 plans_ahead: int = 2):
+    def __init__(self, kind: str, make_expert, queues: dict, datasets, seed: int, cfg):
         torch.set_num_threads(1)
         from tamp_ocp.workers import MotionPlanner, ProblemSampler, TaskPlanner
 
@@ -138,10 +138,10 @@ class _PlannerActor:
         self.domain, self.kind = domain, kind
         q_task, q_motion = RemoteQueue(queues["Q_task"]), RemoteQueue(queues["Q_motion"])
         if kind == "task":
-            self.worker = TaskPlanner(domain, expert.planner, ProblemSampler(domain, q_task, p_new, seed), q_motion, plans_ahead)
+            plans_ahead = cfg.runtime.plans_ahead * cfg.runtime.motion_workers
+            self.worker = TaskPlanner(domain, expert.planner, ProblemSampler(domain, q_task, cfg.train.p_new, seed), q_motion, plans_ahead)
         else:
-            self.worker = MotionPlanner(domain, expert, q_motion, q_task, RemoteDataset(datasets, "D_motion"), RemoteDataset(datasets, "D_task"),
-                                        use_policy=use_policy, deviation_weight=deviation_weight)
+            self.worker = MotionPlanner(domain, expert, q_motion, q_task, RemoteDataset(datasets, "D_motion"), RemoteDataset(datasets, "D_task"), cfg)
 
     def restore_counts(self, counts: dict) -> None:
         """A resumed run's motion planner continues the saved cumulative counts (MotionStats fields)."""
@@ -169,18 +169,14 @@ class _RolloutActor:
     """A StructuredRollout worker (Algorithm 4) inside an actor: its own TorchRL env and copies of both networks,
     pushing to the Q_task actor and writing D_task / D_neg through the dataset actor."""
 
-    def __init__(self, make_expert, spec: dict, queues: dict, datasets, seed: int, temperature: float, eta: float,
-                 max_steps: int, random_feedback: bool, recovery_pushes: int = 0, planner_labels: bool = False,
-                 shove_tolerance: float | None = None, planner_label_ties: str = "followed", free_rollouts: float = 0.0):
+    def __init__(self, make_expert, spec: dict, queues: dict, datasets, seed: int, cfg):
         torch.set_num_threads(1)
         from tamp_ocp.policy import PolicySpec
 
         self.domain, expert = make_expert()
-        self.planner = expert.planner if planner_labels else None  # labels D_task with its choices (PlannerLabeller)
-        self.spec, self.seed, self.max_steps = PolicySpec(**spec), seed, max_steps
+        self.planner = expert.planner  # labels D_task with its choices with train.extensions.planner_labels (PlannerLabeller)
+        self.spec, self.seed, self.cfg = PolicySpec(**spec), seed, cfg
         self.sinks = (RemoteQueue(queues["Q_task"]), RemoteDataset(datasets, "D_task"), RemoteDataset(datasets, "D_neg"))
-        self.temperature, self.eta, self.random_feedback, self.recovery_pushes = temperature, eta, random_feedback, recovery_pushes
-        self.shove_tolerance, self.label_ties, self.free_rollouts = shove_tolerance, planner_label_ties, free_rollouts
         self.worker = None  # built with the first weights
         self.counts = {}  # a resumed run's saved counts, set on the worker once it is built
 
@@ -197,13 +193,9 @@ class _RolloutActor:
             from tamp_ocp.workers import StructuredRollout
 
             self.task_net, self.motion_net = net_from_weights(self.spec, "task", task_weights), net_from_weights(self.spec, "motion", motion_weights)
-            env = DomainEnv(self.domain, max_steps=self.max_steps, seed=self.seed + 7)
-            labeller = (PlannerLabeller(self.domain, self.planner, env.atoms, self.spec.heads, ties=self.label_ties)
-                        if self.planner is not None else None)
-            self.worker = StructuredRollout(self.domain, env, self.task_net, motion_controls(self.spec, self.motion_net), *self.sinks,
-                                            self.temperature, self.eta, self.max_steps, random_feedback=self.random_feedback,
-                                            recovery_pushes=self.recovery_pushes, seed=self.seed, labeller=labeller,
-                                            shove_tolerance=self.shove_tolerance, free_rollouts=self.free_rollouts)
+            env = DomainEnv(self.domain, max_steps=self.cfg.rollouts.max_steps, seed=self.seed + 7)
+            self.worker = StructuredRollout(self.domain, env, self.task_net, motion_controls(self.spec, self.motion_net), self.sinks, self.cfg,
+                                            labeller=make_labeller(self.cfg, self.domain, self.planner, env, self.spec), seed=self.seed)
             self.worker.restore_counts(self.counts)
         else:  # the first call built the networks from these weights
             self.task_net.load_state_dict(task_weights)
@@ -221,25 +213,23 @@ class _RolloutActor:
     def report(self) -> dict:
         """The cumulative counts, the same keys in every round (metrics.csv's header is the first round's)."""
         if self.worker is None:  # no weights yet (this run's first round, or a resumed run's)
-            return {k: self.counts.get(k, 0) for k in count_columns(self.planner is not None, self.free_rollouts > 0)}
+            extensions = self.cfg.train.extensions
+            return {k: self.counts.get(k, 0) for k in count_columns(extensions.planner_labels, extensions.free_rollouts > 0)}
         return self.worker.counts()
 
 
 class _TrainerActor:
-    def __init__(self, kind: str, spec: dict, datasets, batch_size: int, seed: int, separate: bool, negative_weight: float,
-                 hidden: tuple[int, ...] | None = None, negative_blame: str = "choice", lr: float = LEARNING_RATE,
-                 ema_decay: float | None = None, niceness: int = 0, members: int = 1):
+    def __init__(self, kind: str, spec: dict, datasets, seed: int, cfg, separate: bool):
         torch.set_num_threads(1)
-        if niceness:
-            os.nice(niceness)  # RayRuntime's trainer_niceness
+        if cfg.runtime.trainer_niceness:
+            os.nice(cfg.runtime.trainer_niceness)  # runtime.trainer_niceness
         from tamp_ocp.policy import PolicySpec
         from tamp_ocp.workers import PolicyTrainer
 
         source = {"task": "D_task", "motion": "D_motion", "flat": "D_motion"}[kind]
         negatives = RemoteDataset(datasets, "D_neg", prefetch=16) if kind == "task" else None
-        self.trainer = PolicyTrainer(kind, PolicySpec(**spec), RemoteDataset(datasets, source, prefetch=16), negatives, batch_size=batch_size,
-                                     separate=separate, seed=seed, negative_weight=negative_weight, hidden=hidden,
-                                     negative_blame=negative_blame, lr=lr, ema_decay=ema_decay, members=members)
+        self.trainer = PolicyTrainer(kind, PolicySpec(**spec), RemoteDataset(datasets, source, prefetch=16), negatives, cfg=cfg,
+                                     separate=separate, seed=seed)
 
     def run_for(self, seconds: float, steps_per_call: int) -> dict:
         end = time.perf_counter() + seconds
@@ -267,87 +257,50 @@ def summed_counts(motion: list[dict], rollouts: list[dict]) -> dict:
 
 
 class RayRuntime:
-    def __init__(self, make_expert, domain, out_dir, policy: str = "hierarchical", feedback: str = "none", seed: int = 0,
-                 motion_workers: int = 1, task_workers: int = 1, address: str | None = None, num_cpus: int | None = None,
-                 round_s: float = 10.0, batch_size: int = 128, train_steps: int = 20, deviation_weight: float = 0.1,
-                 separate_motion_nets: bool = False, p_new: float = 0.5, rollout_workers: int = 1, temperature: float = 1.0,
-                 eta: float = 0.5, rollout_max_steps: int = 300, random_task_feedback: bool = False, negative_weight: float = 1.0,
-                 recovery_pushes: int = 0, hidden: dict | None = None, negative_blame: str = "choice",
-                 task_mix: dict | None = None, checkpoint_every_s: float = 60.0, plans_ahead: int = 2,
-                 snapshot_every_s: float | None = None, lr: dict | None = None, planner_labels: bool = False,
-                 ema_decay: float | None = None, trainer_niceness: int = 0, shove_tolerance: float | None = None,
-                 q_task_ties: str = "oldest", dataset_capacity: int = CAPACITY, planner_label_ties: str = "followed",
-                 free_rollouts: float = 0.0, task_members: int = 1, motion_members: int = 1):
-        """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy.
-        ``hidden``: {'task' | 'motion' | 'flat': hidden widths} (Appendix A's sizes for a network left out).
-        ``task_members``, ``motion_members``: the task and motion networks as ensembles of that many networks (1: one
-        network; ``TaskPolicyNet``, ``MotionPolicyNet``).
-        ``lr``: {'task' | 'motion' | 'flat': Adam learning rate} (Appendix A's 2e-4 for a network left out).
-        ``task_mix``: D_task's sampling weights per source (planner vs structured rollouts), as the inline runtime.
-        ``plans_ahead``: plans per motion planner the task planners keep waiting in Q_motion (≥ 1).
-        ``snapshot_every_s``: also keep the policy weights every N s (``snapshots/``, for ``bench accel``).
-        ``planner_labels``: the rollout actors label D_task with the task planner's choices (``PlannerLabeller``);
-        ``planner_label_ties``: its ``ties``.
-        ``ema_decay``: the trainers publish a moving average of their weights (None: the last iterate; ``PolicyTrainer``).
-        ``trainer_niceness``: the trainer actors' Unix niceness (0–19). On a machine with fewer cores than busy actors
-        the trainers, which step without pause, take a share of the CPU equal to a planner's each (2 cores, 5 busy
-        actors: two fifths); a higher niceness hands most of it to the planners and rollouts that make the data,
-        and the trainers take what is left.
-        ``shove_tolerance``: the rollout actors push the state before a shove of more than this (m) to Q_task (None: off;
-        as :class:`StructuredRollout`);
-        ``free_rollouts``: the fraction of their episodes run as evaluation runs the policy (as :class:`StructuredRollout`).
-        ``q_task_ties``: Q_task serves equal priorities 'oldest' or 'newest' first (:class:`PriorityQueue`).
-        ``dataset_capacity``: rows each dataset keeps per source (the oldest are overwritten)."""
-        if plans_ahead < 1:
-            raise ConfigError("runtime.plans_ahead", plans_ahead, "an integer ≥ 1", hint="the motion planners need a plan waiting")
-        if not 0 <= trainer_niceness <= 19:
-            raise ConfigError("runtime.trainer_niceness", trainer_niceness, "an integer in 0–19 (Unix niceness)",
-                              hint="0 shares the CPU equally with the planners; 5 gives the trainers about a third of a planner's share")
-        hidden, lr = hidden or {}, lr or {}
+    def __init__(self, make_expert, domain, out_dir, cfg):
+        """``make_expert()`` → (domain, expert): a picklable factory each planner actor calls for its own copy;
+        ``cfg``: the run's :class:`~tamp_ocp.schema.Config`, sent to every actor (``cfg.runtime`` the actor counts,
+        ``address``, ``num_cpus``, ``round_s``, ``plans_ahead`` and ``trainer_niceness``).
+
+        ``runtime.trainer_niceness`` (0–19, an extension): on a machine with fewer cores than busy actors the
+        trainers, which step without pause, take a share of the CPU equal to a planner's each (2 cores, 5 busy
+        actors: two fifths); a higher niceness hands most of it to the planners and rollouts that make the data, and
+        the trainers take what is left."""
+        r, seed = cfg.runtime, cfg.seed
         self._worker_stats: tuple[list, list] = ([], [])  # the planners' and rollout workers' last reports
         self._task_stats: list[dict] = []  # the task planners' last reports
         if not ray.is_initialized():
             # Ray starts its workers at niceness 15: on a machine that also runs anything else the actors, which
             # are the whole job here, would starve (a worker import took 180 s instead of 16 s beside 5 busy jobs)
             os.environ.setdefault("RAY_worker_niceness", "0")
-            ray.init(address=address, num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
+            ray.init(address=r.address, num_cpus=r.num_cpus, include_dashboard=False, log_to_driver=False)
         # every planner and rollout actor holds one CPU: more actors than CPUs would wait for one for ever
-        rollout_workers = rollout_workers if feedback in ("task", "full") and policy == "hierarchical" else 0
-        needed, available = task_workers + motion_workers + rollout_workers, ray.cluster_resources().get("CPU", 0)
+        rollout_workers = r.rollout_workers if cfg.structured_rollouts else 0
+        needed, available = r.task_workers + r.motion_workers + rollout_workers, ray.cluster_resources().get("CPU", 0)
         if needed > available:
             ray.shutdown()
-            raise ConfigError("runtime.num_cpus", num_cpus, f"at least {needed} (task_workers + motion_workers + rollout_workers)",
+            raise ConfigError("runtime.num_cpus", r.num_cpus, f"at least {needed} (task_workers + motion_workers + rollout_workers)",
                               hint=f"the cluster has {available:g} CPUs for {needed} actors: set runtime.num_cpus={needed} "
                                    "(Ray then shares the cores) or use fewer workers")
         self.out_dir = Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        self.domain, self.policy, self.feedback, self.round_s, self.train_steps = domain, policy, feedback, round_s, train_steps
-        self.checkpoint_every_s, self.snapshot_every_s = checkpoint_every_s, snapshot_every_s
+        self.domain, self.policy, self.feedback, self.round_s = domain, cfg.policy.name, cfg.feedback.name, r.round_s
+        self.train_steps = cfg.train.steps_per_iteration
+        self.checkpoint_every_s, self.snapshot_every_s = cfg.train.checkpoint_every_s, cfg.train.snapshot_every_s
         spec = domain.policy_spec()
         self.spec = spec
         Q = ray.remote(num_cpus=0)(_QueueActor)
-        self.queues = {"Q_task": Q.remote("Q_task", 10_000, q_task_ties), "Q_motion": Q.remote("Q_motion", 10_000)}
-        self.datasets = ray.remote(num_cpus=0)(_DatasetActor).remote(seed, task_mix, dataset_capacity)
-        use_policy = feedback in ("motion", "full") and policy == "hierarchical"
+        self.queues = {"Q_task": Q.remote("Q_task", QUEUE_CAPACITY, cfg.train.extensions.q_task_ties), "Q_motion": Q.remote("Q_motion", QUEUE_CAPACITY)}
+        self.datasets = ray.remote(num_cpus=0)(_DatasetActor).remote(cfg.train, seed)
         P = ray.remote(num_cpus=1)(_PlannerActor)
-        self.task_planners = [P.remote("task", make_expert, p_new, self.queues, self.datasets, seed + i, False, deviation_weight,
-                                       plans_ahead * motion_workers) for i in range(task_workers)]
-        self.motion_planners = [P.remote("motion", make_expert, p_new, self.queues, self.datasets, seed + 100 + i, use_policy, deviation_weight)
-                                for i in range(motion_workers)]
+        self.task_planners = [P.remote("task", make_expert, self.queues, self.datasets, seed + i, cfg) for i in range(r.task_workers)]
+        self.motion_planners = [P.remote("motion", make_expert, self.queues, self.datasets, seed + 100 + i, cfg) for i in range(r.motion_workers)]
         T = ray.remote(num_cpus=0)(_TrainerActor)  # trainers share the CPUs with the planners
-        kinds = ("task", "motion") if policy == "hierarchical" else ("flat",)
-        members = {"task": task_members, "motion": motion_members}
-        self.trainers = {k: T.remote(k, spec, self.datasets, batch_size, seed, separate_motion_nets, negative_weight, hidden.get(k), negative_blame,
-                                   lr.get(k, LEARNING_RATE), ema_decay, trainer_niceness, members.get(k, 1))
-                         for k in kinds}
-        self.use_policy = use_policy
-        self.rollout_workers = []
-        if rollout_workers:
-            R = ray.remote(num_cpus=1)(_RolloutActor)
-            self.rollout_workers = [R.remote(make_expert, spec, self.queues, self.datasets, seed + 200 + i, temperature, eta,
-                                             rollout_max_steps, random_task_feedback, recovery_pushes, planner_labels, shove_tolerance,
-                                             planner_label_ties, free_rollouts)
-                                    for i in range(rollout_workers)]
+        separate = cfg.policy.separate(domain)
+        self.trainers = {k: T.remote(k, spec, self.datasets, seed, cfg, separate and k == "motion") for k in cfg.policy.kinds()}
+        self.use_policy = cfg.use_motion_policy
+        R = ray.remote(num_cpus=1)(_RolloutActor)
+        self.rollout_workers = [R.remote(make_expert, spec, self.queues, self.datasets, seed + 200 + i, cfg) for i in range(rollout_workers)]
         self.iteration, self.elapsed_s = 0, 0.0
         self.metrics_log = MetricsLog(self.out_dir, step_key="round")
 

@@ -18,8 +18,9 @@ from typing import Any, Callable
 
 import numpy as np
 
-from tamp_ocp.errors import ConfigError, InvalidPlan, OcpInfeasible, PlanningFailed
+from tamp_ocp.errors import InvalidPlan, OcpInfeasible, PlanningFailed
 from tamp_ocp.ocp import IpoptOptions, SqpOptions, solve
+from tamp_ocp.schema import options_of
 from tamp_ocp.task import GroundAction
 
 
@@ -27,11 +28,7 @@ def solver_options(domain, solver: str, values: dict | None = None):
     """Options of ``solver`` for ``domain``: its SQP defaults (``domain.solver_defaults``) under ``values``
     (the config's ``ocp.options``); an unknown option raises :class:`ConfigError` listing the known ones."""
     cls = SqpOptions if solver == "sqp" else IpoptOptions
-    values = {**(getattr(domain, "solver_defaults", {}) if solver == "sqp" else {}), **(values or {})}
-    unknown = sorted(set(values) - set(cls.__dataclass_fields__))
-    if unknown:
-        raise ConfigError(f"ocp.options.{unknown[0]}", values[unknown[0]], cls.__dataclass_fields__)
-    return cls(**values)
+    return options_of(cls, values, "ocp.options", base=getattr(domain, "solver_defaults", {}) if solver == "sqp" else {})
 
 
 @dataclass
@@ -121,7 +118,8 @@ class TampExpert:
                 first_action_s = started[0] - t0 if started else None
             if ok:
                 success = self.domain.success(state)
-                return self._result(success, "success" if success else "goal_not_reached", plan_log, records, replans, first_action_s, t0, planning_s, trajectory, state, message)
+                return self._result(success, "success" if success else "goal_not_reached", plan_log, records, replans, first_action_s, t0, planning_s,
+                                    trajectory, state, message)
             facts |= self.domain.failure_facts(failed_action, state, error)
             message = f"{failed_action}: {error if error else 'post-conditions failed: ' + ', '.join(records[-1].failed)}"
             replans += 1
@@ -171,7 +169,7 @@ class TampExpert:
         new_state = sim.state()
         failed = self.domain.failed_post(action, new_state)
         rec = ActionRecord(str(action), spent, sol.iterations, prob.horizon, not failed, "executed" if not failed else "post_failed",
-                           obs if not failed else None, us if not failed else None, [str(l) for l in failed])
+                           obs if not failed else None, us if not failed else None, [str(lit) for lit in failed])
         rec.start_time, rec.post_held = start, post_held
         records.append(rec)
         return not failed, new_state, None

@@ -10,12 +10,12 @@ def _params(params) -> str:
 
 
 def _conj(literals) -> str:
-    items = [str(l) for l in literals]
+    items = [str(lit) for lit in literals]
     return "(and " + " ".join(items) + ")" if items else "(and)"
 
 
 def _action(a: ActionSchema) -> str:
-    effects = [str(l) for l in a.post if not l.positive] + [str(l) for l in a.post if l.positive]
+    effects = [str(lit) for lit in a.post if not lit.positive] + [str(lit) for lit in a.post if lit.positive]
     for cw in a.conditional:
         effects.append(f"(forall ({cw.var} - {cw.type}) (when {cw.condition} {_conj(cw.effects)}))")
     return (f"  (:action {a.name}\n    :parameters ({_params(a.params)})\n"

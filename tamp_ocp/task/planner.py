@@ -16,6 +16,7 @@ from collections import OrderedDict
 from dataclasses import dataclass
 
 from tamp_ocp.errors import ConfigError, PlanningFailed
+from tamp_ocp.schema import options_of
 from tamp_ocp.task.pddl import to_pddl
 from tamp_ocp.task.symbolic import GroundAction, Plan, Problem, eliminate_redundant_actions, validate
 
@@ -55,9 +56,9 @@ class FastDownwardPlanner:
 
     def __post_init__(self):
         if self.search not in SEARCHES:
-            raise ConfigError("planner.search", self.search, SEARCHES)
+            raise ConfigError("planner.options.search", self.search, SEARCHES)
         if self.cache_size < 0:
-            raise ConfigError("planner.cache_size", self.cache_size, "a number of plans >= 0 (0: no cache)")
+            raise ConfigError("planner.options.cache_size", self.cache_size, "a number of plans >= 0 (0: no cache)")
         self.last_time_s = 0.0
         self.calls = self.cache_hits = 0
         self._cache: OrderedDict[tuple[str, str], Plan] = OrderedDict()
@@ -88,7 +89,8 @@ class FastDownwardPlanner:
                 result = planner.solve(up_problem, timeout=self.timeout_s)
         self.last_time_s = time.perf_counter() - t0
         if result.status not in (S.SOLVED_SATISFICING, S.SOLVED_OPTIMALLY):
-            status = {S.UNSOLVABLE_PROVEN: "unsolvable", S.UNSOLVABLE_INCOMPLETELY: "unsolvable", S.TIMEOUT: "timeout"}.get(result.status, result.status.name.lower())
+            status = {S.UNSOLVABLE_PROVEN: "unsolvable", S.UNSOLVABLE_INCOMPLETELY: "unsolvable", S.TIMEOUT: "timeout"}.get(result.status,
+                                                                                                                            result.status.name.lower())
             hint = (f"planner.search={self.search} does not support this domain (e.g. its conditional effects): use lama-first or "
                     "astar-hmax" if status == "unsupported_problem" else None)
             raise PlanningFailed(f"Fast Downward found no plan for {problem.name}: {status}", status=status, pddl=(domain_text, problem_text),
@@ -106,7 +108,8 @@ class FastDownwardPlanner:
 PLANNERS = {"fast_downward": FastDownwardPlanner}
 
 
-def make_planner(name: str = "fast_downward", **kwargs):
+def make_planner(name: str = "fast_downward", **options):
+    """The planner ``name`` of :data:`PLANNERS` with ``options`` (its fields; an unknown one is a ConfigError)."""
     if name not in PLANNERS:
         raise ConfigError("planner.name", name, PLANNERS)
-    return PLANNERS[name](**kwargs)
+    return options_of(PLANNERS[name], options, "planner.options")

@@ -138,7 +138,7 @@ def binding_of(domain: SymbolicDomain, action: GroundAction) -> dict[str, str]:
 def ground_literals(domain: SymbolicDomain, action: GroundAction, which: str) -> list[Literal]:
     """The ground ``pre``, ``mid`` or ``post`` literals of ``action``."""
     b = binding_of(domain, action)
-    return [l.substitute(b) for l in getattr(domain.action(action.name), which)]
+    return [lit.substitute(b) for lit in getattr(domain.action(action.name), which)]
 
 
 def ground_actions(problem: Problem) -> list[GroundAction]:
@@ -151,7 +151,7 @@ def ground_actions(problem: Problem) -> list[GroundAction]:
 
 
 def missing_literals(literals: Iterable[Literal], state: frozenset[Atom]) -> list[Literal]:
-    return [l for l in literals if (l.atom in state) != l.positive]
+    return [lit for lit in literals if (lit.atom in state) != lit.positive]
 
 
 def apply(problem: Problem, action: GroundAction, state: frozenset[Atom]) -> frozenset[Atom]:
@@ -225,10 +225,10 @@ def evaluate_state(domain: SymbolicDomain, objects: dict[str, str], state: Any, 
 def check_literals(domain: SymbolicDomain, literals: Iterable[Literal], state: Any) -> list[Literal]:
     """Literals of testable predicates that do not hold on a continuous ``state`` (discovered ones are skipped)."""
     failed = []
-    for l in literals:
-        p = domain.predicates[l.atom.predicate]
+    for lit in literals:
+        p = domain.predicates[lit.atom.predicate]
         if p.discovered or p.holds is None:
             continue
-        if bool(p.holds(state, *l.atom.args)) != l.positive:
-            failed.append(l)
+        if bool(p.holds(state, *lit.atom.args)) != lit.positive:
+            failed.append(lit)
     return failed

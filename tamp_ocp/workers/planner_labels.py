@@ -4,7 +4,7 @@ The report's structured rollouts (Algorithm 4) label D_task only with goal-reach
 action the task policy followed, and hand the planner new problems through Q_task. Under a fixed wall budget the
 motion planners refine only a fraction of those problems (Q_task held ~6k after a 60-minute 2-object Ray run), so the
 states the task policy itself leads into are rarely labelled, and a detour that still reached the goal is labelled as
-followed. With ``train.planner_labels`` every step of every episode gets the planner's choice instead: the task planner
+followed. With ``train.extensions.planner_labels`` every step of every episode gets the planner's choice instead: the task planner
 (Fast Downward, the expert's own) plans from the step's symbolic state, which is cheap next to refining the plan.
 
 A step keeps the action the policy followed where the planner agrees with it: where that action, at the symbolic
@@ -18,7 +18,7 @@ Every other step gets the action followed next if that one is good at the step's
 the planner's plan from it, with the objects in the domain's order (``domain.order_plan`` at the step's
 configuration: pick2d's ``plan_order``). Plans are cached by (symbolic state, goal).
 
-``ties='planner'`` (``train.planner_label_ties``) keeps an action followed only where it is the planner's own first
+``ties='planner'`` (``train.extensions.planner_label_ties``) keeps an action followed only where it is the planner's own first
 action there, in the domain's order, not merely as short: the labels become a function of the symbolic state (and,
 under a geometric ``plan_order``, the configuration) instead of the history that chose between equal alternatives.
 The default ``'followed'`` keeps every equally short choice, so the same state can be labelled with either object,
@@ -36,10 +36,8 @@ from collections import OrderedDict
 import torch
 
 from tamp_ocp.errors import InvalidPlan, PlanningFailed
+from tamp_ocp.schema import LABEL_TIES
 from tamp_ocp.task import Literal, Problem, apply, ground_literals, missing_literals
-
-# which action a step keeps where the action followed is as short as the planner's (module docstring)
-LABEL_TIES = ("followed", "planner")
 
 
 class PlannerLabeller:
@@ -107,7 +105,7 @@ class PlannerLabeller:
 
     def _literals_hold(self, labels: tuple, which: str, state: frozenset) -> bool:
         sym = self.domain.symbolic
-        lits = [l for l in ground_literals(sym, self._ground(labels), which) if not sym.predicates[l.atom.predicate].discovered]
+        lits = [lit for lit in ground_literals(sym, self._ground(labels), which) if not sym.predicates[lit.atom.predicate].discovered]
         return not missing_literals(lits, state)
 
     def _patience(self, labels: tuple) -> float:

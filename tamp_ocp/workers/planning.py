@@ -36,11 +36,14 @@ class ProblemItem:
     failures: int = 0  # failed refinements of this problem's lineage so far
 
 
+MAX_FAILURES = 2  # failed refinements of one problem before it is abandoned (MotionPlanner)
+
+
 class ProblemSampler:
     """Next problem: a new one from P_prob with probability ``p_new`` (or when Q_task is empty), else Q_task's
     highest-priority item."""
 
-    def __init__(self, domain, q_task: PriorityQueue, p_new: float = 0.5, seed: int = 0):
+    def __init__(self, domain, q_task: PriorityQueue, p_new: float, seed: int = 0):
         self.domain, self.q_task, self.p_new = domain, q_task, p_new
         self.rng = np.random.default_rng(seed)
 
@@ -102,18 +105,19 @@ class MotionPlanner:
     """Algorithm 3. ``motion_policy(obs (B, d) tensor, labels dict) -> controls (B, 4)``; None = cold start.
 
     A failed refinement goes back to Q_task with its new facts unless its problem has failed ``max_failures``
-    times: a state the expert cannot refine (e.g. an object pushed against a wall) would otherwise come back
+    (:data:`MAX_FAILURES`) times: a state the expert cannot refine (e.g. an object pushed against a wall) would otherwise come back
     at the top of Q_task forever."""
 
-    def __init__(self, domain, expert: TampExpert, q_motion: PriorityQueue, q_task: PriorityQueue, d_motion, d_task,
-                 motion_policy: Callable | None = None, use_policy: bool = False, deviation_weight: float = 0.1,
-                 max_failures: int = 2):
+    def __init__(self, domain, expert: TampExpert, q_motion: PriorityQueue, q_task: PriorityQueue, d_motion, d_task, cfg):
+        """``cfg``: the run's :class:`~tamp_ocp.schema.Config`: whether π_motion initialises the OCPs
+        (``cfg.use_motion_policy``, once :attr:`motion_policy` is set) and the deviation cost's weight."""
         self.domain, self.expert, self.q_motion, self.q_task = domain, expert, q_motion, q_task
         self.d_motion, self.d_task = d_motion, d_task
-        self.motion_policy, self.use_policy, self.deviation_weight = motion_policy, use_policy, deviation_weight
+        self.motion_policy: Callable | None = None
+        self.use_policy, self.deviation_weight = cfg.use_motion_policy, cfg.train.deviation_weight
         self.sim = domain.make_sim()
         self.stats = MotionStats()
-        self.max_failures = max_failures
+        self.max_failures = MAX_FAILURES
         expert.initializer = self._initializer
 
     def _initializer(self, action, state, problem, cold_init):

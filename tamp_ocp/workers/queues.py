@@ -10,13 +10,11 @@ import itertools
 from typing import Any
 
 from tamp_ocp.errors import TampOcpError
+from tamp_ocp.schema import Q_TASK_TIES as TIES
 
 
 class QueueFull(TampOcpError):
     hint = "raise the queue capacity or run more consumers"
-
-
-TIES = ("oldest", "newest")
 
 
 class PriorityQueue:

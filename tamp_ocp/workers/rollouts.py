@@ -17,16 +17,16 @@ where both policies were trusted; its Algorithm 4 listing pushes the final x ins
 policy's wreckage, e.g. an object shoved beside a finger). With ``recovery_pushes`` = k it also pushes k states
 evenly spaced inside that failed last action, after x_prev: states π_motion led itself into before the wreckage,
 from which the planner's solutions teach it to recover (DAgger-like; not in the report, 0 turns it off).
-With a ``labeller`` (``train.planner_labels``; not in the report) every episode, reaching the goal or not, labels
+With a ``labeller`` (``train.extensions.planner_labels``; not in the report) every episode, reaching the goal or not, labels
 D_task at all its steps with the task planner's choices (:mod:`tamp_ocp.workers.planner_labels`), instead of the
-relabelled actions followed above. With ``shove_tolerance`` (``train.shove_tolerance``; not in the report) every action
+relabelled actions followed above. With ``shove_tolerance`` (``train.extensions.shove_tolerance``; not in the report) every action
 also has the mid-condition that the objects it does not hold stay where they are: once the objects' travel with the
 fingers open (the domain's ``pushed_distance``) exceeds the tolerance inside one action, the state
 ``SHOVE_LEAD_STEPS`` steps before (at most back to the action's start) goes to Q_task, once per action: the state
 π_motion drove itself into on its way to the shove, from which the planner's solution shows how to go around
 (DAgger-like; no negative: the task choice was not wrong). The objects' displacement is not a symbolic atom, so
 this check reads the env's ``configuration`` key.
-With ``free_rollouts`` = p (``train.free_rollouts``; not in the report; needs a ``labeller``) a fraction p of the
+With ``free_rollouts`` = p (``train.extensions.free_rollouts``; not in the report; needs a ``labeller``) a fraction p of the
 episodes runs the task policy as evaluation does: its argmax at every step, none of the rules above (no negatives,
 no pushes, no shove check), so a policy that switches objects every step does so here too; their steps go to D_task
 with the planner's labels only (DAgger on the states the policy alone visits: the structured episodes never leave an
@@ -53,8 +53,10 @@ from tamp_ocp.policy import PolicySpec, choose, culprit_heads
 from tamp_ocp.task import ground_literals
 from tamp_ocp.workers.planner_labels import LABEL_COUNTS, label_counts
 from tamp_ocp.workers.planning import ProblemItem
-from tamp_ocp.workers.queues import PriorityQueue, QueueFull
+from tamp_ocp.workers.queues import QueueFull
 
+MAX_RESAMPLE = 5  # resamples of a proposal whose pre-conditions do not hold
+MAX_PUSHES = 4  # states an episode pushes to Q_task besides a failure's x_prev and recovery states
 SHOVE_LEAD_STEPS = 5  # a shove's push goes this many steps back (0.5 s of control): before the fingers met the object
 # Q_task priorities of the rollouts' pushes: below a failed refinement's replan (1.0, planning.py), a shove
 # above the others: the planners answer fewer states than the rollouts push, and both are π_motion's own mistakes
@@ -116,13 +118,14 @@ class StructuredPolicy(nn.Module):
     """The rollout policy of Algorithm 4 as a callable on TensorDicts (so a TorchRL Collector can run it).
     Decisions, negatives and pushes of the current batch are kept in ``self.log`` for the worker to drain."""
 
-    def __init__(self, domain, atoms, task_net, motion_policy, temperature: float = 1.0, eta: float = 0.5, max_resample: int = 5, seed: int = 0,
-                 shove_tolerance: float | None = None):
+    def __init__(self, domain, atoms, task_net, motion_policy, cfg, seed: int = 0):
+        """``cfg``: the run's :class:`~tamp_ocp.schema.Config` (λ and η from ``cfg.rollouts``, the shove check's
+        tolerance from ``cfg.train.extensions``)."""
         super().__init__()
-        self.shove_tolerance = checked_shove_tolerance(domain, shove_tolerance)
+        self.shove_tolerance = checked_shove_tolerance(domain, cfg.train.extensions.shove_tolerance)
         self._recent, self._travel, self._shoved = deque(maxlen=SHOVE_LEAD_STEPS + 1), 0.0, False
         self.domain, self.task_net, self.motion_policy = domain, task_net, motion_policy
-        self.temperature, self.eta, self.max_resample = temperature, eta, max_resample
+        self.temperature, self.eta, self.max_resample = cfg.rollouts.temperature, cfg.rollouts.eta, MAX_RESAMPLE
         self.atoms = list(atoms)
         self.index = {a: i for i, a in enumerate(self.atoms)}
         self.task_spec = PolicySpec(**domain.policy_spec())  # not ``spec``: a TorchRL collector reads that as the policy's output spec
@@ -209,16 +212,12 @@ FREE_COUNTS = {"free_rollouts": "free_episodes", "free_rollout_successes": "free
 
 
 def checked_shove_tolerance(domain, tolerance: float | None) -> float | None:
-    """``train.shove_tolerance`` checked against the domain: a distance > 0 (m) on a domain that measures shoves
-    (its ``pushed_distance``)."""
-    if tolerance is None:
-        return None
-    if not tolerance > 0:
-        raise ConfigError("train.shove_tolerance", tolerance, "a distance > 0 (m)", hint="e.g. 0.2, or null to turn the check off")
-    if not hasattr(domain, "pushed_distance"):
-        raise ConfigError("train.shove_tolerance", tolerance, f"null for domain {type(domain).__name__}",
+    """``train.extensions.shove_tolerance`` (m, > 0 by the schema) checked against the domain: the check needs a
+    domain that measures shoves (its ``pushed_distance``)."""
+    if tolerance is not None and not hasattr(domain, "pushed_distance"):
+        raise ConfigError("train.extensions.shove_tolerance", tolerance, f"null for domain {type(domain).__name__}",
                           hint="the check needs the domain's pushed_distance (pick2d has it)")
-    return float(tolerance)
+    return tolerance
 
 
 def episode_counts(free: bool) -> dict[str, str]:
@@ -232,40 +231,32 @@ def count_columns(labelled: bool, free: bool = False) -> list[str]:
     return [*episode_counts(free), *(LABEL_COUNTS if labelled else ())]
 
 
-def checked_free_rollouts(fraction: float, planner_labels: bool) -> float:
-    """``train.free_rollouts`` checked: a fraction in [0, 1], above 0 only with the planner's labels (a free
-    episode's steps have no other label)."""
-    fraction = float(fraction)
-    if not 0.0 <= fraction <= 1.0:
-        raise ConfigError("train.free_rollouts", fraction, "a fraction of the rollout episodes in [0, 1]", hint="e.g. 0.25, or 0 for none")
-    if fraction > 0 and not planner_labels:
-        raise ConfigError("train.free_rollouts", fraction, "0 without train.planner_labels",
-                          hint="free episodes are labelled by the task planner only: add train.planner_labels=true")
-    return fraction
-
-
 class StructuredRollout:
     """Algorithm 4 as a worker: one episode per :meth:`step`, collected by a TorchRL ``Collector``."""
 
-    def __init__(self, domain, env, task_net, motion_policy, q_task: PriorityQueue, d_task, d_neg, temperature: float = 1.0,
-                 eta: float = 0.5, max_steps: int = 300, random_feedback: bool = False, max_pushes: int = 4, recovery_pushes: int = 0,
-                 seed: int = 0, labeller=None, shove_tolerance: float | None = None, free_rollouts: float = 0.0):
-        """``labeller``: a :class:`~tamp_ocp.workers.planner_labels.PlannerLabeller` (``train.planner_labels``): every
-        episode, goal-reaching or not, labels D_task with the planner's choices at its states instead of the actions
-        followed (the redundant-step relabelling then does not apply: the planner's labels cover those steps).
-        ``free_rollouts``: the fraction of episodes run as evaluation runs the policy (module docstring); needs a
-        ``labeller``."""
+    def __init__(self, domain, env, task_net, motion_policy, sinks: tuple, cfg, labeller=None, seed: int = 0):
+        """``sinks``: (Q_task, D_task, D_neg), what the episodes write to; ``cfg``: the run's
+        :class:`~tamp_ocp.schema.Config` (``cfg.rollouts``, ``cfg.feedback.random`` and the extensions
+        ``recovery_pushes``, ``shove_tolerance`` and ``free_rollouts``). ``labeller``: a
+        :class:`~tamp_ocp.workers.planner_labels.PlannerLabeller` (``train.extensions.planner_labels``): every episode,
+        goal-reaching or not, labels D_task with the planner's choices at its states instead of the actions followed
+        (the redundant-step relabelling then does not apply: the planner's labels cover those steps). Free episodes
+        (module docstring) need one."""
         from torchrl.collectors import Collector
 
-        self.domain, self.env, self.q_task, self.d_task, self.d_neg = domain, env, q_task, d_task, d_neg
-        self.random_feedback = random_feedback
+        extensions = cfg.train.extensions
+        if extensions.free_rollouts > 0 and labeller is None:
+            raise ValueError("free rollouts are labelled by the task planner only: give a labeller")
+        self.domain, self.env = domain, env
+        self.q_task, self.d_task, self.d_neg = sinks
+        self.random_feedback = cfg.feedback.random
         self.rng = np.random.default_rng(seed)
-        self.policy = StructuredPolicy(domain, env.atoms, task_net, motion_policy, temperature, eta, seed=seed, shove_tolerance=shove_tolerance)
-        env.max_steps = max_steps
-        self.collector = Collector(env, self.policy, frames_per_batch=max_steps, total_frames=-1, reset_at_each_iter=True)
+        self.policy = StructuredPolicy(domain, env.atoms, task_net, motion_policy, cfg, seed=seed)
+        env.max_steps = cfg.rollouts.max_steps
+        self.collector = Collector(env, self.policy, frames_per_batch=env.max_steps, total_frames=-1, reset_at_each_iter=True)
         self._iterator = iter(self.collector)
-        self.max_pushes, self.recovery_pushes, self.labeller = max_pushes, recovery_pushes, labeller
-        self.free_rollouts = checked_free_rollouts(free_rollouts, labeller is not None)
+        self.max_pushes, self.recovery_pushes, self.labeller = MAX_PUSHES, extensions.recovery_pushes, labeller
+        self.free_rollouts = extensions.free_rollouts
         self.episodes = self.successes = self.refused_pushes = self.shoves = 0
         self.free_episodes = self.free_successes = 0
         self.last_episode = None

@@ -7,52 +7,46 @@ import torch
 from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
 from tamp_ocp.errors import CheckpointMismatch
-from tamp_ocp.policy import (AffineSelection, FlatPolicyNet, MotionPolicyNet, PolicySpec, TaskPolicyNet, motion_controls, motion_loss,
-                             negative_loss, task_loss)
+from tamp_ocp.policy import AffineSelection, FlatPolicyNet, MotionPolicyNet, PolicySpec, TaskPolicyNet, motion_controls, motion_loss, negative_loss, task_loss
 
-
-LEARNING_RATE = 2e-4  # Appendix A, every network
+WEIGHT_DECAY = 1e-4  # Appendix A's L2 regularisation, as Adam's weight decay
 
 
 class PolicyTrainer:
-    """``kind``: 'task' (D_task, plus D_neg negatives), 'motion' (D_motion) or 'flat' (D_motion).
+    """``kind``: 'task' (D_task, plus D_neg negatives), 'motion' (D_motion) or 'flat' (D_motion); ``cfg``: the run's
+    :class:`~tamp_ocp.schema.Config`, of which the trainer reads ``policy`` (the network's widths, learning rate and
+    ensemble size) and ``train`` (batch size, the negatives' weight, the extensions below); ``separate``: one stage-2
+    net per action (motion only).
 
-    ``negative_weight`` scales the D_neg term of the task loss against the cross-entropy on D_task;
-    ``negative_blame`` lowers the whole rejected choice ('choice') or only the heads it is blamed on ('culprit',
-    :func:`tamp_ocp.policy.culprit_heads`; 2-object pick2d, one 60-min run each: 11.5 % against 20.0 %).
+    ``train.negative_weight`` scales the D_neg term of the task loss against the cross-entropy on D_task;
+    ``train.extensions.negative_blame`` lowers the whole rejected choice ('choice') or only the heads it is blamed
+    on ('culprit', :func:`tamp_ocp.policy.culprit_heads`).
 
-    ``ema_decay`` (in [0, 1), None: off) keeps an exponential moving average of the weights (Polyak averaging,
-    ``torch.optim.swa_utils``): after every step ``w̄ ← d·w̄ + (1 − d)·w``. The average is what :meth:`weights`
-    publishes and a checkpoint's policy reads (:func:`published_weights`); the optimiser keeps stepping the raw
-    weights. Not in the report: constant-rate Adam leaves the last iterate wherever the minibatch noise put it."""
+    ``train.extensions.ema_decay`` (in [0, 1), None: off) keeps an exponential moving average of the weights (Polyak
+    averaging, ``torch.optim.swa_utils``): after every step ``w̄ ← d·w̄ + (1 − d)·w``. The average is what
+    :meth:`weights` publishes and a checkpoint's policy reads (:func:`published_weights`); the optimiser keeps
+    stepping the raw weights. Not in the report: constant-rate Adam leaves the last iterate wherever the minibatch
+    noise put it."""
 
-    def __init__(self, kind: str, spec: PolicySpec, dataset, negatives=None, lr: float = LEARNING_RATE, weight_decay: float = 1e-4,
-                 batch_size: int = 128, hidden=None, separate: bool = False, seed: int = 0, negative_weight: float = 1.0,
-                 negative_blame: str = "choice", ema_decay: float | None = None, members: int = 1):
-        if negative_blame not in ("choice", "culprit"):
-            raise ValueError(f"negative_blame={negative_blame!r}: 'choice' (the whole rejected choice) or 'culprit' (culprit_heads)")
-        if not lr > 0:
-            raise ValueError(f"lr={lr}: the Adam learning rate must be > 0 (Appendix A: {LEARNING_RATE})")
-        self.negative_blame = negative_blame
-        torch.manual_seed(seed)
-        self.kind, self.spec, self.dataset, self.negatives, self.batch_size = kind, spec, dataset, negatives, batch_size
-        self.negative_weight = negative_weight
+    def __init__(self, kind: str, spec: PolicySpec, dataset, negatives=None, *, cfg, separate: bool = False, seed: int = 0):
         if kind not in ("task", "motion", "flat"):
             raise ValueError(kind)
+        extensions = cfg.train.extensions
+        self.negative_blame, ema_decay = extensions.negative_blame, extensions.ema_decay
+        torch.manual_seed(seed)
+        self.kind, self.spec, self.dataset, self.negatives, self.batch_size = kind, spec, dataset, negatives, cfg.train.batch_size
+        self.negative_weight = cfg.train.negative_weight
         if kind == "motion":
             self.stage1 = AffineSelection(spec)
-        if ema_decay is not None and not 0.0 <= ema_decay < 1.0:
-            raise ValueError(f"ema_decay={ema_decay}: the average's decay must be in [0, 1) (e.g. 0.999), or None for no average")
-        if kind == "flat" and members != 1:
-            raise ValueError(f"members={members}: the task and motion networks can be ensembles, not the flat one")
-        self.lr = float(lr)
+        self.lr = cfg.policy.lr(kind)
+        hidden = cfg.policy.hidden(kind)
         if kind == "task":
-            self.net = TaskPolicyNet(spec, hidden or (96, 96), members=members)
+            self.net = TaskPolicyNet(spec, hidden, members=cfg.policy.members(kind))
         elif kind == "motion":
-            self.net = MotionPolicyNet(spec, hidden or (64, 64), separate=separate, members=members)
+            self.net = MotionPolicyNet(spec, hidden, separate=separate, members=cfg.policy.members(kind))
         else:
-            self.net = FlatPolicyNet(spec, hidden or (96, 96))
-        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=self.lr, weight_decay=weight_decay)
+            self.net = FlatPolicyNet(spec, hidden)
+        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=self.lr, weight_decay=WEIGHT_DECAY)
         self.averaged = None if ema_decay is None else AveragedModel(self.net, multi_avg_fn=get_ema_multi_avg_fn(ema_decay), use_buffers=True)
         self.version = 0
         self.steps = 0

@@ -12,42 +12,43 @@ import numpy as np
 
 from tamp_ocp.domains.pick2d.actions import Pick2DOcpParams, build_ocp, controls, detour_inits, moving_knots
 from tamp_ocp.domains.pick2d.layout import MAX_OBJECTS, N_TARGETS, TARGETS, Pick2DLayout
-from tamp_ocp.domains.pick2d.observation import (DISPLACEMENT_SCALE, FINE_DISPLACEMENT_SCALE, observation, observation_fine_scale, observation_scale,
-                                                 observation_slices)
-from tamp_ocp.domains.pick2d.plan_order import check_plan_order, order_by_unblocked_legs
+from tamp_ocp.domains.pick2d.observation import (
+    DISPLACEMENT_SCALE,
+    FINE_DISPLACEMENT_SCALE,
+    observation,
+    observation_fine_scale,
+    observation_scale,
+    observation_slices,
+)
+from tamp_ocp.domains.pick2d.plan_order import order_by_unblocked_legs
 from tamp_ocp.domains.pick2d.sampler import Pick2DProblem, check_n_objects, sample_problem
 from tamp_ocp.domains.pick2d.sim import Pick2DSim, Pick2DState, build_scene
-from tamp_ocp.domains.pick2d.symbolic import (GRASP_MARGIN, IN_GRIPPER_HALF_DEPTH, IN_GRIPPER_HALF_WIDTH, make_domain, obj_index,
-                                              task_problem)
+from tamp_ocp.domains.pick2d.symbolic import GRASP_MARGIN, IN_GRIPPER_HALF_DEPTH, IN_GRIPPER_HALF_WIDTH, make_domain, obj_index, task_problem
 from tamp_ocp.domains.tracking import track
 from tamp_ocp.errors import OcpInfeasible
 from tamp_ocp.robot import build_planar_gripper_robot
+from tamp_ocp.schema import Pick2DConfig, options_of
 from tamp_ocp.task import Atom, GroundAction, check_literals, evaluate_state, ground_literals
 
 
 @dataclass
-class Pick2DDomain:
-    """pick2d with ``n_objects`` objects. ``control_dt`` is the knot spacing and control period (s)."""
+class Pick2DDomain(Pick2DConfig):
+    """pick2d with the options of :class:`~tamp_ocp.schema.Pick2DConfig` (``n_objects`` objects, ``control_dt`` the
+    knot spacing and control period in s, ``ocp`` the actions' OCP parameters or overrides of them, the gripper's
+    execution and the plans' object order), and what tests and benchmarks may set besides: a camera image size,
+    the layout and per-action minimum horizons."""
 
-    n_objects: int = 1
-    control_dt: float = 0.1
     image_size: int = 0
-    ocp: Pick2DOcpParams = field(default_factory=Pick2DOcpParams)
     layout: Pick2DLayout = field(default_factory=Pick2DLayout)
     horizons: dict[str, int] | None = None  # per-action minimum knots; default: the schemas' (20 / 20 / 7)
-    # policies execute the gripper command as its sign, as the planner commands it (PolicySpec.binary_controls)
-    binary_gripper: bool = True
-    # the order of the task plans' objects: Fast Downward's, or one whose straight legs keep clear of the others (plan_order.py)
-    plan_order: str = "planner"
-    name: str = "pick2d"
 
     def __post_init__(self):
+        super().__post_init__()
         self.n_objects = check_n_objects(self.n_objects)
-        self.plan_order = check_plan_order(self.plan_order)
         self.robot = build_planar_gripper_robot(self.layout.robot)
         self.symbolic = make_domain()
-        if isinstance(self.ocp, dict):
-            self.ocp = Pick2DOcpParams(**self.ocp)
+        if not isinstance(self.ocp, Pick2DOcpParams):
+            self.ocp = options_of(Pick2DOcpParams, self.ocp, "domain.ocp")
         for name in self.horizons or {}:
             self.symbolic.action(name)  # unknown action names raise ConfigError listing the actions
 

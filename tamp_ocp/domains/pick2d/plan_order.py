@@ -22,20 +22,13 @@ import numpy as np
 
 from tamp_ocp.domains.pick2d.layout import TARGETS
 from tamp_ocp.domains.pick2d.symbolic import obj_index
-from tamp_ocp.errors import ConfigError, InvalidPlan
+from tamp_ocp.errors import InvalidPlan
 from tamp_ocp.task import GroundAction, Problem, validate
 
-PLAN_ORDERS = ("planner", "unblocked_legs")
 LEG_CLEARANCE = 1.2  # m between an object's centre and a straight leg: body radius 0.4 + object radius 0.3 + 0.5
 INTRUSION_COST = 10.0  # cost per m a leg intrudes into LEG_CLEARANCE
 LEG_START_SKIP = 1.0  # m: a leg's first metre is not checked (the object just released lies there)
 MAX_BLOCKS = 5  # more blocks keep the planner's order (5! orders at most)
-
-
-def check_plan_order(order: str) -> str:
-    if order not in PLAN_ORDERS:
-        raise ConfigError("domain.plan_order", order, PLAN_ORDERS, hint="planner: Fast Downward's order; unblocked_legs: see tamp_ocp/domains/pick2d/plan_order.py")
-    return order
 
 
 def leg_intrusion(point: np.ndarray, start: np.ndarray, end: np.ndarray, clearance: float = LEG_CLEARANCE, skip: float = LEG_START_SKIP) -> float:

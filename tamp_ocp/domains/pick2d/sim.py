@@ -57,7 +57,8 @@ def build_scene(n_objects: int, layout: Pick2DLayout = Pick2DLayout(), image_siz
     root.asset.add("material", name="grid", texture="grid", texrepeat=(8, 8))
     x0, x1, y0, y1 = p.workspace
     cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
-    root.worldbody.add("geom", name="floor", type="plane", size=(0.5 * (x1 - x0), 0.5 * (y1 - y0), 0.1), pos=(cx, cy, 0), material="grid", contype=0, conaffinity=0)
+    root.worldbody.add("geom", name="floor", type="plane", size=(0.5 * (x1 - x0), 0.5 * (y1 - y0), 0.1), pos=(cx, cy, 0), material="grid", contype=0,
+                       conaffinity=0)
     root.worldbody.add("light", pos=(cx, cy, 20), dir=(0, 0, -1), directional=True)
     root.worldbody.add("camera", name="top", pos=(cx, cy, 22), quat=(1, 0, 0, 0), fovy=45)
     t = L.wall_thickness
@@ -74,13 +75,19 @@ def build_scene(n_objects: int, layout: Pick2DLayout = Pick2DLayout(), image_siz
     robot.add("joint", name="robot_y", type="slide", axis=(0, 1, 0))
     robot.add("joint", name="robot_yaw", type="hinge", axis=(0, 0, 1))
     robot.add("geom", name="robot_body", type="cylinder", size=(p.body_radius, 0.5 * p.height), mass=10.0, rgba=(0.2, 0.3, 0.8, 1), group=ROBOT_GROUP)
-    robot.add("geom", name="robot_heading", type="box", pos=(0.25, 0, 0.21), size=(0.12, 0.04, 0.01), contype=0, conaffinity=0, rgba=(1, 1, 1, 1), group=ROBOT_GROUP)
+    robot.add("geom", name="robot_heading", type="box", pos=(0.25, 0, 0.21), size=(0.12, 0.04, 0.01), contype=0, conaffinity=0, rgba=(1, 1, 1, 1),
+              group=ROBOT_GROUP)
     for side, s in (("left", 1.0), ("right", -1.0)):
         finger = robot.add("body", name=f"finger_{side}")
         finger.add("joint", name=f"finger_{side}", type="slide", axis=(0, s, 0), range=(p.gripper_closed, p.gripper_open), limited=True, damping=2.0)
-        finger.add("geom", name=f"finger_{side}_bar", type="box", pos=(p.finger_centre, s * 0.5 * p.finger_width, 0), size=(0.5 * p.finger_length, 0.5 * p.finger_width, 0.5 * p.height), mass=0.2, rgba=(0.3, 0.3, 0.3, 1), group=ROBOT_GROUP)
-        finger.add("geom", name=f"finger_{side}_tip", type="box", pos=(p.finger_end - 0.5 * p.tip_length, -s * 0.5 * p.tip_depth, 0), size=(0.5 * p.tip_length, 0.5 * p.tip_depth, 0.5 * p.height), mass=0.02, rgba=(0.3, 0.3, 0.3, 1), group=ROBOT_GROUP)
-        root.actuator.add("position", name=f"finger_{side}", joint=f"finger_{side}", kp=600.0, kv=20.0, forcerange=(-100, 100), forcelimited=True, ctrlrange=(p.gripper_closed, p.gripper_open), ctrllimited=True)
+        finger.add("geom", name=f"finger_{side}_bar", type="box", pos=(p.finger_centre, s * 0.5 * p.finger_width, 0), size=(0.5 * p.finger_length,
+                                                                                                                            0.5 * p.finger_width,
+                                                                                                                            0.5 * p.height), mass=0.2,
+                   rgba=(0.3, 0.3, 0.3, 1), group=ROBOT_GROUP)
+        finger.add("geom", name=f"finger_{side}_tip", type="box", pos=(p.finger_end - 0.5 * p.tip_length, -s * 0.5 * p.tip_depth, 0),
+                   size=(0.5 * p.tip_length, 0.5 * p.tip_depth, 0.5 * p.height), mass=0.02, rgba=(0.3, 0.3, 0.3, 1), group=ROBOT_GROUP)
+        root.actuator.add("position", name=f"finger_{side}", joint=f"finger_{side}", kp=600.0, kv=20.0, forcerange=(-100, 100), forcelimited=True,
+                          ctrlrange=(p.gripper_closed, p.gripper_open), ctrllimited=True)
     for name, kv in (("robot_x", 1000.0), ("robot_y", 1000.0), ("robot_yaw", 100.0)):
         root.actuator.add("velocity", name=name, joint=name, kv=kv, forcerange=(-5000, 5000), forcelimited=True)
 

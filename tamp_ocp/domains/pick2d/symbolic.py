@@ -93,37 +93,37 @@ def occupied(state: Pick2DState, t: str) -> bool:
 
 
 def make_domain() -> SymbolicDomain:
-    O, T = "obj", "targ"
+    OBJ, TARG = "obj", "targ"
     predicates = {
         "handempty": Predicate("handempty", (), handempty, doc="no object is held"),
-        "holding": Predicate("holding", (("?o", O),), holding, doc="o between the closed fingers"),
-        "over": Predicate("over", (("?o", O), ("?t", T)), over, doc="o held still above t"),
-        "at": Predicate("at", (("?o", O), ("?t", T)), at, doc="o released on t"),
-        "covers": Predicate("covers", (("?o", O), ("?t", T)), covers, doc="o lies on or beside t"),
-        "occupied": Predicate("occupied", (("?t", T),), occupied, doc="some object covers t"),
-        "retreated": Predicate("retreated", (("?o", O),), retreated, doc="the fingers are clear of o"),
-        "obstructs": Predicate("obstructs", (("?b", O), ("?o", O)), discovered=True, doc="b is in the way of grasping o"),
-        "blocked": Predicate("blocked", (("?o", O),), discovered=True, doc="something is in the way of grasping o"),
+        "holding": Predicate("holding", (("?o", OBJ),), holding, doc="o between the closed fingers"),
+        "over": Predicate("over", (("?o", OBJ), ("?t", TARG)), over, doc="o held still above t"),
+        "at": Predicate("at", (("?o", OBJ), ("?t", TARG)), at, doc="o released on t"),
+        "covers": Predicate("covers", (("?o", OBJ), ("?t", TARG)), covers, doc="o lies on or beside t"),
+        "occupied": Predicate("occupied", (("?t", TARG),), occupied, doc="some object covers t"),
+        "retreated": Predicate("retreated", (("?o", OBJ),), retreated, doc="the fingers are clear of o"),
+        "obstructs": Predicate("obstructs", (("?b", OBJ), ("?o", OBJ)), discovered=True, doc="b is in the way of grasping o"),
+        "blocked": Predicate("blocked", (("?o", OBJ),), discovered=True, doc="something is in the way of grasping o"),
     }
     actions = {
         "moveto_and_grasp": ActionSchema(
-            "moveto_and_grasp", (("?o", O),),
+            "moveto_and_grasp", (("?o", OBJ),),
             pre=(lit("handempty"), neg("blocked", "?o")),
             post=(lit("holding", "?o"), neg("handempty"), neg("retreated", "?o")),
             # grasping o frees the targets it covers; without covers, an object released beside its own target
             # left the target occupied for ever and the problem unsolvable
-            conditional=(ForallWhen("?t", T, Atom("at", ("?o", "?t")), (neg("at", "?o", "?t"), neg("occupied", "?t"))),
-                         ForallWhen("?t", T, Atom("covers", ("?o", "?t")), (neg("covers", "?o", "?t"), neg("occupied", "?t"))),
-                         ForallWhen("?x", O, Atom("obstructs", ("?o", "?x")), (neg("obstructs", "?o", "?x"), neg("blocked", "?x")))),
+            conditional=(ForallWhen("?t", TARG, Atom("at", ("?o", "?t")), (neg("at", "?o", "?t"), neg("occupied", "?t"))),
+                         ForallWhen("?t", TARG, Atom("covers", ("?o", "?t")), (neg("covers", "?o", "?t"), neg("occupied", "?t"))),
+                         ForallWhen("?x", OBJ, Atom("obstructs", ("?o", "?x")), (neg("obstructs", "?o", "?x"), neg("blocked", "?x")))),
             horizon=20, doc="drive to o, enter it between the open fingers, close them"),
         "transfer": ActionSchema(
-            "transfer", (("?o", O), ("?t", T)),
+            "transfer", (("?o", OBJ), ("?t", TARG)),
             pre=(lit("holding", "?o"), neg("occupied", "?t")),
             mid=(lit("holding", "?o"),),
             post=(lit("over", "?o", "?t"), lit("holding", "?o")),
             horizon=20, doc="carry o until its centre is over t"),
         "place_and_retreat": ActionSchema(
-            "place_and_retreat", (("?o", O), ("?t", T)),
+            "place_and_retreat", (("?o", OBJ), ("?t", TARG)),
             pre=(lit("holding", "?o"), lit("over", "?o", "?t")),
             # retreated: until the fingers are clear the task policy keeps placing (Alg. 4 rejects an earlier
             # switch, and the planner's rows label the whole retreat place), so the next approach starts clear of the
@@ -132,7 +132,7 @@ def make_domain() -> SymbolicDomain:
                   lit("retreated", "?o")),
             horizon=7, doc="open the fingers and back away"),
     }
-    return SymbolicDomain("pick2d", (O, T), predicates, actions)
+    return SymbolicDomain("pick2d", (OBJ, TARG), predicates, actions)
 
 
 def objects_of(n_objects: int, n_targets: int) -> dict[str, str]:

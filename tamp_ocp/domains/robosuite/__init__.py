@@ -9,8 +9,7 @@ and the success test, which is robosuite's own ``_check_success()`` (for 2 or 3 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -22,24 +21,21 @@ from tamp_ocp.domains.robosuite.sim import RobosuiteSim, RobosuiteState
 from tamp_ocp.domains.robosuite.symbolic import make_domain, task_problem
 from tamp_ocp.domains.tracking import track
 from tamp_ocp.robot.sawyer import build_sawyer_robot
+from tamp_ocp.schema import RobosuiteConfig, options_of
 from tamp_ocp.task import Atom, GroundAction, check_literals, evaluate_state, ground_literals
 
 
 @dataclass
-class RobosuiteDomain:
-    """PickPlace with ``objects`` active (default: the first ``n_objects`` of cereal, milk, bread, can)."""
-
-    n_objects: int | None = None
-    objects: Sequence[str] | None = None
-    ocp: RobosuiteOcpParams = field(default_factory=RobosuiteOcpParams)
-    name: str = "robosuite"
-    control_dt: float = 0.05
+class RobosuiteDomain(RobosuiteConfig):
+    """PickPlace with the options of :class:`~tamp_ocp.schema.RobosuiteConfig`: ``objects`` active (default: the
+    first ``n_objects`` of cereal, milk, bread, can), ``ocp`` the actions' OCP parameters or overrides of them."""
 
     def __post_init__(self):
+        super().__post_init__()
         self.names = check_objects(self.objects, self.n_objects)
         self.n_objects = len(self.names)
-        if isinstance(self.ocp, dict):
-            self.ocp = RobosuiteOcpParams(**self.ocp)
+        if not isinstance(self.ocp, RobosuiteOcpParams):
+            self.ocp = options_of(RobosuiteOcpParams, self.ocp, "domain.ocp")
         self.robot = build_sawyer_robot()
         self.symbolic = make_domain()
         self._scene: PlanningScene | None = None

@@ -194,16 +194,19 @@ def _down_switch_up(robot, data, state, o, q0, scene: PlanningScene, dt, prm: Ro
     T = k_switch + n_up
     prob = _base(robot, q0, T, dt, prm, name)
     prob.add_constraint(names[0], constraints.FramePosition("grip_site", down, knots=[k_down]))
-    prob.add_constraint("descend_straight", constraints.FramePosition("grip_site", down, knots=list(range(1, k_down)), axes=(0, 1), tolerance=prm.line_tolerance))
+    prob.add_constraint("descend_straight", constraints.FramePosition("grip_site", down, knots=list(range(1, k_down)), axes=(0, 1),
+                                                                      tolerance=prm.line_tolerance))
     R_keep, axes, tolerance = keep
     prob.add_constraint("gripper_down", constraints.FrameOrientation("grip_site", R_keep, knots=list(range(k_down if from_switch else 1, T + 1)),
                                                                      axes=axes, tolerance=tolerance))
     prob.add_constraint("hold_still", constraints.VelocityLimits(0.0, dofs=ARM, intervals=list(range(k_down, k_switch))))
     prob.add_constraint(names[1], constraints.FramePosition("grip_site", up, knots=[T], tolerance=prm.line_tolerance))
-    prob.add_constraint("rise_straight", constraints.FramePosition("grip_site", down, knots=list(range(k_switch + 1, T)), axes=(0, 1), tolerance=prm.line_tolerance))
+    prob.add_constraint("rise_straight", constraints.FramePosition("grip_site", down, knots=list(range(k_switch + 1, T)), axes=(0, 1),
+                                                                   tolerance=prm.line_tolerance))
     _gripper(prob, f"gripper_{'open' if gripper[0] < 0 else 'closed'}", gripper[0], list(range(1, k_down + 1)))
     _gripper(prob, f"gripper_{'close' if gripper[1] > 0 else 'open'}", gripper[1], list(range(k_down + 1, T + 1)))
-    prob.add_constraint("clear", constraints.Collision(scene.scene(state, exclude=(o,)), d_safe=0.5 * prm.d_safe, activation=prm.activation, knots=list(range(1, T + 1))))
+    prob.add_constraint("clear", constraints.Collision(scene.scene(state, exclude=(o,)), d_safe=0.5 * prm.d_safe, activation=prm.activation,
+                                                       knots=list(range(1, T + 1))))
     before, after_down, after_up = np.r_[q_down[:7], gripper[0]], np.r_[q_down[:7], gripper[1]], np.r_[q_up[:7], gripper[1]]
     init = np.vstack([_line(np.r_[q0[:7], gripper[0]], before, k_down), np.tile(after_down, (phases[1], 1)), _line(after_down, after_up, n_up)[1:]])
     init[0] = q0
@@ -254,12 +257,14 @@ def build_ocp(action: GroundAction, state: RobosuiteState, robot: RobotModel, sc
         # the yaw IK chose is kept: leaving it free makes the SQP creep towards a cheaper yaw for many iterations
         pin.framesForwardKinematics(robot.model, data.data, q1)
         prob.add_constraint("place_pose", constraints.FrameOrientation("grip_site", data.data.oMf[robot.frame_id("grip_site")].rotation.copy(), knots=[n]))
-        prob.add_constraint("gripper_down", constraints.FrameOrientation("grip_site", R_down, knots=list(range(1, n)), axes=(0, 1), tolerance=prm.tilt_tolerance))
+        prob.add_constraint("gripper_down", constraints.FrameOrientation("grip_site", R_down, knots=list(range(1, n)), axes=(0, 1),
+                                                                         tolerance=prm.tilt_tolerance))
         prob.add_constraint("hold_still", constraints.VelocityLimits(0.0, dofs=ARM, intervals=list(range(n, T))))
         _gripper(prob, "gripper_closed", 1.0, list(range(1, T + 1)))
         R_obj = state.grip_rot.T @ object_placement(state, i).rotation
         carried = robot.with_attached(f"held_{o}", object_geometry(sh), "grip_site", pin.SE3(R_obj, local))
-        prob.add_constraint("clear", constraints.Collision(scene.scene(state, exclude=(o,)), d_safe=prm.d_safe, activation=prm.activation, robot=carried, knots=list(range(1, T + 1))))
+        prob.add_constraint("clear", constraints.Collision(scene.scene(state, exclude=(o,)), d_safe=prm.d_safe, activation=prm.activation,
+                                                           robot=carried, knots=list(range(1, T + 1))))
         return prob, np.vstack([_line(q0, q1, n), np.tile(q1, (prm.hold_knots, 1))])
     if action.name == "putdown":
         centre_now = state.grip_pos + state.grip_rot @ local

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tamp_ocp.domains.robosuite.layout import BIN_WALL_TOP, BIN_SIZE, compartment_centre
+from tamp_ocp.domains.robosuite.layout import BIN_SIZE, BIN_WALL_TOP, compartment_centre
 from tamp_ocp.domains.robosuite.sim import RobosuiteState
 from tamp_ocp.task import ActionSchema, Atom, ForallWhen, Predicate, Problem, SymbolicDomain, lit, neg
 
@@ -67,32 +67,32 @@ def inbin(state: RobosuiteState, o: str) -> bool:
 
 
 def make_domain() -> SymbolicDomain:
-    O = "obj"
+    OBJ = "obj"
     predicates = {
         "handempty": Predicate("handempty", (), handempty, doc="no object is held"),
-        "ready": Predicate("ready", (("?o", O),), ready, doc="open gripper above o, pointing down"),
-        "holding": Predicate("holding", (("?o", O),), holding, doc="o between the closed fingers"),
-        "overbin": Predicate("overbin", (("?o", O),), overbin, doc="o held above its compartment"),
-        "inbin": Predicate("inbin", (("?o", O),), inbin, doc="o in its compartment (robosuite's objects_in_bins)"),
+        "ready": Predicate("ready", (("?o", OBJ),), ready, doc="open gripper above o, pointing down"),
+        "holding": Predicate("holding", (("?o", OBJ),), holding, doc="o between the closed fingers"),
+        "overbin": Predicate("overbin", (("?o", OBJ),), overbin, doc="o held above its compartment"),
+        "inbin": Predicate("inbin", (("?o", OBJ),), inbin, doc="o in its compartment (robosuite's objects_in_bins)"),
     }
     actions = {
         "moveto": ActionSchema(
-            "moveto", (("?o", O),), pre=(lit("handempty"), neg("inbin", "?o")), post=(lit("ready", "?o"),),
-            conditional=(ForallWhen("?x", O, Atom("ready", ("?x",)), (neg("ready", "?x"),)),),
+            "moveto", (("?o", OBJ),), pre=(lit("handempty"), neg("inbin", "?o")), post=(lit("ready", "?o"),),
+            conditional=(ForallWhen("?x", OBJ, Atom("ready", ("?x",)), (neg("ready", "?x"),)),),
             horizon=24, doc="move the open gripper above o, pointing down, fingers across o's narrow side"),
         "grasp": ActionSchema(
-            "grasp", (("?o", O),), pre=(lit("handempty"), lit("ready", "?o")),
+            "grasp", (("?o", OBJ),), pre=(lit("handempty"), lit("ready", "?o")),
             post=(lit("holding", "?o"), neg("handempty"), neg("ready", "?o")),
             horizon=17, doc="descend, close the fingers, lift"),
         "moveholding": ActionSchema(
-            "moveholding", (("?o", O),), pre=(lit("holding", "?o"),), mid=(lit("holding", "?o"),),
+            "moveholding", (("?o", OBJ),), pre=(lit("holding", "?o"),), mid=(lit("holding", "?o"),),
             post=(lit("holding", "?o"), lit("overbin", "?o")), horizon=24, doc="carry o above its compartment"),
         "putdown": ActionSchema(
-            "putdown", (("?o", O),), pre=(lit("holding", "?o"), lit("overbin", "?o")),
+            "putdown", (("?o", OBJ),), pre=(lit("holding", "?o"), lit("overbin", "?o")),
             post=(lit("inbin", "?o"), lit("handempty"), neg("holding", "?o"), neg("overbin", "?o")),
             horizon=16, doc="lower o into the compartment, open, retreat upwards"),
     }
-    return SymbolicDomain("robosuite_pickplace", (O,), predicates, actions)
+    return SymbolicDomain("robosuite_pickplace", (OBJ,), predicates, actions)
 
 
 def task_problem(domain: SymbolicDomain, names: tuple[str, ...], init: frozenset) -> Problem:
