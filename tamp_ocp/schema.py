@@ -33,6 +33,7 @@ POLICIES = ("hierarchical", "flat")
 RUNTIMES = ("inline", "ray")
 SOLVERS = ("sqp", "ipopt")
 PLAN_ORDERS = ("planner", "unblocked_legs")
+POLICY_ROLLOUTS = ("kinematic", "simulator")
 Q_TASK_TIES = ("oldest", "newest")
 NEGATIVE_BLAME = ("choice", "culprit")
 LABEL_TIES = ("followed", "planner")
@@ -110,16 +111,20 @@ class Pick2DConfig:
 class RobosuiteConfig:
     """robosuite PickPlace (Sawyer) options. ``n_objects``: the first 1–4 of cereal, milk, bread, can (null with
     ``objects``: as many as listed; both null: 1); ``control_dt``: robosuite's 20 Hz; ``ocp``: overrides of
-    ``RobosuiteOcpParams`` (tamp_ocp/domains/robosuite/actions.py)."""
+    ``RobosuiteOcpParams`` (tamp_ocp/domains/robosuite/actions.py); ``policy_rollout``: the motion policy's rollout
+    that initialises an OCP integrated on the Pinocchio model (tamp_ocp/domains/robosuite/kinematic.py) or stepped
+    in MuJoCo."""
 
     name: str = "robosuite"
     n_objects: Optional[int] = None
     objects: Optional[list[str]] = None
     control_dt: float = 0.05
     ocp: dict[str, Any] = field(default_factory=dict)
+    policy_rollout: str = "kinematic"  # where π_motion's rollout that initialises an OCP runs: kinematic (Pinocchio) | simulator
 
     def __post_init__(self):
         check_positive("domain.control_dt", self.control_dt)
+        check_choice("domain.policy_rollout", self.policy_rollout, POLICY_ROLLOUTS)
 
 
 # -- planning -------------------------------------------------------------------------------------------------------

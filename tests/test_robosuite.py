@@ -106,6 +106,63 @@ def test_policy_spec_selects_the_gripper_to_object_and_to_bin_translations():
     assert str(domain.ground_action({"action": 1, "object": 0})) == "grasp(milk)"
 
 
+def test_the_object_rotation_input_is_continuous_across_the_half_turn():
+    """Gripper pointing down over an upright object: the relative rotation is a half-turn, where axis-angle flips
+    under 1 mrad of tilt (the report's input; STACK.md gotcha 11) and the object's axes in the grip frame do not."""
+    from tamp_ocp.domains.robosuite.observation import object_axes
+
+    grip_down = pin.rpy.rpyToMatrix(np.pi, 0.0, 0.3)  # z down, fingers turned 0.3 rad
+    before, after = pin.rpy.rpyToMatrix(1e-3, 0.0, 0.0), pin.rpy.rpyToMatrix(-1e-3, 0.0, 0.0)  # the object tilted ±1 mrad
+    log_jump = np.abs(pin.log3(grip_down.T @ before) - pin.log3(grip_down.T @ after)).max()
+    axes_jump = np.abs(object_axes(grip_down, before) - object_axes(grip_down, after)).max()
+    assert log_jump > 3.0 and axes_jump < 3e-3
+    # the entries are R_gripᵀ R_obj column by column: x, y and z axes of the object in the grip frame
+    R = pin.rpy.rpyToMatrix(0.2, -0.4, 1.1)
+    for k in range(3):
+        assert np.allclose(object_axes(grip_down, R)[3 * k:3 * k + 3], grip_down.T @ R[:, k])
+
+
+def test_the_observation_reads_the_state_without_the_last_gripper_command(cereal):
+    """The observation's slices against the state they come from: the finger gap, the object's centre and axes
+    relative to the grip site (no gripper command: its label is the next command, which a network would copy)."""
+    from tamp_ocp.domains.robosuite.observation import observation, observation_slices
+
+    domain, sim = cereal
+    state = domain.reset(sim, domain.sample_problem(3))
+    obs, sl = observation(state), observation_slices(1)
+    assert "gripper" not in sl and obs.shape == (domain.observation_size,) == (7 + 1 + 3 + 9 + 3 + 4,)
+    assert np.allclose(obs[sl["q"]], state.robot[:7]) and obs[sl["finger_gap"]][0] == pytest.approx(state.fingers[0] - state.fingers[1])
+    assert np.allclose(obs[sl["grip_to_obj"]], state.object_centre(0) - state.grip_pos, atol=1e-6)
+    assert np.allclose(obs[sl["obj_axes"]].reshape(3, 3).T, state.grip_rot.T @ state.object_rot(0), atol=1e-6)
+
+
+def test_the_kinematic_rollout_follows_mujocos_rollout_of_the_same_commands(cereal):
+    """40 control steps (2 s) of joint-velocity commands, integrated on the Pinocchio model and stepped in MuJoCo
+    through robosuite's controller: the joints agree within 0.02 rad and the grip site within 1 cm (measured: 7 mrad
+    and 2.5 mm, over 0.6 rad of motion), the object not held stays put. A held object keeps its placement in the
+    grip frame."""
+    from tamp_ocp.domains.robosuite.kinematic import KinematicRollout
+
+    domain, sim = cereal
+    start = domain.reset(sim, domain.sample_problem(3))
+    predict = domain.rollout_predictor(sim, start)
+    commands = np.c_[np.sin(np.linspace(0.0, 3.0, 40))[:, None] * np.random.default_rng(0).uniform(-1, 1, 7), -np.ones(40)]
+    modelled = start
+    for u in commands:
+        modelled = predict(modelled, u)
+        sim.step(u)
+    simulated = domain.read_state(sim)
+    assert np.abs(simulated.robot[:7] - start.robot[:7]).max() > 0.3  # the arm did move
+    assert np.abs(modelled.robot[:7] - simulated.robot[:7]).max() < 0.02
+    assert np.linalg.norm(modelled.grip_pos - simulated.grip_pos) < 0.01 and np.abs(modelled.grip_rot - simulated.grip_rot).max() < 0.02
+    assert np.allclose(modelled.objects, start.objects) and np.abs(simulated.objects - start.objects).max() < 0.01
+    carried = KinematicRollout(domain.robot, start, 0, sim.dt, sim.velocity_scale)
+    moved = carried.step(carried.step(start, commands[10]), commands[20])
+    relative = [pin.SE3(s.grip_rot, s.grip_pos).actInv(pin.SE3(s.object_rot(0), s.objects[0, :3])) for s in (start, moved)]
+    assert np.linalg.norm(moved.grip_pos - start.grip_pos) > 1e-3 and np.allclose(relative[0].homogeneous, relative[1].homogeneous, atol=1e-9)
+    assert make_domain("robosuite", policy_rollout="simulator").rollout_predictor(sim, start) is None
+
+
 def test_env_specs_and_a_visited_state_as_a_problem(cereal):
     from torchrl.envs.utils import check_env_specs
 

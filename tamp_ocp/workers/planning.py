@@ -188,19 +188,25 @@ def task_rows(domain, rec, next_rec=None) -> TensorDict:
 
 
 def policy_rollout(domain, sim, motion_policy, action: str, horizon: int) -> np.ndarray:
-    """Configurations at the knots (horizon + 1, nq) of π_motion(·|action) run in the simulator from its
-    current state, ``domain.steps_per_knot`` control steps per knot; the simulator is restored afterwards."""
-    snap = sim.snapshot()
-    labels = {k: torch.tensor([v]) for k, v in domain.action_labels(action).items()}
+    """Configurations at the knots (horizon + 1, nq) of π_motion(·|action) run from the simulator's current state,
+    ``domain.steps_per_knot`` control steps per knot: on the domain's own model where it has one
+    (``domain.rollout_predictor``, e.g. robosuite's kinematic rollout), else in the simulator, restored afterwards."""
     state = domain.read_state(sim)
+    predict = domain.rollout_predictor(sim, state) if hasattr(domain, "rollout_predictor") else None
+    snap = sim.snapshot() if predict is None else None
+    labels = {k: torch.tensor([v]) for k, v in domain.action_labels(action).items()}
     qs = [state.robot.copy()]
     lim = domain.control_limits()
     with torch.inference_mode():
         for _ in range(horizon * domain.steps_per_knot):
             obs = torch.as_tensor(domain.observe_state(state)).unsqueeze(0)
-            u = motion_policy(obs, labels)[0].numpy().astype(float)
-            sim.step(np.clip(u, -lim, lim))
-            state = domain.read_state(sim)
+            u = np.clip(motion_policy(obs, labels)[0].numpy().astype(float), -lim, lim)
+            if predict is not None:
+                state = predict(state, u)
+            else:
+                sim.step(u)
+                state = domain.read_state(sim)
             qs.append(state.robot.copy())
-    sim.restore(snap)
+    if snap is not None:
+        sim.restore(snap)
     return np.array(qs[:: domain.steps_per_knot])

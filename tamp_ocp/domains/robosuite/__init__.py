@@ -14,11 +14,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from tamp_ocp.domains.robosuite.actions import PlanningScene, RobosuiteOcpParams, build_ocp, controls
+from tamp_ocp.domains.robosuite.kinematic import KinematicRollout
 from tamp_ocp.domains.robosuite.layout import BIN_FLOOR_TOP, BIN_OF, OBJECTS, check_objects, compartment_centre
-from tamp_ocp.domains.robosuite.observation import TRANSLATION_SCALE, observation, observation_scale, observation_slices
+from tamp_ocp.domains.robosuite.observation import FINE_TRANSLATION_SCALE, TRANSLATION_SCALE, observation, observation_scale, observation_slices
 from tamp_ocp.domains.robosuite.sampler import RobosuiteProblem, sample_problem
 from tamp_ocp.domains.robosuite.sim import RobosuiteSim, RobosuiteState
-from tamp_ocp.domains.robosuite.symbolic import make_domain, task_problem
+from tamp_ocp.domains.robosuite.symbolic import holding, make_domain, task_problem
 from tamp_ocp.domains.tracking import track
 from tamp_ocp.robot.sawyer import build_sawyer_robot
 from tamp_ocp.schema import RobosuiteConfig, options_of
@@ -103,19 +104,30 @@ class RobosuiteDomain(RobosuiteConfig):
 
         return track(self, sim, xs, control, lambda record: sim.state(), self.ocp.knot_steps, record, action)
 
+    def rollout_predictor(self, sim: RobosuiteSim, state: RobosuiteState):
+        """``step(state, u) -> state`` of a policy rollout from ``state`` on the Pinocchio model (the object held
+        at ``state`` follows the grip site; :mod:`~tamp_ocp.domains.robosuite.kinematic`), or None with
+        ``policy_rollout=simulator`` (the rollout then steps MuJoCo)."""
+        if self.policy_rollout == "simulator":
+            return None
+        held = next((i for i, n in enumerate(self.names) if holding(state, n)), None)
+        return KinematicRollout(self.robot, state, held, sim.dt, sim.velocity_scale).step
+
     # -- learning -------------------------------------------------------------------------------------
     ACTIONS = ("moveto", "grasp", "moveholding", "putdown")
 
     def policy_spec(self) -> dict:
         """Heads: action (4), object (n); every action uses the object head; stage 1 selects the gripper →
-        object translation (moveto, grasp) or the gripper → compartment translation (moveholding, putdown)."""
+        object translation (moveto, grasp) or the gripper → compartment translation (moveholding, putdown), which
+        stage 2 sees at 0.3 m and, through a tanh, at 3 cm."""
         sl = observation_slices(self.n_objects)
         to_obj = ((1.0, sl["grip_to_obj"].start, "object", 3),)
         to_bin = ((1.0, sl["grip_to_bin"].start, "object", 3),)
         return {"obs_dim": self.observation_size, "control_dim": 8, "actions": self.ACTIONS,
                 "heads": {"action": 4, "object": self.n_objects}, "uses": {a: ("object",) for a in self.ACTIONS},
                 "selection": {"moveto": to_obj, "grasp": to_obj, "moveholding": to_bin, "putdown": to_bin}, "param_dim": 3,
-                "obs_scale": observation_scale(self.n_objects).tolist(), "param_scale": TRANSLATION_SCALE}
+                "obs_scale": observation_scale(self.n_objects).tolist(), "param_scale": TRANSLATION_SCALE,
+                "param_fine_scale": FINE_TRANSLATION_SCALE}
 
     def action_labels(self, action: str) -> dict[str, int]:
         """'grasp(cereal)' → {'action': 1, 'object': index of cereal among the active objects}."""
