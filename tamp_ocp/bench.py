@@ -151,7 +151,11 @@ def bench_ocp(args) -> dict:
 
 def bench_accel(args) -> dict:
     """Refinement time per supervised step on the same problems, cold vs initialised from the motion policy of
-    each checkpoint (rollout + deviation cost; the rollout's own time is counted), side by side in one run."""
+    each checkpoint (rollout + deviation cost; the rollout's own time is counted), side by side in one run. On a
+    domain with a ``policy_rollout`` option (robosuite) the policy start runs twice: rolled out on the domain's
+    model (``policy``) and in the simulator (``policy_simulator``)."""
+    import dataclasses
+
     import torch
 
     from tamp_ocp.runtime import motion_policy_from_checkpoint
@@ -168,37 +172,47 @@ def bench_accel(args) -> dict:
             planner = make_planner("fast_downward", timeout_s=args.planner_timeout)
             timer = {"init": 0.0}
 
-            def init(action, state_, problem, cold, _d=domain, _s=sim, _p=motion_policy, _t=timer):
-                t0 = time.perf_counter()
-                out = initialize_from_policy(_d, _s, _p, action, problem, cold, args.deviation_weight)
-                _t["init"] += time.perf_counter() - t0
-                return out
+            def initializer(rollout_domain):
+                def init(action, state_, problem, cold):
+                    t0 = time.perf_counter()
+                    out = initialize_from_policy(rollout_domain, sim, motion_policy, action, problem, cold, args.deviation_weight)
+                    timer["init"] += time.perf_counter() - t0
+                    return out
+                return init
 
+            variants = {"cold": None, "policy": initializer(domain)}
+            if "policy_rollout" in {f.name for f in dataclasses.fields(domain)}:
+                variants["policy_simulator"] = initializer(make_domain(args.domain, n_objects=n, policy_rollout="simulator"))
             rows = []
             for i in range(args.problems):
                 seed = args.seed_offset + i
                 row = {"seed": seed}
-                for label, initializer in (("cold", None), ("policy", init)) if i % 2 == 0 else (("policy", init), ("cold", None)):
+                labels = list(variants)
+                for label in labels[i % len(labels):] + labels[:i % len(labels)]:  # each variant first as often
                     timer["init"] = 0.0
                     r = TampExpert(domain, planner, solver=args.solver, solver_options=solver_options(domain, args.solver),
-                                   initializer=initializer).solve(sim, domain.sample_problem(seed))
+                                   initializer=variants[label]).solve(sim, domain.sample_problem(seed))
                     steps = sum(len(a.observations) for a in r.actions if a.success and a.observations is not None)
                     solve_s = sum(a.solve_time_s for a in r.actions)
                     row[label] = {"success": r.success, "refine_time_s": solve_s + timer["init"], "solve_time_s": solve_s,
                                   "policy_rollout_s": timer["init"], "supervised_steps": steps,
                                   "iterations": sum(a.iterations for a in r.actions)}
                 rows.append(row)
-            per = {k: sum(r[k]["refine_time_s"] for r in rows) / max(sum(r[k]["supervised_steps"] for r in rows), 1) for k in ("cold", "policy")}
-            solve_only = sum(r["policy"]["solve_time_s"] for r in rows) / max(sum(r["policy"]["supervised_steps"] for r in rows), 1)
-            points.append({"checkpoint": str(path), "iteration": state.get("iteration"), "elapsed_s": state.get("elapsed_s"), "n_objects": n,
-                           "cold_s_per_step": per["cold"], "policy_s_per_step": per["policy"],
-                           "ratio_cold_over_policy": per["cold"] / per["policy"] if per["policy"] > 0 else None,
-                           "policy_solve_only_s_per_step": solve_only,  # without the policy rollout's own time
-                           "cold_success": float(np.mean([r["cold"]["success"] for r in rows])),
-                           "policy_success": float(np.mean([r["policy"]["success"] for r in rows])),
-                           "median_cold_iterations": statistics.median([r["cold"]["iterations"] for r in rows]),
-                           "median_policy_iterations": statistics.median([r["policy"]["iterations"] for r in rows]), "problems": rows})
-            print(f"{path}: it {state.get('iteration')}: cold {per['cold'] * 1e3:.1f} ms/step, policy {per['policy'] * 1e3:.1f} ms/step")
+
+            def per_step(label, key="refine_time_s"):
+                return sum(r[label][key] for r in rows) / max(sum(r[label]["supervised_steps"] for r in rows), 1)
+
+            point = {"checkpoint": str(path), "iteration": state.get("iteration"), "elapsed_s": state.get("elapsed_s"), "n_objects": n,
+                     "problems": rows}
+            for label in variants:
+                point[f"{label}_s_per_step"] = per_step(label)
+                point[f"{label}_success"] = float(np.mean([r[label]["success"] for r in rows]))
+                point[f"median_{label}_iterations"] = statistics.median([r[label]["iterations"] for r in rows])
+                if label != "cold":
+                    point[f"ratio_cold_over_{label}"] = per_step("cold") / per_step(label) if per_step(label) > 0 else None
+                    point[f"{label}_solve_only_s_per_step"] = per_step(label, "solve_time_s")  # without the rollout's own time
+            points.append(point)
+            print(f"{path}: it {state.get('iteration')}: " + ", ".join(f"{label} {point[f'{label}_s_per_step'] * 1e3:.1f} ms/step" for label in variants))
     return {"benchmark": "accel", "domain": args.domain, "solver": args.solver, "deviation_weight": args.deviation_weight, "points": points}
 
 

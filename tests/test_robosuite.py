@@ -122,18 +122,31 @@ def test_the_object_rotation_input_is_continuous_across_the_half_turn():
         assert np.allclose(object_axes(grip_down, R)[3 * k:3 * k + 3], grip_down.T @ R[:, k])
 
 
-def test_the_observation_reads_the_state_without_the_last_gripper_command(cereal):
-    """The observation's slices against the state they come from: the finger gap, the object's centre and axes
-    relative to the grip site (no gripper command: its label is the next command, which a network would copy)."""
+def test_the_observation_reads_the_state_and_stage_2_does_not_see_the_last_gripper_command(cereal):
+    """The observation's slices against the state they come from: the gripper command and finger gap, the object's
+    centre and axes relative to the grip site. Stage 2's controls do not change with the last gripper command (its
+    label is the next command, which it would copy); the task net's logits do."""
+    import torch
+
     from tamp_ocp.domains.robosuite.observation import observation, observation_slices
+    from tamp_ocp.policy import MotionPolicyNet, PolicySpec, TaskPolicyNet
 
     domain, sim = cereal
     state = domain.reset(sim, domain.sample_problem(3))
     obs, sl = observation(state), observation_slices(1)
-    assert "gripper" not in sl and obs.shape == (domain.observation_size,) == (7 + 1 + 3 + 9 + 3 + 4,)
+    assert obs.shape == (domain.observation_size,) == (7 + 2 + 3 + 9 + 3 + 4,) and obs[sl["gripper"]][0] == state.robot[7]
     assert np.allclose(obs[sl["q"]], state.robot[:7]) and obs[sl["finger_gap"]][0] == pytest.approx(state.fingers[0] - state.fingers[1])
     assert np.allclose(obs[sl["grip_to_obj"]], state.object_centre(0) - state.grip_pos, atol=1e-6)
     assert np.allclose(obs[sl["obj_axes"]].reshape(3, 3).T, state.grip_rot.T @ state.object_rot(0), atol=1e-6)
+    spec = PolicySpec(**domain.policy_spec())
+    torch.manual_seed(0)
+    motion, task = MotionPolicyNet(spec, separate=True), TaskPolicyNet(spec)
+    x = torch.as_tensor(obs).repeat(2, 1)
+    x[1, sl["gripper"]] = -x[1, sl["gripper"]]  # the other command
+    action, params = torch.tensor([1, 1]), torch.randn(1, 3).repeat(2, 1)
+    with torch.no_grad():
+        controls, logits = motion(x, action, params), task(x)[0]
+    assert torch.allclose(controls[0], controls[1], rtol=0, atol=1e-6) and (logits[0] - logits[1]).abs().max() > 1e-3
 
 
 def test_the_kinematic_rollout_follows_mujocos_rollout_of_the_same_commands(cereal):

@@ -155,8 +155,9 @@ class AffineSelection(nn.Module):
 
 class MotionPolicyNet(_Scaled):
     """Stage 2: (observation, one-hot action, stage-1 parameters) → controls (B, control_dim), either one network
-    conditioned on the action or one network per action (``separate=True``). It sees observation / obs_scale, the
-    action, params / param_scale, then tanh(params / param_fine_scale) where the spec sets it.
+    conditioned on the action or one network per action (``separate=True``). It sees observation / obs_scale (0 at
+    the spec's ``motion_masked_obs``), the action, params / param_scale, then tanh(params / param_fine_scale) where
+    the spec sets it.
 
     ``members`` = K > 1 makes each network an ensemble of K (not in the report; :func:`ensemble_mlp`): ``forward``
     gives the mean of the members' controls, :meth:`member_controls` each member's."""
@@ -170,10 +171,13 @@ class MotionPolicyNet(_Scaled):
         inp = spec.obs_dim + n_act + spec.param_dim * (2 if spec.param_fine_scale else 1)
         make = (lambda: mlp(inp, spec.control_dim, hidden)) if self.members == 1 else (lambda: ensemble_mlp(self.members, inp, spec.control_dim, hidden))
         self.nets = nn.ModuleList([make() for _ in range(n_act if separate else 1)])
+        keep = torch.ones(spec.obs_dim)
+        keep[list(spec.motion_masked_obs)] = 0.0
+        self.register_buffer("obs_keep", keep / self.obs_scale, persistent=False)  # 1 / scale, 0 where masked
 
     def _inputs(self, observation: torch.Tensor, action: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
         onehot = nn.functional.one_hot(action.long(), self.spec.heads["action"]).to(observation.dtype)
-        parts = [observation / self.obs_scale, onehot, params / self.spec.param_scale]
+        parts = [observation * self.obs_keep, onehot, params / self.spec.param_scale]
         if self.spec.param_fine_scale:
             parts.append(torch.tanh(params / self.spec.param_fine_scale))
         return torch.cat(parts, dim=-1)

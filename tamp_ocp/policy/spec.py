@@ -24,6 +24,11 @@ gripper: open or closed). The networks regress them like the others (L2), and wh
 (:func:`tamp_ocp.policy.hierarchical.executed_controls`). Otherwise a switch the network has half learnt leaves the
 fingers half open, and their hooks drag the object just placed as the robot backs away.
 
+Masked entries (``motion_masked_obs``): observation entries stage 2 does not see (set to 0 before its first
+layer; the task net sees them). robosuite's last gripper command: stage 2's gripper label is the next command,
+which differs from it only where it switches, so a network that sees it copies it and closes late or never; the
+task net needs it, to tell an object held from one the open fingers are about to grasp.
+
 Conditioned heads (``conditioned``): a head with one row of logits per choice of an earlier head, e.g. the
 target per object (:mod:`tamp_ocp.policy.heads`).
 """
@@ -59,6 +64,7 @@ class PolicySpec:
     obs_fine_scale: tuple[float, ...] | None = None  # (obs_dim,): also give the task net tanh(obs_i / this_i) where > 0
     conditioned: dict[str, str] = field(default_factory=dict)  # head -> earlier head it has one row of logits per choice of
     binary_controls: tuple[int, ...] = ()  # control indices executed as their sign (±1)
+    motion_masked_obs: tuple[int, ...] = ()  # observation entries stage 2 sees as 0 (e.g. the last gripper command)
 
     @classmethod
     def from_saved(cls, saved: dict) -> "PolicySpec":
@@ -85,6 +91,9 @@ class PolicySpec:
         self.binary_controls = tuple(int(i) for i in self.binary_controls)
         if any(not 0 <= i < self.control_dim for i in self.binary_controls):
             raise ValueError(f"binary_controls {self.binary_controls}: indices of the controls, 0 ≤ i < control_dim = {self.control_dim}")
+        self.motion_masked_obs = tuple(int(i) for i in self.motion_masked_obs)
+        if any(not 0 <= i < self.obs_dim for i in self.motion_masked_obs):
+            raise ValueError(f"motion_masked_obs {self.motion_masked_obs}: observation indices, 0 ≤ i < obs_dim = {self.obs_dim}")
         for name in ("obs_scale", "obs_fine_scale"):
             value = getattr(self, name)
             if value is not None and len(value) != self.obs_dim:

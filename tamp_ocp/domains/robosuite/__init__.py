@@ -119,7 +119,7 @@ class RobosuiteDomain(RobosuiteConfig):
     def policy_spec(self) -> dict:
         """Heads: action (4), object (n); every action uses the object head; stage 1 selects the gripper →
         object translation (moveto, grasp) or the gripper → compartment translation (moveholding, putdown), which
-        stage 2 sees at 0.3 m and, through a tanh, at 3 cm."""
+        stage 2 sees at 0.3 m and, through a tanh, at 3 cm; stage 2 does not see the last gripper command."""
         sl = observation_slices(self.n_objects)
         to_obj = ((1.0, sl["grip_to_obj"].start, "object", 3),)
         to_bin = ((1.0, sl["grip_to_bin"].start, "object", 3),)
@@ -127,7 +127,7 @@ class RobosuiteDomain(RobosuiteConfig):
                 "heads": {"action": 4, "object": self.n_objects}, "uses": {a: ("object",) for a in self.ACTIONS},
                 "selection": {"moveto": to_obj, "grasp": to_obj, "moveholding": to_bin, "putdown": to_bin}, "param_dim": 3,
                 "obs_scale": observation_scale(self.n_objects).tolist(), "param_scale": TRANSLATION_SCALE,
-                "param_fine_scale": FINE_TRANSLATION_SCALE}
+                "param_fine_scale": FINE_TRANSLATION_SCALE, "motion_masked_obs": (sl["gripper"].start,)}
 
     def action_labels(self, action: str) -> dict[str, int]:
         """'grasp(cereal)' → {'action': 1, 'object': index of cereal among the active objects}."""
