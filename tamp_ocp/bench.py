@@ -10,6 +10,10 @@ and 90th-percentile time to first action and total time, per object count. Probl
 ``accel``: on the same problems, refinement time per supervised step with the OCP initialised from the motion
 policy of each ``--checkpoints`` file (rollout + deviation cost) vs cold, side by side (report: ~2×).
 
+``progress``: the policy alone of each ``--checkpoints`` file on ``--problems`` problems (seeds from ``--seed-offset``,
+e.g. 1000000 for the held-out ones): per episode the task actions it chose and every symbolic atom that ever held,
+and over the episodes how many reached each atom: where a policy that never succeeds stops.
+
 ``policy``: hierarchical policy step latency at batch 1 on the CPU.
 
 ``learn``: the learning loop for ``--minutes`` of wall time (config ``conf/`` with ``--set`` overrides, e.g.
@@ -46,7 +50,7 @@ from tamp_ocp.domains import make_domain
 from tamp_ocp.errors import CheckpointMismatch, OcpInfeasible
 from tamp_ocp.io import write_json
 from tamp_ocp.ocp import RecordIterates, solve
-from tamp_ocp.schema import TrainConfig
+from tamp_ocp.schema import EvalConfig, TrainConfig
 from tamp_ocp.tamp import TampExpert, solver_options
 from tamp_ocp.task import make_planner
 
@@ -216,6 +220,43 @@ def bench_accel(args) -> dict:
     return {"benchmark": "accel", "domain": args.domain, "solver": args.solver, "deviation_weight": args.deviation_weight, "points": points}
 
 
+def bench_progress(args) -> dict:
+    """How far the policy alone gets: per held-out episode of each checkpoint, the task actions it chose
+    (run-length: [action, steps]) and every symbolic atom that held at some step; and over the episodes, how many
+    reached each atom. Where success is 0 this says which action's post-conditions the policy never reaches."""
+    import itertools
+
+    import torch
+
+    from tamp_ocp.envs import DomainEnv
+    from tamp_ocp.runtime import policy_from_checkpoint
+
+    torch.set_num_threads(1)
+    points = []
+    for path in args.checkpoints:
+        state = torch.load(path, weights_only=False)
+        policy = policy_from_checkpoint(state)
+        for n in args.objects:
+            domain = make_domain(args.domain, n_objects=n)
+            problems = [domain.sample_problem(args.seed_offset + i) for i in range(args.problems)]
+            env = DomainEnv(domain, max_steps=args.max_steps, problems=problems)
+            episodes = []
+            with torch.no_grad():
+                for problem in problems:
+                    td = env.rollout(args.max_steps, policy, break_when_any_done=True)
+                    chosen = td["plan", "action"].view(-1).tolist()
+                    held = td["next", "symbolic"].any(0).tolist()
+                    episodes.append({"seed": problem.seed, "success": bool(td["next", "terminated"][-1]), "steps": td.shape[0],
+                                     "actions": [[domain.ACTIONS[a], len(list(g))] for a, g in itertools.groupby(chosen)],
+                                     "reached": [str(a) for a, h in zip(env.atoms, held) if h]})
+            reached = {str(a): sum(str(a) in e["reached"] for e in episodes) for a in env.atoms}
+            points.append({"checkpoint": str(path), "iteration": state.get("iteration"), "elapsed_s": state.get("elapsed_s"), "n_objects": n,
+                           "success": float(np.mean([e["success"] for e in episodes])), "reached": reached, "episodes": episodes})
+            print(f"{path}: it {state.get('iteration')}: success {points[-1]['success']:.0%}; reached " +
+                  ", ".join(f"{a} {k}" for a, k in reached.items() if k))
+    return {"benchmark": "progress", "domain": args.domain, "seed_offset": args.seed_offset, "points": points}
+
+
 def bench_learn(args) -> dict:
     """Train for a fixed wall budget, then evaluate the checkpoint alone on held-out problems (one JSON)."""
     from pathlib import Path
@@ -356,7 +397,7 @@ def bench_policy(args) -> dict:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m tamp_ocp.bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("which", choices=["tamp", "ocp", "accel", "policy", "learn", "refit"])
+    parser.add_argument("which", choices=["tamp", "ocp", "accel", "progress", "policy", "learn", "refit"])
     parser.add_argument("--checkpoints", nargs="*", default=[], help="accel: policy checkpoints (points of training)")
     parser.add_argument("--deviation-weight", type=float, default=TrainConfig.deviation_weight)
     parser.add_argument("--domain", default="pick2d")
@@ -366,6 +407,7 @@ def main(argv=None):
     parser.add_argument("--seed-offset", type=int, default=100000)
     parser.add_argument("--planner-timeout", type=float, default=30.0)
     parser.add_argument("--noise", type=float, default=0.2)
+    parser.add_argument("--max-steps", type=int, default=EvalConfig.max_steps, help="progress: control steps per episode")
     parser.add_argument("--minutes", type=float, default=60.0, help="learn: wall-clock training budget per run")
     parser.add_argument("--iterations", type=int, default=None, help="learn: or stop after this many iterations")
     parser.add_argument("--set", nargs="*", default=[], help="learn: Hydra overrides, e.g. feedback=full policy=hierarchical; "
@@ -383,7 +425,7 @@ def main(argv=None):
     parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
-    result = {"tamp": bench_tamp, "ocp": bench_ocp, "accel": bench_accel, "policy": bench_policy, "learn": bench_learn,
+    result = {"tamp": bench_tamp, "ocp": bench_ocp, "accel": bench_accel, "progress": bench_progress, "policy": bench_policy, "learn": bench_learn,
               "refit": bench_refit}[args.which](args)
     result["wall_time_s"] = time.perf_counter() - t0
     out = args.out or f"bench_{args.which}.json"

@@ -26,6 +26,17 @@ def test_bench_learn_evaluates_the_trained_checkpoint_on_the_held_out_seeds(tmp_
     assert all(u >= p - 1e-9 for u, p in zip(independent["unheld_distance"], independent["pushed_distance"]))
     # 15 steps cannot finish a pick and place: both held-out problems (eval.seed_offset onwards) are failures
     assert independent["success_rate"] == 0 and independent["failed_seeds"] == [1000000, 1000001]
+    # bench progress on the same checkpoint and problems: its episodes are the evaluation's (steps, failures), the
+    # chosen actions cover every step, and no atom is reached by more episodes than there are
+    progress = tmp_path / "progress.json"
+    subprocess.run([sys.executable, "-m", "tamp_ocp.bench", "progress", "--checkpoints", f"{run['run_dir']}/checkpoint.pt", "--objects", "1",
+                    "--problems", "2", "--max-steps", "15", "--seed-offset", "1000000", "--out", str(progress)], cwd=ROOT, check=True,
+                   timeout=300, capture_output=True)
+    point = json.loads(progress.read_text())["points"][0]
+    assert [e["seed"] for e in point["episodes"]] == independent["failed_seeds"] and point["success"] == 0
+    assert all(sum(k for _, k in e["actions"]) == e["steps"] for e in point["episodes"])
+    assert sum(e["steps"] for e in point["episodes"]) / 2 == independent["mean_steps"]
+    assert max(point["reached"].values()) <= 2 and point["reached"]["(handempty)"] == 2  # every episode starts with empty fingers
 
 
 def test_bench_refit_trains_a_fresh_net_on_the_runs_datasets(tmp_path):
