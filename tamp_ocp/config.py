@@ -21,6 +21,7 @@ from tamp_ocp.errors import ConfigError
 from tamp_ocp.schema import Config
 from tamp_ocp.tamp import TampExpert, solver_options
 from tamp_ocp.task import make_planner
+from tamp_ocp.workers.rollouts import checked_shove_tolerance
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 # ConfigStore name → schema: the root, and each group's base that its YAML options start from (conf/<group>/*.yaml)
@@ -124,17 +125,10 @@ def build_expert(cfg: Config):
     return domain, TampExpert(domain, planner, solver=cfg.ocp.solver, solver_options=options, max_replans=cfg.tamp.max_replans)
 
 
-def check_for_domain(cfg: Config, domain) -> None:
-    """The checks that need the domain: the shove check needs the domain's ``pushed_distance``."""
-    tolerance = cfg.train.extensions.shove_tolerance
-    if tolerance is not None and not hasattr(domain, "pushed_distance"):
-        raise ConfigError("train.extensions.shove_tolerance", tolerance, f"null for domain {domain.name}",
-                          hint="the shove check needs the domain's pushed_distance (pick2d has it)")
-
-
 def build_runtime(cfg: Config, domain, expert, out_dir):
-    """The training runtime of ``cfg.runtime``: :class:`InlineRuntime` or :class:`RayRuntime`."""
-    check_for_domain(cfg, domain)
+    """The training runtime of ``cfg.runtime``: :class:`InlineRuntime` or :class:`RayRuntime`. The checks that need
+    the domain run first, before Ray starts (the shove check needs the domain's ``pushed_distance``)."""
+    checked_shove_tolerance(domain, cfg.train.extensions.shove_tolerance)
     if cfg.runtime.name == "ray":
         import functools
 

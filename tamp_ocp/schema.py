@@ -373,9 +373,6 @@ class RayConfig:
 
 
 # -- the whole run ------------------------------------------------------------------------------------------------------
-GROUPS = {"domain": {"pick2d": Pick2DConfig, "robosuite": RobosuiteConfig}, "runtime": {"inline": InlineConfig, "ray": RayConfig}}
-
-
 @dataclass
 class Config:
     """One run: ``python run.py`` composes it from conf/ (``tamp_ocp.config.load_config`` does the same in Python).
