@@ -7,6 +7,7 @@ import pytest
 
 from tamp_ocp.domains import make_domain
 from tamp_ocp.domains.robosuite import RobosuiteOcpParams
+from tamp_ocp.domains.robosuite.observation import observation_slices
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.ocp import SqpOptions, solve
 from tamp_ocp.task import FastDownwardPlanner, validate
@@ -71,6 +72,11 @@ def test_each_action_refined_executed_and_its_post_conditions_hold_in_mujoco(cer
         assert np.all(np.abs(us) <= 1.0)
         state = sim.state()
         assert domain.failed_post(action, state) == [], action
+        if action.name == "grasp":  # holding only once the fingers have stopped: not at rows where the gap still shrinks > 1 mm a step
+            sl = observation_slices(1)
+            gap = obs[:, sl["finger_gap"]][:, 0]
+            closing = np.r_[np.diff(gap) < -0.001, False] & (obs[:, sl["gripper"]][:, 0] > 0)
+            assert closing.sum() >= 3 and not held[closing].any() and held[-1]
     # robosuite's own test, on the MuJoCo state
     assert sim.env._check_success() and domain.success(state)
     assert state.in_bin.tolist() == [True]
@@ -128,14 +134,16 @@ def test_the_observation_reads_the_state_and_stage_2_does_not_see_the_last_gripp
     label is the next command, which it would copy); the task net's logits do."""
     import torch
 
-    from tamp_ocp.domains.robosuite.observation import observation, observation_slices
+    from tamp_ocp.domains.robosuite.observation import observation
     from tamp_ocp.policy import MotionPolicyNet, PolicySpec, TaskPolicyNet
 
     domain, sim = cereal
     state = domain.reset(sim, domain.sample_problem(3))
     obs, sl = observation(state), observation_slices(1)
-    assert obs.shape == (domain.observation_size,) == (7 + 2 + 3 + 9 + 3 + 4,) and obs[sl["gripper"]][0] == state.robot[7]
+    assert obs.shape == (domain.observation_size,) == (7 + 3 + 3 + 9 + 3 + 4,) and obs[sl["gripper"]][0] == state.robot[7]
     assert np.allclose(obs[sl["q"]], state.robot[:7]) and obs[sl["finger_gap"]][0] == pytest.approx(state.fingers[0] - state.fingers[1])
+    v = sim.env.sim.data.qvel[sim.finger_v]
+    assert obs[sl["finger_gap_rate"]][0] == pytest.approx(v[0] - v[1], abs=1e-7)
     assert np.allclose(obs[sl["grip_to_obj"]], state.object_centre(0) - state.grip_pos, atol=1e-6)
     assert np.allclose(obs[sl["obj_axes"]].reshape(3, 3).T, state.grip_rot.T @ state.object_rot(0), atol=1e-6)
     spec = PolicySpec(**domain.policy_spec())

@@ -1,8 +1,9 @@
-"""The report's robosuite observation: joint angles, the finger gap, and for each active object the translation and
+"""The report's robosuite observation: joint angles, the finger gap and its rate (robosuite's own proprioception
+has the gripper's joint velocities too), and for each active object the translation and
 rotation from the gripper to it, plus what stage 1 selects for the carrying actions (the translation from the
 gripper to the object's compartment) and the goal (each object's bin, one-hot).
 
-Layout (n active objects): q (7) | gripper command (1) | finger gap (1) | grip_to_obj (3n, world axes, m) |
+Layout (n active objects): q (7) | gripper command (1) | finger gap (1) | finger gap rate (1) | grip_to_obj (3n, world axes, m) |
 obj_axes (9n: the object's x, y and z axes in the grip frame, the columns of R_gripᵀ R_obj) | grip_to_bin (3n, m) |
 goal (4n).
 
@@ -29,12 +30,13 @@ BIN_POINT_HEIGHT = BIN_WALL_TOP + 0.1  # the point above each compartment that g
 
 
 def observation_slices(n: int) -> dict[str, slice]:
-    return named_slices([("q", 7), ("gripper", 1), ("finger_gap", 1), ("grip_to_obj", 3 * n), ("obj_axes", 9 * n), ("grip_to_bin", 3 * n),
-                         ("goal", len(OBJECTS) * n)])
+    return named_slices([("q", 7), ("gripper", 1), ("finger_gap", 1), ("finger_gap_rate", 1), ("grip_to_obj", 3 * n), ("obj_axes", 9 * n),
+                         ("grip_to_bin", 3 * n), ("goal", len(OBJECTS) * n)])
 
 
-# typical magnitude of each slice (PolicySpec.obs_scale): the translations are tenths of a metre, the finger gap cm
-SLICE_SCALES = {"q": 1.0, "gripper": 1.0, "finger_gap": 0.04, "grip_to_obj": 0.3, "obj_axes": 1.0, "grip_to_bin": 0.3, "goal": 1.0}
+# typical magnitude of each slice (PolicySpec.obs_scale): the translations are tenths of a metre, the finger gap cm,
+# its rate cm per control step
+SLICE_SCALES = {"q": 1.0, "gripper": 1.0, "finger_gap": 0.04, "finger_gap_rate": 0.05, "grip_to_obj": 0.3, "obj_axes": 1.0, "grip_to_bin": 0.3, "goal": 1.0}
 TRANSLATION_SCALE = 0.3  # m: stage-1 parameters are translations
 # m: stage 2 also sees tanh(parameter / this) (PolicySpec.param_fine_scale), so that the last centimetres before a
 # grasp or a release, where it is decided, are of order one too (scaled by TRANSLATION_SCALE alone they are 0.03)
@@ -60,5 +62,5 @@ def observation(state: RobosuiteState) -> np.ndarray:
         axes.append(object_axes(state.grip_rot, state.object_rot(i)))
         to_bin.append(np.r_[compartment_centre(o), BIN_POINT_HEIGHT] - state.grip_pos)
         goal[i, BIN_OF[o]] = 1.0
-    return np.concatenate([state.robot[:7], [state.robot[7], state.finger_gap], np.ravel(to_obj), np.ravel(axes),
+    return np.concatenate([state.robot[:7], [state.robot[7], state.finger_gap, state.finger_gap_rate], np.ravel(to_obj), np.ravel(axes),
                            np.ravel(to_bin), goal.ravel()]).astype(np.float32)

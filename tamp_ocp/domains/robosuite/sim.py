@@ -48,13 +48,15 @@ class ObjectShape:
 @dataclass
 class RobosuiteState:
     """What planning and the predicates read. ``robot`` (8,): 7 joint angles (rad) and the current gripper
-    command (−1 open … +1 closed); ``fingers`` (2,) finger slide positions (m); ``objects`` (n, 7): position
+    command (−1 open … +1 closed); ``fingers`` (2,) finger slide positions (m), ``finger_velocities`` (2,) their
+rates (m/s); ``objects`` (n, 7): position
     and quaternion (w, x, y, z) of each active object; ``grip_pos`` (3,), ``grip_rot`` (3, 3) of the grip
     site; ``in_bin`` (n,): robosuite's ``objects_in_bins`` for the active objects."""
 
     names: tuple[str, ...]
     robot: np.ndarray
     fingers: np.ndarray
+    finger_velocities: np.ndarray
     objects: np.ndarray
     grip_pos: np.ndarray
     grip_rot: np.ndarray
@@ -77,6 +79,12 @@ class RobosuiteState:
     def finger_gap(self) -> float:
         """Opening between the finger slides (m): 0.0417 fully open, about −0.023 fully closed."""
         return float(self.fingers[0] - self.fingers[1])
+
+    @property
+    def finger_gap_rate(self) -> float:
+        """Rate of the opening (m/s): about −0.03 to −0.1 while the fingers close on nothing or on their way to an
+        object, within ±0.02 once they have stopped on it (measured on the four objects)."""
+        return float(self.finger_velocities[0] - self.finger_velocities[1])
 
 
 def _controller_config():
@@ -111,6 +119,7 @@ class RobosuiteSim:
         self.arm_q = np.asarray(robot._ref_joint_pos_indexes)
         self.arm_v = np.asarray(robot._ref_joint_vel_indexes)
         self.finger_q = np.asarray(robot._ref_gripper_joint_pos_indexes["right"])
+        self.finger_v = np.asarray(robot._ref_gripper_joint_vel_indexes["right"])
         self.grip_site = m.site_name2id("gripper0_right_grip_site")
         self.controller = robot.part_controllers["right"]
         self.objects = {o.name.lower(): o for o in env.objects}
@@ -186,7 +195,7 @@ class RobosuiteSim:
         success = bool(env._check_success())  # also refreshes env.objects_in_bins
         in_bin = np.array([bool(env.objects_in_bins[BIN_OF[n]]) for n in self.names])
         objects = np.array([np.r_[d.body_xpos[self.body[n]], d.body_xquat[self.body[n]]] for n in self.names])
-        return RobosuiteState(self.names, np.r_[d.qpos[self.arm_q], self.gripper_command], d.qpos[self.finger_q].copy(), objects,
+        return RobosuiteState(self.names, np.r_[d.qpos[self.arm_q], self.gripper_command], d.qpos[self.finger_q].copy(), d.qvel[self.finger_v].copy(), objects,
                               d.site_xpos[self.grip_site].copy(), d.site_xmat[self.grip_site].reshape(3, 3).copy(), in_bin,
                               success, self.shapes)
 

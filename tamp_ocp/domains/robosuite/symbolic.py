@@ -2,7 +2,8 @@
 and the report's four actions moveto / grasp / moveholding / putdown.
 
 - ``ready(o)``: the open gripper is above o, pointing down, close to its pre-grasp pose;
-- ``holding(o)``: the closed fingers hold o (they stopped on it, and o is between them);
+- ``holding(o)``: the closed fingers hold o (they stopped on it, and o is between them): not yet while they close,
+  which takes 4–6 control steps after the command;
 - ``overbin(o)``: o is held above its compartment of bin2;
 - ``inbin(o)``: robosuite's own ``objects_in_bins`` (o in its compartment, the gripper away from it).
 """
@@ -18,6 +19,10 @@ from tamp_ocp.task import ActionSchema, Atom, ForallWhen, Predicate, Problem, Sy
 READY_XY = 0.03  # m: grip site within this of the object's vertical axis
 READY_HEIGHT = (0.03, 0.25)  # m: grip site this far above the object's top
 CLOSED_GAP = -0.015  # finger gap (m) below which the fingers closed on nothing
+# m/s: the opening changes slower than this once the fingers have stopped on an object. Measured over the expert's
+# grasps of the four objects: 32–106 mm/s while they close, at most 23 mm/s (the bread's slow squeeze) and
+# mostly under 3 mm/s after (docs/notes/learning_robosuite.md#holding-once-the-fingers-have-stopped)
+FINGERS_STILL = 0.02
 
 
 def index(state: RobosuiteState, o: str) -> int:
@@ -48,7 +53,8 @@ def ready(state: RobosuiteState, o: str) -> bool:
 def holding(state: RobosuiteState, o: str) -> bool:
     local = object_in_grip(state, o)
     between = np.linalg.norm(local[:2]) <= 0.05 and -0.03 <= local[2] <= 0.12  # the site's z points out of the hand
-    return bool(state.robot[7] > 0 and state.finger_gap > CLOSED_GAP and between)
+    still = abs(state.finger_gap_rate) <= FINGERS_STILL
+    return bool(state.robot[7] > 0 and state.finger_gap > CLOSED_GAP and still and between)
 
 
 def handempty(state: RobosuiteState) -> bool:
