@@ -8,8 +8,10 @@ import pytest
 from tamp_ocp.domains import make_domain
 from tamp_ocp.domains.robosuite import RobosuiteOcpParams
 from tamp_ocp.domains.robosuite.observation import observation_slices
+from tamp_ocp.domains.robosuite.symbolic import finger_misalignment, ready
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.ocp import SqpOptions, solve
+from tamp_ocp.robot.sawyer import sawyer_finger_axis
 from tamp_ocp.task import FastDownwardPlanner, validate
 
 # horizons ≤ 10 knots: 5 control steps (0.25 s) per knot and short phases
@@ -92,6 +94,13 @@ def test_grasp_pose_is_reached_in_mujoco(cereal):
     domain.execute(sim, sol.xs, record=False)
     target = prob.constraints["pregrasp"].target
     assert np.linalg.norm(sim.state().grip_pos - target) < 0.01
+    # ready reads the fingers' closing axis as the site's x axis: the model's finger axis, in the site frame
+    assert abs(abs(sawyer_finger_axis(domain.robot)[0]) - 1.0) < 1e-9
+    assert ready(sim.state(), "cereal") and finger_misalignment(sim.state(), "cereal") < 0.05
+    mj = sim.env.sim
+    mj.data.qpos[sim.arm_q[6]] += 0.3  # the wrist turned 0.3 rad about the vertical: no longer ready
+    mj.forward()
+    assert finger_misalignment(sim.state(), "cereal") == pytest.approx(0.3, abs=0.06) and not ready(sim.state(), "cereal")
 
 
 def test_bad_objects_give_named_errors_with_the_choices():

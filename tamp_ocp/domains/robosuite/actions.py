@@ -24,7 +24,7 @@ import pinocchio as pin
 
 from tamp_ocp.domains.robosuite.layout import BIN_FLOOR_TOP, BIN_WALL_TOP, compartment_centre
 from tamp_ocp.domains.robosuite.sim import ObjectShape, RobosuiteState
-from tamp_ocp.domains.robosuite.symbolic import index, object_in_grip, top
+from tamp_ocp.domains.robosuite.symbolic import index, narrow_axis, object_in_grip, top
 from tamp_ocp.ocp import TrajectoryProblem, constraints, costs
 from tamp_ocp.robot import RobotModel, Scene
 from tamp_ocp.robot.kinematics import inverse_kinematics
@@ -104,14 +104,8 @@ def grasp_rotations(state: RobosuiteState, o: str, robot: RobotModel) -> list[np
     first and its opposite (a half turn of the wrist) second."""
     f = sawyer_finger_axis(robot)
     current = state.grip_rot @ f
-    i = index(state, o)
-    sh = state.shapes[i]
-    if sh.kind == "cylinder":
-        axes = [current, np.array([-current[1], current[0], 0.0])]
-    else:
-        R = state.object_rot(i) @ sh.rot_in_body
-        horizontal = [k for k in range(3) if abs(R[2, k]) < 0.7]  # the box's axes that lie roughly flat
-        axes = [R[:, min(horizontal, key=lambda k: sh.half[k]) if horizontal else 0]]
+    narrow = narrow_axis(state, o)
+    axes = [current, np.array([-current[1], current[0], 0.0])] if narrow is None else [narrow]
     out = []
     for a in axes:
         a = np.array([a[0], a[1], 0.0])

@@ -1,7 +1,7 @@
 """Symbolic domain of robosuite PickPlace: predicates with their ``holds`` tests on :class:`RobosuiteState`
 and the report's four actions moveto / grasp / moveholding / putdown.
 
-- ``ready(o)``: the open gripper is above o, pointing down, close to its pre-grasp pose;
+- ``ready(o)``: the open gripper is above o, pointing down, centred on it, its fingers across o's narrow side;
 - ``holding(o)``: the closed fingers hold o (they stopped on it, and o is between them): not yet while they close,
   which takes 4–6 control steps after the command;
 - ``overbin(o)``: o is held above its compartment of bin2;
@@ -16,7 +16,10 @@ from tamp_ocp.domains.robosuite.layout import BIN_SIZE, BIN_WALL_TOP, compartmen
 from tamp_ocp.domains.robosuite.sim import RobosuiteState
 from tamp_ocp.task import ActionSchema, Atom, ForallWhen, Predicate, Problem, SymbolicDomain, lit, neg
 
-READY_XY = 0.03  # m: grip site within this of the object's vertical axis
+# the grasp's tolerances: a policy that switched to grasp 3–3.4 cm off the object's axis or with the fingers 39–49°
+# off its narrow side never held it (docs/notes/learning_robosuite.md#holding-once-the-fingers-have-stopped)
+READY_XY = 0.015  # m: grip site within this of the object's vertical axis
+READY_YAW = 0.15  # rad: the fingers' closing axis within this of the object's narrowest horizontal axis
 READY_HEIGHT = (0.03, 0.25)  # m: grip site this far above the object's top
 CLOSED_GAP = -0.015  # finger gap (m) below which the fingers closed on nothing
 # m/s: the opening changes slower than this once the fingers have stopped on an object. Measured over the expert's
@@ -39,6 +42,29 @@ def object_in_grip(state: RobosuiteState, o: str) -> np.ndarray:
     return state.grip_rot.T @ (state.object_centre(index(state, o)) - state.grip_pos)
 
 
+def narrow_axis(state: RobosuiteState, o: str) -> np.ndarray | None:
+    """World direction (3,) of o's narrowest roughly horizontal axis (its box axis with the least half extent among
+    those within 45° of flat; the first axis if none), or None for a cylinder (any horizontal direction)."""
+    i = index(state, o)
+    sh = state.shapes[i]
+    if sh.kind == "cylinder":
+        return None
+    R = state.object_rot(i) @ sh.rot_in_body
+    horizontal = [k for k in range(3) if abs(R[2, k]) < 0.7]
+    return R[:, min(horizontal, key=lambda k: sh.half[k]) if horizontal else 0]
+
+
+def finger_misalignment(state: RobosuiteState, o: str) -> float:
+    """Angle (rad, 0 … π/2) about the vertical between the fingers' closing axis (the grip site's x axis) and o's
+    narrow axis (:func:`narrow_axis`); 0 for a cylinder."""
+    a = narrow_axis(state, o)
+    if a is None:
+        return 0.0
+    f = state.grip_rot[:, 0]
+    angle = np.arctan2(f[1], f[0]) - np.arctan2(a[1], a[0])
+    return float(abs((angle + np.pi / 2) % np.pi - np.pi / 2))
+
+
 def gripper_down(state: RobosuiteState, tol: float = 0.25) -> bool:
     return bool(state.grip_rot[2, 2] <= -np.cos(tol))
 
@@ -47,7 +73,8 @@ def ready(state: RobosuiteState, o: str) -> bool:
     i = index(state, o)
     dxy = np.linalg.norm(state.grip_pos[:2] - state.objects[i, :2])
     above = state.grip_pos[2] - top(state, o)
-    return bool(state.robot[7] < 0 and gripper_down(state) and dxy <= READY_XY and READY_HEIGHT[0] <= above <= READY_HEIGHT[1])
+    return bool(state.robot[7] < 0 and gripper_down(state) and dxy <= READY_XY and READY_HEIGHT[0] <= above <= READY_HEIGHT[1]
+                and finger_misalignment(state, o) <= READY_YAW)
 
 
 def holding(state: RobosuiteState, o: str) -> bool:
