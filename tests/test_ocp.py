@@ -170,6 +170,23 @@ def test_inconsistent_linear_constraints_are_named():
         solve(prob)
 
 
+def test_the_guess_is_projected_onto_the_linear_constraints_by_a_qp_only_when_it_violates_them(monkeypatch):
+    from tamp_ocp.ocp import solvers
+
+    prob, *_ = reach_around_post(horizon=6)
+    ev, q0 = solvers._Evaluator(prob), prob.constraints["start"].q0
+    calls, call_qp = [], solvers._call_qp
+    monkeypatch.setattr(solvers, "_call_qp", lambda *a, **k: calls.append(1) or call_qp(*a, **k))
+    slow = np.linspace(q0, q0 + [0.01, 0.01, 0.01, 0.0], prob.n_knots)  # from the start, slowly: within every linear constraint
+    z = prob.flatten(slow)
+    assert solvers._project_linear(ev, z, "qpoases") is z and not calls
+    fast = slow.copy()
+    fast[1:, 0] += 5.0  # knot 0 → 1 faster than the velocity limit
+    projected = prob.unflatten(solvers._project_linear(ev, prob.flatten(fast), "qpoases"))
+    assert calls and np.allclose(projected[0], q0, atol=1e-6)
+    assert np.all(np.abs(np.diff(projected, axis=0)) / prob.dt <= ROBOT.velocity_limit + 1e-6)
+
+
 def test_terms_are_named_and_reweightable():
     prob = TrajectoryProblem(ROBOT, 3, 0.1)
     prob.add_cost("smooth", costs.VelocityNorm())

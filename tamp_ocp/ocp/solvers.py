@@ -237,11 +237,15 @@ class _Evaluator:
 
 
 def _project_linear(ev: _Evaluator, z: np.ndarray, qp_solver: str) -> np.ndarray:
-    """Closest point to z satisfying the linear constraints and bounds (the SQP keeps them exact)."""
+    """Closest point to z satisfying the linear constraints and bounds (the SQP keeps them exact): z itself when it
+    satisfies them already (no QP: a projection cost about 50 ms of a 0.7 s robosuite solve)."""
     c = ev.c
     n = ev.p.nz
     m = c.A_lin.shape[0]
     lin = c.A_lin @ z + c.c_lin
+    tol = 1e-9  # round-off: a hold-still row of a cold guess is off by 1e-16
+    if np.all(lin >= c.lin_lb - tol) and np.all(lin <= c.lin_ub + tol) and np.all(z >= c.lbz) and np.all(z <= c.ubz):
+        return z
     solver = _qp(n, m, n, qp_solver)
     r, _ = _call_qp(solver, h=np.eye(n), g=np.zeros(n), a=c.A_lin, lba=c.lin_lb - lin, uba=c.lin_ub - lin, lbx=c.lbz - z, ubx=c.ubz - z)
     z_new = z + np.array(r["x"]).ravel()
