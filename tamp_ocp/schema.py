@@ -239,6 +239,8 @@ class TrainExtensions:
     q_task_ties: str = "oldest"  # newest: Q_task serves equal priorities newest first (#q_task-order-and-the-shove-check-configuration-s)
     shove_tolerance: Optional[float] = None  # m: a rollout whose free objects travel this far is pushed back (same section)
     ema_decay: Optional[float] = None  # the trainers publish a moving average of their weights (#weight-averaging-trainextensionsema_decay)
+    # the expert's executions perturbed, the clean commands kept as labels (docs/notes/learning_robosuite.md#execution-noise-trainextensionsexecution_noise)
+    execution_noise: float = 0.0
 
     def __post_init__(self):
         key = "train.extensions"
@@ -254,6 +256,7 @@ class TrainExtensions:
             check_positive(f"{key}.shove_tolerance", self.shove_tolerance)
         if self.ema_decay is not None:
             check_range(f"{key}.ema_decay", self.ema_decay, 0.0, 1.0, open_high=True, hint="e.g. 0.999, or null for none")
+        check_range(f"{key}.execution_noise", self.execution_noise, 0.0, 1.0, hint="std of the perturbation in control units, e.g. 0.3; 0: none")
 
 
 @dataclass

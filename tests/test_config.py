@@ -138,6 +138,7 @@ def test_no_runtime_or_worker_constructor_takes_more_than_eight_parameters():
     (["policy=flat", "feedback=full"], "feedback", "none while policy=flat"),
     (["train.extensions.free_rollouts=0.5"], "train.extensions.free_rollouts", "0 without train.extensions.planner_labels"),
     (["train.extensions.q_task_ties=random"], "train.extensions.q_task_ties", "newest, oldest"),
+    (["train.extensions.execution_noise=-0.1"], "train.extensions.execution_noise", "[0, 1]"),
     (["runtime=ray", "runtime.trainer_niceness=30"], "runtime.trainer_niceness", "[0, 19]"),
     (["+experiment=pick2d_2obj", "runtime=inline"], "runtime.num_cpus", "torch_threads"),  # a key the experiment sets: Ray's
 ])

@@ -103,6 +103,29 @@ def test_grasp_pose_is_reached_in_mujoco(cereal):
     assert finger_misalignment(sim.state(), "cereal") == pytest.approx(0.3, abs=0.06) and not ready(sim.state(), "cereal")
 
 
+def test_execution_noise_perturbs_what_runs_and_the_labels_stay_the_clean_feedback_commands(cereal):
+    """train.extensions.execution_noise: each recorded control is the tracking law's command at the measured joints
+    (recomputed here from the executed configurations), while the joints move off the noiseless execution."""
+    from tamp_ocp.domains.tracking import ExecutionNoise
+
+    domain, sim = cereal
+    problem = domain.sample_problem(5)
+    state = domain.reset(sim, problem)
+    action = FastDownwardPlanner(timeout_s=20).plan(domain.task_problem(state))[0]
+    prob, init = domain.build_ocp(action, state)
+    sol = solve(prob, init=init, options=SqpOptions(**domain.solver_defaults))
+    _, _, clean_qs, _ = domain.execute(sim, sol.xs, action=action)
+    domain.reset(sim, problem)
+    _, us, qs, _ = domain.execute(sim, sol.xs, action=action, noise=ExecutionNoise(0.3, 8, fixed=(7,), seed=0))
+    ks = SMALL.knot_steps
+    for t in range(len(us)):
+        k, step = divmod(t, ks)
+        target = sol.xs[k, :7] + (step + 1) / ks * (sol.xs[k + 1, :7] - sol.xs[k, :7])
+        assert us[t, :7] == pytest.approx(np.clip((target - qs[t, :7]) / sim.dt / sim.velocity_scale, -1, 1), abs=1e-9)
+    assert set(np.abs(us[:, 7])) == {1.0}
+    assert np.abs(qs[:, :7] - clean_qs[:, :7]).max() > 0.01
+
+
 def test_bad_objects_give_named_errors_with_the_choices():
     with pytest.raises(ConfigError, match="domain.objects.*cereal"):
         make_domain("robosuite", objects=["cereal", "banana"])

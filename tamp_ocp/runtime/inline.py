@@ -65,7 +65,7 @@ class InlineRuntime:
         self.sampler = ProblemSampler(domain, self.q_task, p_new=cfg.train.p_new, seed=cfg.seed)
         self.task_planner = TaskPlanner(domain, expert.planner, self.sampler, self.q_motion)
         self.trainers = make_trainers(cfg, self.spec, (self.d_task, self.d_motion, self.d_neg), domain, cfg.seed)
-        self.motion_planner = MotionPlanner(domain, expert, self.q_motion, self.q_task, self.d_motion, self.d_task, cfg)
+        self.motion_planner = MotionPlanner(domain, expert, self.q_motion, self.q_task, self.d_motion, self.d_task, cfg, cfg.seed)
         self.rollouts = None
         if cfg.structured_rollouts:
             from tamp_ocp.envs import DomainEnv

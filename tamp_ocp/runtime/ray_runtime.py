@@ -141,7 +141,7 @@ class _PlannerActor:
             plans_ahead = cfg.runtime.plans_ahead * cfg.runtime.motion_workers
             self.worker = TaskPlanner(domain, expert.planner, ProblemSampler(domain, q_task, cfg.train.p_new, seed), q_motion, plans_ahead)
         else:
-            self.worker = MotionPlanner(domain, expert, q_motion, q_task, RemoteDataset(datasets, "D_motion"), RemoteDataset(datasets, "D_task"), cfg)
+            self.worker = MotionPlanner(domain, expert, q_motion, q_task, RemoteDataset(datasets, "D_motion"), RemoteDataset(datasets, "D_task"), cfg, seed)
 
     def restore_counts(self, counts: dict) -> None:
         """A resumed run's motion planner continues the saved cumulative counts (MotionStats fields)."""

@@ -91,6 +91,7 @@ class TampExpert:
     max_init_retries: int = 2  # further initial guesses (domain.retry_inits) before a refinement fails
     initializer: Callable | None = None
     record: bool = True
+    noise: Any = None  # an ExecutionNoise (tamp_ocp.domains.tracking) perturbing every execution, or None
 
     def solve(self, sim, problem) -> TampResult:
         t0 = time.perf_counter()
@@ -164,7 +165,7 @@ class TampExpert:
                                         failed=list(error.violations)))
             return False, state, error
         start = time.perf_counter()
-        obs, us, qs, post_held = self.domain.execute(sim, sol.xs, record=self.record, action=action)
+        obs, us, qs, post_held = self.domain.execute(sim, sol.xs, record=self.record, action=action, noise=self.noise)
         trajectory.extend(qs[1:])
         new_state = sim.state()
         failed = self.domain.failed_post(action, new_state)

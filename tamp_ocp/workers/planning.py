@@ -20,6 +20,7 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
+from tamp_ocp.domains.tracking import ExecutionNoise
 from tamp_ocp.errors import InvalidPlan, PlanningFailed
 from tamp_ocp.ocp import costs
 from tamp_ocp.tamp import TampExpert, plan_task
@@ -108,9 +109,11 @@ class MotionPlanner:
     (:data:`MAX_FAILURES`) times: a state the expert cannot refine (e.g. an object pushed against a wall) would otherwise come back
     at the top of Q_task forever."""
 
-    def __init__(self, domain, expert: TampExpert, q_motion: PriorityQueue, q_task: PriorityQueue, d_motion, d_task, cfg):
+    def __init__(self, domain, expert: TampExpert, q_motion: PriorityQueue, q_task: PriorityQueue, d_motion, d_task, cfg, seed: int = 0):
         """``cfg``: the run's :class:`~tamp_ocp.schema.Config`: whether π_motion initialises the OCPs
-        (``cfg.use_motion_policy``, once :attr:`motion_policy` is set) and the deviation cost's weight."""
+        (``cfg.use_motion_policy``, once :attr:`motion_policy` is set), the deviation cost's weight, and the
+        extension ``train.extensions.execution_noise`` (the expert's executions perturbed, :class:`ExecutionNoise`,
+        drawn from ``seed``)."""
         self.domain, self.expert, self.q_motion, self.q_task = domain, expert, q_motion, q_task
         self.d_motion, self.d_task = d_motion, d_task
         self.motion_policy: Callable | None = None
@@ -119,6 +122,9 @@ class MotionPlanner:
         self.stats = MotionStats()
         self.max_failures = MAX_FAILURES
         expert.initializer = self._initializer
+        scale = cfg.train.extensions.execution_noise
+        if scale > 0:
+            expert.noise = ExecutionNoise(scale, len(domain.control_limits()), (domain.gripper_dof,), seed)
 
     def _initializer(self, action, state, problem, cold_init):
         if not (self.use_policy and self.motion_policy is not None):

@@ -124,14 +124,15 @@ class Pick2DDomain(Pick2DConfig):
         clearance = self.layout.object_radius + self.layout.robot.body_radius + self.layout.robot.finger_length + 0.3
         return detour_inits(init, moving_knots(action, problem.horizon, self.ocp), state.objects[obj_index(name)], clearance)
 
-    def execute(self, sim: Pick2DSim, xs: np.ndarray, record: bool = True, action: GroundAction | None = None):
-        """Track the knots ``xs`` (T + 1, 4), one control step per knot (see :func:`~tamp_ocp.domains.tracking.track`)."""
+    def execute(self, sim: Pick2DSim, xs: np.ndarray, record: bool = True, action: GroundAction | None = None, noise=None):
+        """Track the knots ``xs`` (T + 1, 4), one control step per knot, perturbed by ``noise`` if given (see
+        :func:`~tamp_ocp.domains.tracking.track`)."""
         p = self.layout.robot
 
         def control(xs, state, k, s):
             return controls(xs, state.robot, k, self.control_dt, self.robot, p.gripper_open, p.gripper_closed)
 
-        return track(self, sim, xs, control, lambda record: sim.state(with_lidar=record), 1, record, action)
+        return track(self, sim, xs, control, lambda record: sim.state(with_lidar=record), 1, record, action, noise)
 
     # -- learning ----------------------------------------------------------------------------------
     ACTIONS = ("moveto_and_grasp", "transfer", "place_and_retreat")

@@ -95,14 +95,14 @@ class RobosuiteDomain(RobosuiteConfig):
             raise RuntimeError("make_sim() first: the planning scene reads the bins from the simulator")
         return build_ocp(action, state, self.robot, self._scene, self.control_dt, self.ocp)
 
-    def execute(self, sim: RobosuiteSim, xs: np.ndarray, record: bool = True, action: GroundAction | None = None):
-        """Track the knots ``xs`` (T + 1, 8) with joint velocities, ``ocp.knot_steps`` control steps per knot
-        (see :func:`~tamp_ocp.domains.tracking.track`)."""
+    def execute(self, sim: RobosuiteSim, xs: np.ndarray, record: bool = True, action: GroundAction | None = None, noise=None):
+        """Track the knots ``xs`` (T + 1, 8) with joint velocities, ``ocp.knot_steps`` control steps per knot,
+        perturbed by ``noise`` if given (see :func:`~tamp_ocp.domains.tracking.track`)."""
 
         def control(xs, state, k, s):
             return controls(xs, state.robot, k, s, self.ocp, sim.dt, sim.velocity_scale)
 
-        return track(self, sim, xs, control, lambda record: sim.state(), self.ocp.knot_steps, record, action)
+        return track(self, sim, xs, control, lambda record: sim.state(), self.ocp.knot_steps, record, action, noise)
 
     def rollout_predictor(self, sim: RobosuiteSim, state: RobosuiteState):
         """``step(state, u) -> state`` of a policy rollout from ``state`` on the Pinocchio model (the object held
