@@ -74,11 +74,13 @@ def test_each_action_refined_executed_and_its_post_conditions_hold_in_mujoco(cer
         assert np.all(np.abs(us) <= 1.0)
         state = sim.state()
         assert domain.failed_post(action, state) == [], action
-        if action.name == "grasp":  # holding only once the fingers have stopped: not at rows where the gap still shrinks > 1 mm a step
+        if action.name == "grasp":  # done once the fingers have stopped on it and it is lifted: not while the gap still shrinks > 1 mm a step
             sl = observation_slices(1)
             gap = obs[:, sl["finger_gap"]][:, 0]
             closing = np.r_[np.diff(gap) < -0.001, False] & (obs[:, sl["gripper"]][:, 0] > 0)
             assert closing.sum() >= 3 and not held[closing].any() and held[-1]
+            stopped = np.flatnonzero(closing)[-1] + 2  # the fingers have stopped on it, the lift has not begun: not lifted yet
+            assert not held[stopped] and not held[: stopped + 1].any()
     # robosuite's own test, on the MuJoCo state
     assert sim.env._check_success() and domain.success(state)
     assert state.in_bin.tolist() == [True]

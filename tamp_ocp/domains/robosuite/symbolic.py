@@ -4,6 +4,8 @@ and the report's four actions moveto / grasp / moveholding / putdown.
 - ``ready(o)``: the open gripper is above o, pointing down, centred on it, its fingers across o's narrow side;
 - ``holding(o)``: the closed fingers hold o (they stopped on it, and o is between them): not yet while they close,
   which takes 4–6 control steps after the command;
+- ``lifted(o)``: o's bottom is above the bin walls, so that it can be carried sideways (grasp ends with it: a task
+  policy that switched to carrying once the fingers had closed dragged o along bin1's floor);
 - ``overbin(o)``: o is held above its compartment of bin2;
 - ``inbin(o)``: robosuite's own ``objects_in_bins`` (o in its compartment, the gripper away from it).
 """
@@ -88,6 +90,11 @@ def handempty(state: RobosuiteState) -> bool:
     return not any(holding(state, o) for o in state.names)
 
 
+def lifted(state: RobosuiteState, o: str) -> bool:
+    i = index(state, o)
+    return bool(state.object_centre(i)[2] - state.shapes[i].half_height(state.object_rot(i)) >= BIN_WALL_TOP)
+
+
 def overbin(state: RobosuiteState, o: str) -> bool:
     i = index(state, o)
     d = np.abs(state.objects[i, :2] - compartment_centre(o))
@@ -105,6 +112,7 @@ def make_domain() -> SymbolicDomain:
         "handempty": Predicate("handempty", (), handempty, doc="no object is held"),
         "ready": Predicate("ready", (("?o", OBJ),), ready, doc="open gripper above o, pointing down"),
         "holding": Predicate("holding", (("?o", OBJ),), holding, doc="o between the closed fingers"),
+        "lifted": Predicate("lifted", (("?o", OBJ),), lifted, doc="o's bottom above the bin walls"),
         "overbin": Predicate("overbin", (("?o", OBJ),), overbin, doc="o held above its compartment"),
         "inbin": Predicate("inbin", (("?o", OBJ),), inbin, doc="o in its compartment (robosuite's objects_in_bins)"),
     }
@@ -115,14 +123,14 @@ def make_domain() -> SymbolicDomain:
             horizon=24, doc="move the open gripper above o, pointing down, fingers across o's narrow side"),
         "grasp": ActionSchema(
             "grasp", (("?o", OBJ),), pre=(lit("handempty"), lit("ready", "?o")),
-            post=(lit("holding", "?o"), neg("handempty"), neg("ready", "?o")),
+            post=(lit("holding", "?o"), lit("lifted", "?o"), neg("handempty"), neg("ready", "?o")),
             horizon=17, doc="descend, close the fingers, lift"),
         "moveholding": ActionSchema(
             "moveholding", (("?o", OBJ),), pre=(lit("holding", "?o"),), mid=(lit("holding", "?o"),),
             post=(lit("holding", "?o"), lit("overbin", "?o")), horizon=24, doc="carry o above its compartment"),
         "putdown": ActionSchema(
             "putdown", (("?o", OBJ),), pre=(lit("holding", "?o"), lit("overbin", "?o")),
-            post=(lit("inbin", "?o"), lit("handempty"), neg("holding", "?o"), neg("overbin", "?o")),
+            post=(lit("inbin", "?o"), lit("handempty"), neg("holding", "?o"), neg("lifted", "?o"), neg("overbin", "?o")),
             horizon=16, doc="lower o into the compartment, open, retreat upwards"),
     }
     return SymbolicDomain("robosuite_pickplace", (OBJ,), predicates, actions)
