@@ -6,6 +6,7 @@ import contextlib
 
 import numpy as np
 import torch
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from torchrl.envs import TransformedEnv
 from torchrl.modules.utils import get_primers_from_module
 
@@ -44,22 +45,26 @@ def one_torch_thread():
         torch.set_num_threads(threads)
 
 
-def evaluate(domain, policy, problems, max_steps: int = 300) -> dict:
+def evaluate(domain, policy, problems, max_steps: int = 300, progress: bool = True) -> dict:
     """Success rate, mean remaining object–target distance (m), mean steps, and the indices of the problems
     that failed (``failed``), over one episode per problem. Where the domain measures it
     (``domain.pushed_distance``), also how far objects were shoved with open fingers (m; ``pushed_distance``: one
     per problem), the mean over failures and successes, and how many episodes pushed more than 0.5 m; likewise
     (``unheld_distance``) every object's travel while it was not held, closed-finger drags included.
 
-    Runs on one torch thread (:func:`one_torch_thread`), as the workers do."""
+    Runs on one torch thread (:func:`one_torch_thread`), as the workers do; ``progress`` shows a bar with the
+    successes so far."""
     base_env = DomainEnv(domain, max_steps=max_steps, problems=problems)
     primer = get_primers_from_module(policy, warn=False)  # the state a policy carries between steps, if any
     env = TransformedEnv(base_env, primer) if primer is not None else base_env
     successes, distances, steps, pushed, unheld = [], [], [], [], []
-    with torch.no_grad(), one_torch_thread():
+    cols = [TextColumn("[bold]eval"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"), TimeElapsedColumn()]
+    with torch.no_grad(), one_torch_thread(), Progress(*cols, disable=not progress) as bar:
+        task = bar.add_task("", total=len(problems))
         for _ in problems:
             td = env.rollout(max_steps, policy=policy, break_when_any_done=True)
             successes.append(bool(td["next", "terminated"][-1].item()))
+            bar.update(task, advance=1, description=f"{sum(successes)} succeeded")
             distances.append(float(np.mean(domain.goal_distances(base_env.state))))
             steps.append(int(td.shape[0]))
             if hasattr(domain, "pushed_distance"):
