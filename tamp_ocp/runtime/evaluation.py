@@ -86,8 +86,9 @@ def evaluate(domain, policy, problems, max_steps: int = 300, progress: bool = Tr
 
 def evaluate_held_out(domain, policy, seed_offset: int, n_problems: int, max_steps: int = 300) -> dict:
     """:func:`evaluate` on the problems of seeds ``seed_offset`` … ``seed_offset + n_problems − 1``, with the seeds
-    of the failures (``failed_seeds``, to replay one) in place of their indices."""
+    of the failures (``failed_seeds``, to replay one) in place of their indices, and ``seed_offset``."""
     seeds = [int(seed_offset) + i for i in range(n_problems)]
     result = evaluate(domain, policy, [domain.sample_problem(s) for s in seeds], max_steps=max_steps)
     result["failed_seeds"] = [seeds[i] for i in result.pop("failed")]
+    result["seed_offset"] = int(seed_offset)
     return result

@@ -1,0 +1,35 @@
+"""The shipped models (models/*.pt): each has its card, loads without running code (weights_only), reads the
+observation this code builds for its domain, and drives the simulator."""
+
+from pathlib import Path
+
+import pytest
+import torch
+from omegaconf import OmegaConf
+
+from tamp_ocp.config import build_domain, load_config
+from tamp_ocp.envs import DomainEnv
+from tamp_ocp.policy import spec_differences
+from tamp_ocp.runtime import policy_from_checkpoint
+
+MODELS = sorted((Path(__file__).resolve().parents[1] / "models").glob("*.pt"))
+
+
+def test_models_are_shipped():
+    assert {m.stem for m in MODELS} >= {"robosuite_1obj"}
+
+
+@pytest.mark.parametrize("path", MODELS, ids=[m.stem for m in MODELS])
+def test_a_shipped_model_loads_safely_and_drives_its_domain(path):
+    card = path.with_suffix(".md").read_text()
+    state = torch.load(path, weights_only=True)  # tensors and plain containers only
+    assert state["commit"] in card and "success" in card and path.stat().st_size < 5e6
+    assert "datasets" not in state and all(set(t) == {"net"} for t in state["trainers"].values())  # weights alone
+    cfg = load_config(list(OmegaConf.create(state["overrides"])))
+    domain = build_domain(cfg)
+    assert not spec_differences(state["spec"], domain.policy_spec())
+    policy = policy_from_checkpoint(state)
+    env = DomainEnv(domain, max_steps=5, problems=[domain.sample_problem(1000000)])
+    with torch.no_grad():
+        td = env.rollout(5, policy)
+    assert td.shape[0] == 5 and td["action"].abs().max() <= 1.0 + 1e-6
