@@ -32,4 +32,6 @@ def test_a_shipped_model_loads_safely_and_drives_its_domain(path):
     env = DomainEnv(domain, max_steps=5, problems=[domain.sample_problem(1000000)])
     with torch.no_grad():
         td = env.rollout(5, policy)
-    assert td.shape[0] == 5 and td["action"].abs().max() <= 1.0 + 1e-6
+    assert td.shape[0] == 5 and torch.isfinite(td["action"]).all()
+    q = td["observation"][:, :7]  # the joints (the observation starts with them) move under the policy's commands
+    assert (td["next", "observation"][-1, :7] - q[0]).abs().max() > 1e-3

@@ -1,5 +1,5 @@
 # @package _global_
-# robosuite PickPlace, cereal, full feedback (the learned policy alone does not solve it yet: docs/results.md#robosuite-learning)
+# robosuite PickPlace, cereal, full feedback, 40 minutes inline, the expert's executions perturbed (docs/results.md#robosuite-learning)
 #   python run.py +experiment=robosuite_1obj hydra.run.dir=out/rs1
 defaults:
   - override /domain: robosuite
@@ -7,4 +7,4 @@ defaults:
 domain: {n_objects: 1}
 budget: {minutes: 40}
 train:
-  extensions: {recovery_pushes: 1}
+  extensions: {recovery_pushes: 1, execution_noise: 0.3}

@@ -14,9 +14,10 @@ Two departures from the report, each a discontinuity or a shortcut found in the 
   about (3.13, 0.24, 0) and (−3.13, −0.24, 0) (STACK.md, gotcha 11). The axes are continuous everywhere.
 - Stage 2 does not see the last gripper command (``PolicySpec.motion_masked_obs``). Its label is the next command,
   which differs from it only at the one step per grasp or release where it switches: a network that copies the
-  input is right on 99 % of the rows and learns to close late or never. The task net sees it; whether it should is
-  open: without it a task policy that had lifted the object went back to grasping, with it one switched to carrying
-  before the fingers had closed (docs/notes/learning_robosuite.md#first-causes-issue-47s-findings-1-2-4-and-7)."""
+  input is right on 99 % of the rows and learns to close late or never. The task net sees it: the 99.5 % policy
+  of 17cff36 did (docs/notes/learning_robosuite.md#execution-noise-trainextensionsexecution_noise); its
+  shortcut, switching to carrying when the close began, came from the labels (``holding`` held from the close
+  command on: docs/notes/learning_robosuite.md#holding-once-the-fingers-have-stopped)."""
 
 from __future__ import annotations
 
