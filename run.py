@@ -20,7 +20,6 @@ import sys
 from pathlib import Path
 
 import hydra
-import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
@@ -53,7 +52,12 @@ def main(dict_cfg: DictConfig) -> None:
 
     elif cfg.mode == "train":
         if cfg.resume:
-            runtime.resume(cfg.resume)
+            try:
+                runtime.resume(cfg.resume)  # a damaged, hostile or other-spec checkpoint: a named error, nothing written
+            except TampOcpError as e:
+                runtime.shutdown()
+                print(f"error: {e}", file=sys.stderr)
+                sys.exit(2)
             print(f"resumed from {cfg.resume} at iteration {runtime.iteration}")
         final = runtime.run(budget_s=cfg.budget_s, max_iterations=cfg.budget.iterations)
         runtime.shutdown()
@@ -61,14 +65,19 @@ def main(dict_cfg: DictConfig) -> None:
         print(f"wrote {out_dir / 'checkpoint.pt'}, {out_dir / 'metrics.csv'} and {out_dir / 'datasets'}")
 
     else:
-        from tamp_ocp.runtime import CHECKPOINT, evaluate_held_out, policy_from_checkpoint
+        from tamp_ocp.runtime import CHECKPOINT, evaluate_held_out, load_checkpoint, policy_from_checkpoint
 
         path = Path(str(cfg.checkpoint or ""))
         path = path / CHECKPOINT if path.is_dir() else path
         if not path.is_file() or path.suffix != ".pt":
             print(f"error: {ConfigError('checkpoint', cfg.checkpoint, 'a run directory holding checkpoint.pt, or a .pt file')}", file=sys.stderr)
             sys.exit(2)
-        policy = policy_from_checkpoint(torch.load(path, weights_only=False), switch_margin=cfg.eval.switch_margin)
+        try:
+            state = load_checkpoint(path)  # weights_only: a file naming code to run is refused before it is unpickled
+        except TampOcpError as e:
+            print(f"error: {e}", file=sys.stderr)
+            sys.exit(2)
+        policy = policy_from_checkpoint(state, switch_margin=cfg.eval.switch_margin)
         result = evaluate_held_out(domain, policy, cfg.eval.seed_offset, cfg.eval.problems, max_steps=cfg.eval.max_steps)
         result["checkpoint"], result["switch_margin"] = str(path), cfg.eval.switch_margin
         write_json(out_dir / "eval.json", result)

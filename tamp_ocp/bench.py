@@ -8,7 +8,8 @@ and 90th-percentile time to first action and total time, per object count. Probl
 ``--seed-offset`` (default 100000, away from the seeds training uses).
 
 ``accel``: on the same problems, refinement time per supervised step with the OCP initialised from the motion
-policy of each ``--checkpoints`` file (rollout + deviation cost) vs cold, side by side (report: ~2×).
+policy of each ``--checkpoints`` file (rollout + deviation cost) vs cold, side by side (report: ~2×); ``--variants``
+picks among ``policy`` and, on robosuite, ``policy_simulator`` (the rollout stepped in MuJoCo) beside ``cold``.
 
 ``progress``: the policy alone of each ``--checkpoints`` file on ``--problems`` problems (seeds from ``--seed-offset``,
 e.g. 1000000 for the held-out ones): per episode the task actions it chose and every symbolic atom that ever held,
@@ -47,7 +48,7 @@ import numpy as np
 from rich.progress import Progress
 
 from tamp_ocp.domains import make_domain
-from tamp_ocp.errors import CheckpointMismatch, OcpInfeasible
+from tamp_ocp.errors import CheckpointMismatch, ConfigError, OcpInfeasible
 from tamp_ocp.io import write_json
 from tamp_ocp.ocp import RecordIterates, solve
 from tamp_ocp.schema import EvalConfig, TrainConfig
@@ -155,20 +156,20 @@ def bench_ocp(args) -> dict:
 
 def bench_accel(args) -> dict:
     """Refinement time per supervised step on the same problems, cold vs initialised from the motion policy of
-    each checkpoint (rollout + deviation cost; the rollout's own time is counted), side by side in one run. On a
-    domain with a ``policy_rollout`` option (robosuite) the policy start runs twice: rolled out on the domain's
-    model (``policy``) and in the simulator (``policy_simulator``)."""
+    each checkpoint (rollout + deviation cost; the rollout's own time is counted), side by side in one run, for each
+    of ``args.variants`` (default: all the domain has; ``cold`` always): ``cold``; ``policy`` (rolled out on the domain's
+    model); on a domain with a ``policy_rollout`` option (robosuite), ``policy_simulator`` (rolled out in the simulator)."""
     import dataclasses
 
     import torch
 
-    from tamp_ocp.runtime import motion_policy_from_checkpoint
+    from tamp_ocp.runtime import load_checkpoint, motion_policy_from_checkpoint
     from tamp_ocp.workers import initialize_from_policy
 
     torch.set_num_threads(1)  # as the motion planners do: on two threads an ensemble's batch-1 rollout cost 13 ms a step
     points = []
     for path in args.checkpoints:
-        state = torch.load(path, weights_only=False)
+        state = load_checkpoint(path)
         motion_policy = motion_policy_from_checkpoint(state)
         for n in args.objects:
             domain = make_domain(args.domain, n_objects=n)
@@ -184,9 +185,15 @@ def bench_accel(args) -> dict:
                     return out
                 return init
 
-            variants = {"cold": None, "policy": initializer(domain)}
+            options = solver_options(domain, args.solver)
+            starts = {"cold": lambda: None, "policy": lambda: initializer(domain)}
             if "policy_rollout" in {f.name for f in dataclasses.fields(domain)}:
-                variants["policy_simulator"] = initializer(make_domain(args.domain, n_objects=n, policy_rollout="simulator"))
+                starts["policy_simulator"] = lambda: initializer(make_domain(args.domain, n_objects=n, policy_rollout="simulator"))
+            chosen = ["cold"] + [v for v in (args.variants or starts) if v != "cold"]  # cold: what every ratio divides
+            unknown = sorted(set(chosen) - set(starts))
+            if unknown:
+                raise ConfigError("--variants", unknown, sorted(starts), hint=f"domain {args.domain} has the starts {', '.join(starts)}")
+            variants = {label: starts[label]() for label in chosen}
             rows = []
             for i in range(args.problems):
                 seed = args.seed_offset + i
@@ -194,7 +201,7 @@ def bench_accel(args) -> dict:
                 labels = list(variants)
                 for label in labels[i % len(labels):] + labels[:i % len(labels)]:  # each variant first as often
                     timer["init"] = 0.0
-                    r = TampExpert(domain, planner, solver=args.solver, solver_options=solver_options(domain, args.solver),
+                    r = TampExpert(domain, planner, solver=args.solver, solver_options=options,
                                    initializer=variants[label]).solve(sim, domain.sample_problem(seed))
                     steps = sum(len(a.observations) for a in r.actions if a.success and a.observations is not None)
                     solve_s = sum(a.solve_time_s for a in r.actions)
@@ -229,12 +236,12 @@ def bench_progress(args) -> dict:
     import torch
 
     from tamp_ocp.envs import DomainEnv
-    from tamp_ocp.runtime import policy_from_checkpoint
+    from tamp_ocp.runtime import load_checkpoint, policy_from_checkpoint
 
     torch.set_num_threads(1)
     points = []
     for path in args.checkpoints:
-        state = torch.load(path, weights_only=False)
+        state = load_checkpoint(path)
         policy = policy_from_checkpoint(state)
         for n in args.objects:
             domain = make_domain(args.domain, n_objects=n)
@@ -261,10 +268,8 @@ def bench_learn(args) -> dict:
     """Train for a fixed wall budget, then evaluate the checkpoint alone on held-out problems (one JSON)."""
     from pathlib import Path
 
-    import torch
-
     from tamp_ocp.config import build_expert, build_runtime, load_config
-    from tamp_ocp.runtime import CHECKPOINT, evaluate_held_out, policy_from_checkpoint
+    from tamp_ocp.runtime import CHECKPOINT, evaluate_held_out, load_checkpoint, policy_from_checkpoint
 
     runs = []
     for n in args.objects:
@@ -277,7 +282,7 @@ def bench_learn(args) -> dict:
         final = runtime.run(budget_s=60.0 * args.minutes, max_iterations=args.iterations)
         train_s = time.perf_counter() - t0
         runtime.shutdown()
-        policy = policy_from_checkpoint(torch.load(run_dir / CHECKPOINT, weights_only=False), switch_margin=cfg.eval.switch_margin)
+        policy = policy_from_checkpoint(load_checkpoint(run_dir / CHECKPOINT), switch_margin=cfg.eval.switch_margin)
         result = evaluate_held_out(domain, policy, cfg.eval.seed_offset, args.problems, max_steps=cfg.eval.max_steps)
         runs.append({"n_objects": n, "overrides": overrides, "run_dir": str(run_dir), "train_wall_s": train_s, "train": final, "eval": result})
         print(f"{n} objects ({' '.join(args.set) or 'defaults'}): success {result['success_rate']:.1%} on {args.problems} held-out problems "
@@ -296,7 +301,7 @@ def bench_refit(args) -> dict:
 
     from tamp_ocp.config import build_domain, load_config
     from tamp_ocp.policy import PolicySpec, hierarchical_policy, net_from_weights
-    from tamp_ocp.runtime import CHECKPOINT, evaluate_held_out
+    from tamp_ocp.runtime import CHECKPOINT, evaluate_held_out, load_checkpoint
     from tamp_ocp.runtime.inline import check_resumable, make_datasets, write_policy_file
     from tamp_ocp.workers import PolicyTrainer, published_weights
 
@@ -306,7 +311,7 @@ def bench_refit(args) -> dict:
         raise SystemExit(f"error: --run {str(run)!r} is not a run directory (it needs {CHECKPOINT} and .hydra/overrides.yaml, as run.py "
                          "mode=train writes them)")
     cfg = load_config([*OmegaConf.load(overrides_file), *args.set])  # the run's config, with --set on top
-    state = torch.load(run / CHECKPOINT, weights_only=False)
+    state = load_checkpoint(run / CHECKPOINT)
     if state["policy"] != "hierarchical":
         raise SystemExit(f"error: {run} trained a {state['policy']} policy; refit needs a hierarchical one (a task and a motion net)")
     torch.set_num_threads(1)
@@ -400,6 +405,8 @@ def main(argv=None):
     parser.add_argument("which", choices=["tamp", "ocp", "accel", "progress", "policy", "learn", "refit"])
     parser.add_argument("--checkpoints", nargs="*", default=[], help="accel: policy checkpoints (points of training)")
     parser.add_argument("--deviation-weight", type=float, default=TrainConfig.deviation_weight)
+    parser.add_argument("--variants", nargs="+", default=None,
+                        help="accel: the starts to compare beside cold (default: every one the domain has): policy policy_simulator")
     parser.add_argument("--domain", default="pick2d")
     parser.add_argument("--objects", type=int, nargs="+", default=[1, 2, 5])
     parser.add_argument("--problems", type=int, default=20)

@@ -30,6 +30,11 @@ class ConfigError(TampOcpError, ValueError):
         )
 
 
+class CheckpointError(TampOcpError):
+    """A checkpoint or policy file cannot be read: missing, truncated, not a torch file, not a tamp_ocp checkpoint,
+    or naming code that loading it would run (:func:`~tamp_ocp.runtime.checkpoints.load_checkpoint`)."""
+
+
 class CheckpointMismatch(TampOcpError):
     """A run to resume was trained with another policy spec than the code builds now (its weights do not fit)."""
 

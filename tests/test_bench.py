@@ -45,6 +45,7 @@ def test_bench_refit_trains_a_fresh_net_on_the_runs_datasets(tmp_path):
     import torch
 
     from tamp_ocp.data import Dataset
+    from tamp_ocp.runtime import load_checkpoint
 
     run_dir, small = tmp_path / "run", ["eval.max_steps=15"]
     subprocess.run([sys.executable, "run.py", "mode=train", "budget.iterations=2", "train.steps_per_iteration=2", *small,
@@ -62,7 +63,7 @@ def test_bench_refit_trains_a_fresh_net_on_the_runs_datasets(tmp_path):
     independent = json.loads((tmp_path / "eval" / "eval.json").read_text())
     for key in ("success_rate", "mean_object_target_distance", "mean_steps", "failed_seeds"):
         assert fit["eval"][key] == independent[key], key
-    saved, trained = torch.load(fit["policy_file"], weights_only=False), torch.load(run_dir / "checkpoint.pt", weights_only=False)
+    saved, trained = load_checkpoint(fit["policy_file"]), load_checkpoint(run_dir / "checkpoint.pt")
     for name, w in trained["trainers"]["motion"]["net"].items():
         assert torch.equal(saved["trainers"]["motion"]["net"][name], w), name
     assert not all(torch.equal(saved["trainers"]["task"]["net"][k], w) for k, w in trained["trainers"]["task"]["net"].items())
@@ -75,7 +76,7 @@ def test_bench_refit_trains_a_fresh_net_on_the_runs_datasets(tmp_path):
     fit = result["fits"][0]
     assert result["net"] == fit["net"] == "motion" and fit["policy_file"].endswith("refit_motion_lr0.001.pt")
     assert result["dataset_rows"]["D_motion"] == Dataset("D_motion").load(run_dir / "datasets").sizes()
-    saved = torch.load(fit["policy_file"], weights_only=False)
+    saved = load_checkpoint(fit["policy_file"])
     for name, w in trained["trainers"]["task"]["net"].items():
         assert torch.equal(saved["trainers"]["task"]["net"][name], w), name
     assert saved["trainers"]["motion"]["net"]["nets.0.0.weight"].shape == trained["trainers"]["motion"]["net"]["nets.0.0.weight"].shape

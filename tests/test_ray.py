@@ -14,6 +14,7 @@ import torch
 
 from tamp_ocp.config import load_config
 from tamp_ocp.data import Dataset
+from tamp_ocp.runtime import load_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -28,11 +29,11 @@ def test_ray_rounds_supervise_roll_out_train_checkpoint_and_resume(tmp_path):
     r = ray_train(tmp_path, "budget.iterations=2", "train.snapshot_every_s=1", "train.extensions.planner_labels=true",
                   "train.extensions.planner_label_ties=planner")
     assert r.returncode == 0, r.stderr[-3000:]
-    state = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
+    state = load_checkpoint(tmp_path / "checkpoint.pt")
     assert state["iteration"] == 2 and set(state["trainers"]) == {"task", "motion"}
     snapshots = sorted((tmp_path / "snapshots").glob("*.pt"))  # one per round (each longer than 1 s)
     assert [p.name for p in snapshots] == ["policy_it000001.pt", "policy_it000002.pt"]
-    last = torch.load(snapshots[-1], weights_only=False)  # nothing trained between it and the final checkpoint
+    last = load_checkpoint(snapshots[-1])  # nothing trained between it and the final checkpoint
     for kind in ("task", "motion"):
         saved = state["trainers"][kind]["net"]
         assert all(torch.equal(saved[k], v) for k, v in last["trainers"][kind]["net"].items())
@@ -50,7 +51,7 @@ def test_ray_rounds_supervise_roll_out_train_checkpoint_and_resume(tmp_path):
     r = ray_train(tmp_path, f"resume={tmp_path}", "budget.iterations=3", "train.extensions.planner_labels=true")
     assert r.returncode == 0, r.stderr[-3000:]
     assert f"resumed from {tmp_path} at iteration 2" in r.stdout
-    after = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
+    after = load_checkpoint(tmp_path / "checkpoint.pt")
     assert after["iteration"] == 3 and after["trainers"]["motion"]["steps"] > steps
     last = list(csv.DictReader(open(tmp_path / "metrics.csv")))[-1]
     assert int(last["round"]) == 3

@@ -8,9 +8,8 @@ import sys
 import time
 from pathlib import Path
 
-import torch
-
 from tamp_ocp.data import Dataset
+from tamp_ocp.runtime import load_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -29,20 +28,20 @@ def test_resume_after_sigkill_loses_no_checkpointed_rows(tmp_path):
     while time.time() < deadline:
         assert proc.poll() is None, (tmp_path / "train.log").read_text()[-3000:]  # the run died on its own
         if ckpt.exists():
-            state = torch.load(ckpt, weights_only=False)
+            state = load_checkpoint(ckpt)
             if state["iteration"] >= 2:
                 break
         time.sleep(0.5)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    state = torch.load(ckpt, weights_only=False)  # the checkpoint is whole: written atomically
+    state = load_checkpoint(ckpt)  # the checkpoint is whole: written atomically
     saved = {name: len(Dataset(name).load(run_dir / "datasets")) for name in ("D_task", "D_motion")}
     assert state["iteration"] >= 2 and saved["D_motion"] > 0
     r = subprocess.run(train(run_dir, f"resume={run_dir}", f"budget.iterations={state['iteration'] + 1}", "budget.minutes=null"),
                        cwd=ROOT, capture_output=True, text=True, timeout=180)
     assert r.returncode == 0, r.stderr[-2000:]
     assert f"resumed from {run_dir} at iteration" in r.stdout
-    after = torch.load(ckpt, weights_only=False)
+    after = load_checkpoint(ckpt)
     assert after["iteration"] == state["iteration"] + 1
     for name, n in saved.items():
         assert len(Dataset(name).load(run_dir / "datasets")) >= n

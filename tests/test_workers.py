@@ -8,7 +8,7 @@ import torch
 from tamp_ocp.config import load_config
 from tamp_ocp.domains import make_domain
 from tamp_ocp.domains.pick2d import Pick2DProblem
-from tamp_ocp.runtime import InlineRuntime
+from tamp_ocp.runtime import InlineRuntime, load_checkpoint
 from tamp_ocp.tamp import TampExpert
 from tamp_ocp.task import FastDownwardPlanner
 from tamp_ocp.workers import PriorityQueue, QueueFull, policy_rollout
@@ -103,7 +103,7 @@ def test_the_inline_runtime_publishes_the_moving_average(tmp_path):
 
     rt = near_runtime(tmp_path, "feedback=full", "train.extensions.ema_decay=0.5")
     rt.run(max_iterations=2, progress=False)
-    state = torch.load(rt.checkpoint(), weights_only=False)["trainers"]
+    state = load_checkpoint(rt.checkpoint())["trainers"]
     for kind, trainer in rt.trainers.items():
         assert state[kind]["n_averaged"] == trainer.steps == 6
         average = published_weights(state[kind])

@@ -16,17 +16,17 @@ import csv
 import json
 from pathlib import Path
 
-import torch
 from omegaconf import OmegaConf
 
 from tamp_ocp.io import atomic_write_bytes
+from tamp_ocp.runtime.checkpoints import load_checkpoint
 from tamp_ocp.runtime.inline import CHECKPOINT, write_policy_file
 from tamp_ocp.workers import published_weights
 
 
 def export(run_dir: Path, out: Path, commit: str, evals: list[Path]) -> tuple[Path, Path]:
     """(policy file, card) for the run at ``run_dir``."""
-    state = torch.load(run_dir / CHECKPOINT, weights_only=False)
+    state = load_checkpoint(run_dir / CHECKPOINT)
     overrides = [o for o in OmegaConf.load(run_dir / ".hydra" / "overrides.yaml") if not o.startswith("hydra.")]
     nets = {kind: published_weights(trainer) for kind, trainer in state["trainers"].items()}
     info = {"run": str(run_dir), "commit": commit, "overrides": overrides, "iteration": state.get("iteration"),

@@ -23,6 +23,7 @@ from tamp_ocp.data import Dataset
 from tamp_ocp.errors import CheckpointMismatch
 from tamp_ocp.io import atomic_write_bytes
 from tamp_ocp.policy import PolicySpec, motion_controls, net_from_weights, spec_differences
+from tamp_ocp.runtime.checkpoints import load_checkpoint
 from tamp_ocp.runtime.metrics import MetricsLog
 from tamp_ocp.workers import ROLLOUT_COUNTS, MotionPlanner, PlannerLabeller, PolicyTrainer, PriorityQueue, ProblemSampler, TaskPlanner
 
@@ -109,7 +110,7 @@ class InlineRuntime:
 
     def resume(self, run_dir: str | Path) -> None:
         run_dir = Path(run_dir)
-        state = torch.load(run_dir / CHECKPOINT, weights_only=False)
+        state = load_checkpoint(run_dir / CHECKPOINT)
         check_resumable(run_dir, state["spec"], asdict(self.spec))
         for d in (self.d_task, self.d_motion, self.d_neg):
             if d.is_saved_in(run_dir / "datasets"):

@@ -28,6 +28,7 @@ import torch
 
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.io import atomic_write_bytes
+from tamp_ocp.runtime.checkpoints import load_checkpoint
 from tamp_ocp.runtime.inline import CHECKPOINT, check_resumable, make_datasets, make_labeller, write_snapshot
 from tamp_ocp.runtime.metrics import MetricsLog
 from tamp_ocp.workers import count_columns
@@ -377,7 +378,7 @@ class RayRuntime:
         """Continue a killed run from its checkpoint: datasets, trainers (weights, optimiser, step counts), Q_task,
         round count and elapsed time. Rows written after the checkpoint's dataset save are lost, none before."""
         run_dir = Path(run_dir)
-        state = torch.load(run_dir / CHECKPOINT, weights_only=False)
+        state = load_checkpoint(run_dir / CHECKPOINT)
         check_resumable(run_dir, state["spec"], self.spec)
         ray.get(self.datasets.load.remote(str(run_dir / "datasets")))
         ray.get([t.load_state.remote(state["trainers"][k]) for k, t in self.trainers.items()])
