@@ -212,10 +212,45 @@ def test_the_kinematic_rollout_follows_mujocos_rollout_of_the_same_commands(cere
     assert np.linalg.norm(modelled.grip_pos - simulated.grip_pos) < 0.01 and np.abs(modelled.grip_rot - simulated.grip_rot).max() < 0.02
     assert np.allclose(modelled.objects, start.objects) and np.abs(simulated.objects - start.objects).max() < 0.01
     carried = KinematicRollout(domain.robot, start, 0, sim.dt, sim.velocity_scale)
-    moved = carried.step(carried.step(start, commands[10]), commands[20])
+    closed = commands * np.r_[np.ones(7), -1.0]  # the gripper kept shut: opened, it lets go (the next test)
+    moved = carried.step(carried.step(start, closed[10]), closed[20])
     relative = [pin.SE3(s.grip_rot, s.grip_pos).actInv(pin.SE3(s.object_rot(0), s.objects[0, :3])) for s in (start, moved)]
     assert np.linalg.norm(moved.grip_pos - start.grip_pos) > 1e-3 and np.allclose(relative[0].homogeneous, relative[1].homogeneous, atol=1e-9)
     assert make_domain("robosuite", policy_rollout="simulator").rollout_predictor(sim, start) is None
+
+
+def test_the_kinematic_rollouts_fingers_close_on_the_object_carry_it_and_let_it_go_as_mujocos_do(cereal):
+    """The commands MuJoCo executed for grasp and putdown, replayed on the Pinocchio model: the finger gap follows
+    MuJoCo's within 1 cm (measured: 6 mm while they close), stops where MuJoCo's stopped on the cereal within 2 mm, the object rides
+    up with the lift to within 1 cm, and stays where it was let go after the fingers open."""
+    from tamp_ocp.domains.robosuite.kinematic import FINGER_SPEED
+
+    domain, sim = cereal
+    state = domain.reset(sim, domain.sample_problem(3))
+    options = SqpOptions(**domain.solver_defaults)
+    sl = observation_slices(1)
+    for action in FastDownwardPlanner(timeout_s=20).plan(domain.task_problem(state)):
+        prob, init = domain.build_ocp(action, state)
+        start = domain.read_state(sim)
+        predict = domain.rollout_predictor(sim, start)
+        obs, us, _, _ = domain.execute(sim, solve(prob, init=init, options=options).xs, action=action)
+        modelled = [start]
+        for u in us:
+            modelled.append(predict(modelled[-1], u))
+        mujoco_gap = np.r_[obs[1:, sl["finger_gap"]][:, 0], domain.read_state(sim).finger_gap]
+        model_gap = np.array([m.finger_gap for m in modelled[1:]])
+        end = domain.read_state(sim)
+        if action.name == "grasp":
+            assert np.abs(model_gap - mujoco_gap).max() < 0.01
+            assert abs(model_gap[-1] - end.finger_gap) < 0.002 and model_gap[0] - model_gap[-1] > 0.03  # it closed, on the box
+            assert end.objects[0, 2] - start.objects[0, 2] > 0.05  # lifted in MuJoCo…
+            assert np.linalg.norm(modelled[-1].objects[0, :3] - end.objects[0, :3]) < 0.01  # …and in the model
+            assert max(abs(m.finger_gap_rate) for m in modelled) <= FINGER_SPEED + 1e-9
+        if action.name == "putdown":
+            assert np.abs(model_gap - mujoco_gap).max() < 0.01 and model_gap[-1] > 0.015  # open
+            assert np.linalg.norm(modelled[-1].objects[0, :3] - end.objects[0, :3]) < 0.02  # let go where MuJoCo set it down
+            assert modelled[-1].grip_pos[2] - modelled[-1].objects[0, 2] > 0.05  # the hand retreated without it
+        state = end
 
 
 def test_env_specs_and_a_visited_state_as_a_problem(cereal):

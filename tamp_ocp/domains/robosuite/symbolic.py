@@ -79,11 +79,15 @@ def ready(state: RobosuiteState, o: str) -> bool:
                 and finger_misalignment(state, o) <= READY_YAW)
 
 
-def holding(state: RobosuiteState, o: str) -> bool:
+def between_fingers(state: RobosuiteState, o: str) -> bool:
+    """o's centre within 5 cm of the grip site's axis, from 3 cm behind the site to 12 cm out of the hand."""
     local = object_in_grip(state, o)
-    between = np.linalg.norm(local[:2]) <= 0.05 and -0.03 <= local[2] <= 0.12  # the site's z points out of the hand
+    return bool(np.linalg.norm(local[:2]) <= 0.05 and -0.03 <= local[2] <= 0.12)  # the site's z points out of the hand
+
+
+def holding(state: RobosuiteState, o: str) -> bool:
     still = abs(state.finger_gap_rate) <= FINGERS_STILL
-    return bool(state.robot[7] > 0 and state.finger_gap > CLOSED_GAP and still and between)
+    return bool(state.robot[7] > 0 and state.finger_gap > CLOSED_GAP and still and between_fingers(state, o))
 
 
 def handempty(state: RobosuiteState) -> bool:
