@@ -5,4 +5,6 @@ defaults:
   - robosuite_1obj
   - override /runtime: ray
 domain: {n_objects: 4}
+rollouts: {max_steps: 1200}  # 300 control steps per object, as on 1 object
+eval: {max_steps: 1200}
 budget: {minutes: 120}
