@@ -46,3 +46,27 @@ def test_resume_after_sigkill_loses_no_checkpointed_rows(tmp_path):
     for name, n in saved.items():
         assert len(Dataset(name).load(run_dir / "datasets")) >= n
     assert after["trainers"]["motion"]["steps"] > state["trainers"]["motion"]["steps"]
+
+
+def test_the_same_seed_gives_the_same_metrics_and_weights(tmp_path):
+    """runtime=inline is reproducible for a seed: two runs in fresh processes write the same metrics.csv (but for
+    its wall-clock columns) and the same weights. (In one process a second run differs by ~1e-7: qpOASES hot-starts
+    from the first run's last QPs.)"""
+    import csv
+
+    import torch
+
+    clock = {"elapsed_s", "refine_s_per_step"}
+    runs = []
+    for k in range(2):
+        run_dir = tmp_path / f"run{k}"
+        r = subprocess.run(train(run_dir, "seed=3", "feedback=full", "budget.iterations=3", "budget.minutes=null"), cwd=ROOT,
+                           capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr[-2000:]
+        rows = [{k: v for k, v in row.items() if k not in clock} for row in csv.DictReader(open(run_dir / "metrics.csv"))]
+        runs.append((rows, load_checkpoint(run_dir / "checkpoint.pt")["trainers"]))
+    (rows0, nets0), (rows1, nets1) = runs
+    assert len(rows0) == 3 and rows0 == rows1
+    assert int(rows0[-1]["D_motion"]) > 0 and int(rows0[-1]["rollouts"]) > 0  # it planned, rolled out and trained
+    for kind in ("task", "motion"):
+        assert all(torch.equal(w, nets1[kind]["net"][n]) for n, w in nets0[kind]["net"].items()), kind
