@@ -9,7 +9,8 @@ of the state (``domain.configuration``), from which ``domain.problem_from_config
 problem; ``step`` () int64; ``action`` — the domain's controls (pick2d: x, y velocity, yaw rate, gripper; robosuite:
 7 joint velocities scaled to [−1, 1] and the gripper).
 Reward: the decrease of the summed object–goal distance; ``terminated`` when the domain's success test holds,
-``truncated`` after ``max_steps``.
+``truncated`` after ``max_steps``. An action that is not finite (a policy's NaN) is refused: the simulator does not
+step, the episode ends ``truncated`` where it is, and ``refused_steps`` counts it.
 """
 
 from __future__ import annotations
@@ -54,6 +55,7 @@ class DomainEnv(EnvBase):
         self.full_done_spec = Composite(done=flag(), terminated=flag(), truncated=flag())
         self.state = None
         self.steps = 0
+        self.refused_steps = 0  # non-finite actions refused (the simulator never saw them)
         self._goal_atoms = torch.zeros(len(self.atoms), dtype=torch.bool)
 
     def _observe(self) -> dict:
@@ -90,12 +92,16 @@ class DomainEnv(EnvBase):
     def _step(self, tensordict: TensorDict) -> TensorDict:
         before = self._distance()
         u = tensordict["action"].detach().cpu().numpy().astype(float)
-        u = np.clip(u, self.action_spec.space.low.numpy(), self.action_spec.space.high.numpy())
-        self.sim.step(u)
+        refused = not np.all(np.isfinite(u))
+        if refused:
+            self.refused_steps += 1  # MuJoCo would integrate the NaN into the state: the episode ends here instead
+        else:
+            u = np.clip(u, self.action_spec.space.low.numpy(), self.action_spec.space.high.numpy())
+            self.sim.step(u)
         self.steps += 1
         out = self._observe()
-        success = self.domain.success(self.state)
-        truncated = self.steps >= self.max_steps and not success
+        success = self.domain.success(self.state) and not refused
+        truncated = (self.steps >= self.max_steps or refused) and not success
         return TensorDict({**out, "reward": torch.tensor([before - self._distance()], dtype=torch.float32),
                            "done": torch.tensor([success or truncated]), "terminated": torch.tensor([success]),
                            "truncated": torch.tensor([truncated])}, batch_size=[])

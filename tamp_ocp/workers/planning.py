@@ -12,6 +12,7 @@ labels D_task.
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass
 from typing import Any, Callable
@@ -25,6 +26,8 @@ from tamp_ocp.errors import InvalidPlan, PlanningFailed
 from tamp_ocp.ocp import costs
 from tamp_ocp.tamp import TampExpert, plan_task
 from tamp_ocp.workers.queues import PriorityQueue
+
+_LOG = logging.getLogger(__name__)
 
 
 @dataclass
@@ -172,8 +175,12 @@ def motion_rows(domain, rec) -> TensorDict:
 
 def initialize_from_policy(domain, sim, motion_policy, action, problem, cold_init: np.ndarray, deviation_weight: float) -> np.ndarray:
     """Roll π_motion(·|action) out from the simulator's state (then undo it), add the policy-deviation cost
-    ‖τ − τ̂‖²_A around that rollout to ``problem`` and return the rollout as the initial guess."""
+    ‖τ − τ̂‖²_A around that rollout to ``problem`` and return the rollout as the initial guess; a rollout that is not
+    finite (the policy output NaN) is logged and ``cold_init`` returned, with no deviation cost."""
     tau = policy_rollout(domain, sim, motion_policy, str(action), problem.horizon)
+    if not np.all(np.isfinite(tau)):  # a policy that outputs NaN: the cold start, without a reference to follow
+        _LOG.warning("%s: the motion policy's rollout is not finite; the OCP starts cold", action)
+        return cold_init
     tau = np.clip(tau, problem.robot.lower, problem.robot.upper)
     g = domain.gripper_dof
     tau[:, g] = cold_init[:, g]  # the gripper schedule is the action's own; the policy proposes the motion
@@ -207,6 +214,9 @@ def policy_rollout(domain, sim, motion_policy, action: str, horizon: int) -> np.
         for _ in range(horizon * domain.steps_per_knot):
             obs = torch.as_tensor(domain.observe_state(state)).unsqueeze(0)
             u = np.clip(motion_policy(obs, labels)[0].numpy().astype(float), -lim, lim)
+            if not np.all(np.isfinite(u)):  # never stepped: the caller sees a rollout that is not finite
+                qs = [np.full_like(qs[0], np.nan)] * (horizon * domain.steps_per_knot + 1)
+                break
             if predict is not None:
                 state = predict(state, u)
             else:

@@ -207,7 +207,8 @@ class StructuredPolicy(nn.Module):
 
 
 # metrics column → StructuredRollout's counter; with a labeller its LABEL_COUNTS too (StructuredRollout.counts)
-ROLLOUT_COUNTS = {"rollouts": "episodes", "rollout_successes": "successes", "refused_pushes": "refused_pushes", "rollout_shoves": "shoves"}
+ROLLOUT_COUNTS = {"rollouts": "episodes", "rollout_successes": "successes", "refused_pushes": "refused_pushes", "rollout_shoves": "shoves",
+                  "refused_steps": "refused_steps"}
 FREE_COUNTS = {"free_rollouts": "free_episodes", "free_rollout_successes": "free_successes"}  # with free_rollouts > 0 only
 
 
@@ -328,6 +329,15 @@ class StructuredRollout:
         self.d_task.extend(TensorDict({"observation": episode["observation"],
                                        **{h: torch.tensor([a[i] for a in labels]) for i, h in enumerate(self.policy.heads)}},
                                       batch_size=[end]), "rollout")
+
+    @property
+    def refused_steps(self) -> int:
+        """Non-finite actions of the policy its environment refused (each ended its episode)."""
+        return self.env.refused_steps
+
+    @refused_steps.setter
+    def refused_steps(self, n: int) -> None:
+        self.env.refused_steps = n
 
     def counts(self) -> dict[str, int]:
         """The cumulative counters by metrics column (:func:`count_columns`), for the metrics and a checkpoint."""
