@@ -24,8 +24,9 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from tamp_ocp.config import build_expert, build_runtime, explain, register_configs, to_config
-from tamp_ocp.errors import ConfigError, TampOcpError
+from tamp_ocp.errors import ConfigError, RunDirError, TampOcpError
 from tamp_ocp.io import write_json
+from tamp_ocp.runtime.run_dir import check_run_dir
 from tamp_ocp.tamp import one_line, write_run
 
 register_configs()
@@ -89,9 +90,12 @@ if __name__ == "__main__":
     # Hydra's composition errors (unknown key, wrong type, unknown option) come back here to be named: see explain()
     os.environ.setdefault("HYDRA_FULL_ERROR", "1")
     try:
+        for arg in sys.argv[1:]:  # Hydra creates the run directory before main(): one it cannot create is named here
+            if arg.startswith("hydra.run.dir="):
+                check_run_dir(arg.partition("=")[2])
         main()
     except Exception as e:  # noqa: BLE001 - only the ones explain() recognises are turned into a message
-        named = explain(e)
+        named = e if isinstance(e, RunDirError) else explain(e)
         if named is None:
             raise
         print(f"error: {named}", file=sys.stderr)

@@ -32,6 +32,12 @@ action); one that changes what the run's other net reads is refused (that net is
 ``--ema DECAY`` also keeps a moving average of the weights during each fit and evaluates it beside the last
 iterate, on the same problems (``eval_averaged``; the saved policy is then the average).
 
+``soak``: ``run.py mode=train runtime=ray`` (with ``--set`` overrides, e.g. ``+experiment=robosuite_2obj``) for ``--minutes``,
+and every ``--sample-s`` seconds each process of its tree (driver, Ray's GCS and raylet, one worker per actor): resident
+memory and open file descriptors, beside the run's last ``metrics.csv`` row (queue lengths, dataset sizes). The JSON
+is rewritten after every sample (a stopped soak keeps what it measured) and gives each process's growth per hour (a
+least-squares slope over the samples after ``--warmup-min``); ``--plot`` draws memory, descriptors and queues (PNG + SVG).
+
 ``ocp``: the OCPs met while solving the problems, each solved cold (the domain's initial guess) and
 warm-started from its solution perturbed by ``--noise`` (m, rad), side by side in one run: iterations, outer
 iterates (the solver callbacks' count: SQP steps, IPOPT convexifications) and the wall-time ratio cold / warm.
@@ -40,6 +46,7 @@ iterates (the solver callbacks' count: SQP steps, IPOPT convexifications) and th
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import statistics
 import time
@@ -275,7 +282,7 @@ def bench_learn(args) -> dict:
     for n in args.objects:
         overrides = [f"domain={args.domain}", f"domain.n_objects={n}", "mode=train", *args.set]
         cfg = load_config(overrides)
-        run_dir = Path(args.run_dir) / f"{args.domain}_{n}obj"
+        run_dir = Path(args.run_dir or "out/bench_learn") / f"{args.domain}_{n}obj"
         domain, expert = build_expert(cfg)
         runtime = build_runtime(cfg, domain, expert, run_dir)
         t0 = time.perf_counter()
@@ -375,6 +382,123 @@ def bench_refit(args) -> dict:
     return {"benchmark": "refit", "run": str(run), "net": kind, "dataset_rows": datasets, "fits": fits}
 
 
+SOAK_METRICS = ("round", "elapsed_s", "Q_task", "Q_motion", "D_motion", "D_task", "D_neg", "refused_pushes", "supervised_steps", "rollouts")
+
+
+def _per_hour(ts: list[float], ys: list[float]) -> float | None:
+    """Least-squares slope of ys over ts (s), per hour; None with fewer than 3 points."""
+    if len(ts) < 3:
+        return None
+    return float(np.polyfit(np.asarray(ts) / 3600.0, np.asarray(ys), 1)[0])
+
+
+def soak_summary(samples: list[dict], warmup_s: float) -> dict:
+    """Per process (by pid): name, first and last resident memory and descriptors, and their growth per hour after
+    ``warmup_s``; per metrics column its last value and growth per hour."""
+    procs: dict[int, dict] = {}
+    for s in samples:
+        for p in s["processes"]:
+            q = procs.setdefault(p["pid"], {"name": p["name"], "t": [], "rss_mib": [], "fds": []})
+            if p["name"].startswith("ray::_"):  # an actor's class, once it has run (before: default_worker.py, between calls: ray::IDLE)
+                q["name"] = p["name"]
+            q["t"].append(s["t_s"])
+            q["rss_mib"].append(p["rss_mib"])
+            q["fds"].append(p["fds"])
+    out = {}
+    for pid, q in procs.items():
+        late = [i for i, t in enumerate(q["t"]) if t >= warmup_s]
+        out[str(pid)] = {"name": q["name"], "seen_s": [q["t"][0], q["t"][-1]], "rss_mib_first": q["rss_mib"][0], "rss_mib_last": q["rss_mib"][-1],
+                         "rss_mib_max": max(q["rss_mib"]), "fds_first": q["fds"][0], "fds_last": q["fds"][-1], "fds_max": max(q["fds"]),
+                         "rss_mib_per_hour": _per_hour([q["t"][i] for i in late], [q["rss_mib"][i] for i in late]),
+                         "fds_per_hour": _per_hour([q["t"][i] for i in late], [q["fds"][i] for i in late])}
+    metrics = {}
+    for key in SOAK_METRICS:
+        points = [(s["t_s"], s["metrics"][key]) for s in samples if key in s.get("metrics", {})]
+        late = [(t, v) for t, v in points if t >= warmup_s]
+        metrics[key] = {"last": points[-1][1] if points else None, "per_hour": _per_hour(*zip(*late)) if late else None}
+    return {"processes": out, "metrics": metrics}
+
+
+def _soak_plot(result: dict, out: str) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    samples = result["samples"]
+    fig, axes = plt.subplots(3, 1, figsize=(9, 10), sharex=True)
+    series: dict[int, tuple[str, list, list, list]] = {}
+    for s in samples:
+        for p in s["processes"]:
+            name, ts, rss, fds = series.setdefault(p["pid"], (result["summary"]["processes"][str(p["pid"])]["name"], [], [], []))
+            ts.append(s["t_s"] / 60)
+            rss.append(p["rss_mib"])
+            fds.append(p["fds"])
+    for pid, (name, ts, rss, fds) in sorted(series.items(), key=lambda kv: -max(kv[1][2])):
+        if max(rss) >= 50:  # Ray's small helper processes would only crowd the legend
+            axes[0].plot(ts, rss, label=f"{name} ({pid})")
+            axes[1].plot(ts, fds, label=f"{name} ({pid})")
+    axes[0].set_ylabel("resident memory (MiB)")
+    axes[1].set_ylabel("open file descriptors")
+    axes[0].legend(fontsize=7, ncol=2)
+    for key in ("Q_task", "Q_motion", "D_neg"):
+        pts = [(s["t_s"] / 60, s["metrics"][key]) for s in samples if key in s.get("metrics", {})]
+        if pts:
+            axes[2].plot(*zip(*pts), label=key)
+    axes[2].set_ylabel("items")
+    axes[2].set_xlabel("minutes")
+    axes[2].legend(fontsize=8)
+    fig.suptitle(f"bench soak: {' '.join(result['overrides'])}", fontsize=9)
+    fig.tight_layout()
+    stem = out.rsplit(".", 1)[0]
+    paths = [f"{stem}.png", f"{stem}.svg"]
+    for path in paths:
+        fig.savefig(path)
+    plt.close(fig)
+    return paths
+
+
+def bench_soak(args) -> dict:
+    """A Ray training run for ``--minutes``, its process tree sampled every ``--sample-s`` (Linux /proc)."""
+    import csv
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from tamp_ocp.runtime.procs import process_tree, sample_process
+
+    run_dir = Path(args.run_dir or "out/bench_soak")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    overrides = ["mode=train", "runtime=ray", f"budget.minutes={args.minutes}", *args.set]
+    out = args.out or "bench_soak.json"
+    with open(run_dir / "soak_run.log", "ab") as log:
+        run = subprocess.Popen([sys.executable, str(Path(__file__).resolve().parents[1] / "run.py"), *overrides, f"hydra.run.dir={run_dir}"],
+                               stdout=log, stderr=subprocess.STDOUT)
+    result = {"benchmark": "soak", "overrides": overrides, "run_dir": str(run_dir), "sample_s": args.sample_s, "warmup_s": 60.0 * args.warmup_min,
+              "host": platform.node(), "cpus": os.cpu_count(), "samples": []}
+    t0 = time.perf_counter()
+    with Progress() as bar:
+        job = bar.add_task("soak", total=60.0 * args.minutes)
+        while run.poll() is None:
+            metrics = {}
+            if (run_dir / "metrics.csv").exists():
+                rows = list(csv.DictReader(open(run_dir / "metrics.csv")))
+                metrics = {k: float(rows[-1][k]) for k in SOAK_METRICS if rows and rows[-1].get(k) not in (None, "")}
+            procs = [p for p in map(sample_process, process_tree(run.pid)) if p is not None]
+            result["samples"].append({"t_s": time.perf_counter() - t0, "processes": procs, "metrics": metrics})
+            result["summary"] = soak_summary(result["samples"], result["warmup_s"])
+            write_json(out, result)
+            bar.update(job, completed=time.perf_counter() - t0,
+                       description=f"soak: {len(procs)} processes, {sum(p['rss_mib'] for p in procs):.0f} MiB, Q_task {metrics.get('Q_task', '-')}")
+            deadline = time.perf_counter() + args.sample_s
+            while run.poll() is None and time.perf_counter() < deadline:
+                time.sleep(1.0)
+    result["returncode"] = run.returncode
+    if args.plot and result["samples"]:
+        result["plots"] = _soak_plot(result, out)
+    return result
+
+
 def bench_policy(args) -> dict:
     """Hierarchical policy step latency at batch 1 on the CPU (median and p90 over ``--problems`` × 100 calls)."""
     import torch
@@ -402,7 +526,7 @@ def bench_policy(args) -> dict:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m tamp_ocp.bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("which", choices=["tamp", "ocp", "accel", "progress", "policy", "learn", "refit"])
+    parser.add_argument("which", choices=["tamp", "ocp", "accel", "progress", "policy", "learn", "refit", "soak"])
     parser.add_argument("--checkpoints", nargs="*", default=[], help="accel: policy checkpoints (points of training)")
     parser.add_argument("--deviation-weight", type=float, default=TrainConfig.deviation_weight)
     parser.add_argument("--variants", nargs="+", default=None,
@@ -415,11 +539,14 @@ def main(argv=None):
     parser.add_argument("--planner-timeout", type=float, default=30.0)
     parser.add_argument("--noise", type=float, default=0.2)
     parser.add_argument("--max-steps", type=int, default=EvalConfig.max_steps, help="progress: control steps per episode")
-    parser.add_argument("--minutes", type=float, default=60.0, help="learn: wall-clock training budget per run")
+    parser.add_argument("--minutes", type=float, default=60.0, help="learn: wall-clock training budget per run; soak: the run's budget")
+    parser.add_argument("--sample-s", type=float, default=60.0, help="soak: seconds between samples")
+    parser.add_argument("--warmup-min", type=float, default=10.0, help="soak: minutes left out of the growth fits (start-up)")
+    parser.add_argument("--plot", action="store_true", help="soak: draw the samples next to --out (PNG + SVG; matplotlib)")
     parser.add_argument("--iterations", type=int, default=None, help="learn: or stop after this many iterations")
     parser.add_argument("--set", nargs="*", default=[], help="learn: Hydra overrides, e.g. feedback=full policy=hierarchical; "
                         "refit: dotted keys of the run's config that change only the refitted net, e.g. policy.separate_motion_nets=true (motion)")
-    parser.add_argument("--run-dir", default="out/bench_learn", help="learn: where the run directories go")
+    parser.add_argument("--run-dir", default=None, help="learn: where the run directories go (out/bench_learn); soak: the run's (out/bench_soak)")
     parser.add_argument("--run", default=None, help="refit: a run directory (run.py mode=train) whose datasets to refit on")
     parser.add_argument("--net", default="task", choices=["task", "motion"], help="refit: which net to refit (the other is the run's)")
     parser.add_argument("--steps", type=int, default=60000, help="refit: gradient steps per fit")
@@ -433,7 +560,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     result = {"tamp": bench_tamp, "ocp": bench_ocp, "accel": bench_accel, "progress": bench_progress, "policy": bench_policy, "learn": bench_learn,
-              "refit": bench_refit}[args.which](args)
+              "refit": bench_refit, "soak": bench_soak}[args.which](args)
     result["wall_time_s"] = time.perf_counter() - t0
     out = args.out or f"bench_{args.which}.json"
     write_json(out, result)

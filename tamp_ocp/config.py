@@ -18,6 +18,7 @@ import torch
 from tamp_ocp import schema
 from tamp_ocp.domains import make_domain
 from tamp_ocp.errors import ConfigError
+from tamp_ocp.runtime.run_dir import check_run_dir
 from tamp_ocp.schema import Config
 from tamp_ocp.tamp import TampExpert, solver_options
 from tamp_ocp.task import make_planner
@@ -129,6 +130,7 @@ def build_runtime(cfg: Config, domain, expert, out_dir):
     """The training runtime of ``cfg.runtime``: :class:`InlineRuntime` or :class:`RayRuntime`. The checks that need
     the domain run first, before Ray starts (the shove check needs the domain's ``pushed_distance``)."""
     checked_shove_tolerance(domain, cfg.train.extensions.shove_tolerance)
+    check_run_dir(out_dir)  # unwritable or full: a named error before anything trains
     if cfg.runtime.name == "ray":
         import functools
 

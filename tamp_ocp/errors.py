@@ -35,6 +35,17 @@ class CheckpointError(TampOcpError):
     or naming code that loading it would run (:func:`~tamp_ocp.runtime.checkpoints.load_checkpoint`)."""
 
 
+class DatasetError(TampOcpError):
+    """A saved dataset folder cannot be used: a file missing or changed since it was saved (its manifest's SHA-256),
+    unreadable, or rows of another shape than the policy spec reads."""
+
+
+class RunDirError(TampOcpError):
+    """The run directory cannot be created or written, or its disk has too little space for a run's files."""
+
+    hint = "give a writable hydra.run.dir on a disk with space left"
+
+
 class CheckpointMismatch(TampOcpError):
     """A run to resume was trained with another policy spec than the code builds now (its weights do not fit)."""
 

@@ -363,8 +363,11 @@ class RayConfig:
     # extension: the trainers' Unix niceness, > 0 leaves the planners more CPU
     # (docs/notes/learning_pick2d.md#trainer-niceness-runtimetrainer_niceness)
     trainer_niceness: int = 0
+    # each actor restarted up to this many times after its process dies, its state put back (0: a death ends the run)
+    max_restarts: int = 3
 
     def __post_init__(self):
+        check_range("runtime.max_restarts", self.max_restarts, 0, math.inf)
         if self.num_cpus is not None:
             check_positive("runtime.num_cpus", self.num_cpus, integer=True)
         for key in ("task_workers", "motion_workers", "plans_ahead"):

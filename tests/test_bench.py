@@ -99,3 +99,32 @@ def test_bench_refit_trains_a_fresh_net_on_the_runs_datasets(tmp_path):
     r = subprocess.run([sys.executable, "-m", "tamp_ocp.bench", "refit", "--run", str(tmp_path)], cwd=ROOT, capture_output=True, text=True,
                        timeout=120)
     assert r.returncode != 0 and "is not a run directory" in r.stderr
+
+
+def test_the_soak_samples_a_process_tree_and_fits_growth_per_hour():
+    import os
+    import time
+
+    from tamp_ocp.bench import soak_summary
+    from tamp_ocp.runtime.procs import process_tree, sample_process
+
+    child = subprocess.Popen([sys.executable, "-c", "import subprocess, time; p = subprocess.Popen(['sleep', '30']); time.sleep(30)"])
+    try:
+        for _ in range(100):  # until the grandchild exists
+            tree = process_tree(os.getpid())
+            if len(tree) >= 3:
+                break
+            time.sleep(0.05)
+        assert tree[0] == os.getpid() and child.pid in tree and len(tree) >= 3
+        me = sample_process(os.getpid())
+        assert me["name"] == "python -m pytest" or me["name"].endswith(("pytest", ".py")), me["name"]
+        assert abs(me["fds"] - len(os.listdir("/proc/self/fd"))) <= 2 and me["rss_mib"] > 10
+        assert sample_process(2**22 + 12345) is None  # no such process
+    finally:
+        child.kill()
+    samples = [{"t_s": 60.0 * i, "processes": [{"pid": 7, "name": "ray::_PlannerActor" if i else "ray::IDLE", "rss_mib": 100 + 0.5 * i,
+                                                "fds": 40}], "metrics": {"Q_task": 10.0 * i}} for i in range(30)]
+    summary = soak_summary(samples, warmup_s=600)
+    p = summary["processes"]["7"]
+    assert p["name"] == "ray::_PlannerActor" and abs(p["rss_mib_per_hour"] - 30.0) < 1e-6 and abs(p["fds_per_hour"]) < 1e-9
+    assert abs(summary["metrics"]["Q_task"]["per_hour"] - 600.0) < 1e-6 and summary["metrics"]["Q_task"]["last"] == 290.0

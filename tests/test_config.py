@@ -140,6 +140,7 @@ def test_no_runtime_or_worker_constructor_takes_more_than_eight_parameters():
     (["train.extensions.q_task_ties=random"], "train.extensions.q_task_ties", "newest, oldest"),
     (["train.extensions.execution_noise=-0.1"], "train.extensions.execution_noise", "[0, 1]"),
     (["runtime=ray", "runtime.trainer_niceness=30"], "runtime.trainer_niceness", "[0, 19]"),
+    (["runtime=ray", "runtime.max_restarts=-1"], "runtime.max_restarts", "[0, inf]"),
     (["+experiment=pick2d_2obj", "runtime=inline"], "runtime.num_cpus", "torch_threads"),  # a key the experiment sets: Ray's
 ])
 def test_bad_input_is_a_named_error_with_the_valid_choices(overrides, key, shown):

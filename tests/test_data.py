@@ -1,5 +1,6 @@
 """Datasets: per-source mix, and rows survive a save/load (a restart)."""
 
+import pytest
 import torch
 from tensordict import TensorDict
 
@@ -46,3 +47,41 @@ def test_a_full_source_overwrites_its_oldest_rows_and_reloads_into_another_capac
         assert values(loaded) == list(kept)
         loaded.extend(TensorDict({"x": torch.arange(100.0, 103.0)}, batch_size=[3]))
         assert values(loaded) == after
+
+
+def test_a_damaged_or_foreign_dataset_folder_is_a_named_error(tmp_path):
+    from tamp_ocp.errors import DatasetError
+
+    d = Dataset("D_motion")
+    d.extend(TensorDict({"observation": torch.randn(50, 7), "label": torch.zeros(50)}, batch_size=[50]))
+    d.save(tmp_path)
+    assert len(Dataset("D_motion").load(tmp_path, obs_dim=7)) == 50
+    with pytest.raises(DatasetError, match="holds observations of 7 values; this policy spec reads 9"):
+        Dataset("D_motion").load(tmp_path, obs_dim=9)
+    storage = tmp_path / "D_motion" / "optimal" / "storage" / "observation.memmap"
+    with open(storage, "r+b") as f:  # loaded without the manifest, the rows would come back as zeros
+        f.truncate(10)
+    with pytest.raises(DatasetError, match="optimal/storage/observation.memmap differs from what was saved"):
+        Dataset("D_motion").load(tmp_path)
+    storage.unlink()
+    with pytest.raises(DatasetError, match="observation.memmap is missing"):
+        Dataset("D_motion").load(tmp_path)
+
+
+def test_a_resume_whose_datasets_are_damaged_is_a_named_error_and_changes_nothing(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    r = subprocess.run([sys.executable, "run.py", "mode=train", "budget.iterations=1", f"hydra.run.dir={tmp_path}"], cwd=root,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    storage = next((tmp_path / "datasets" / "D_motion").rglob("*.memmap"))
+    with open(storage, "r+b") as f:
+        f.truncate(10)
+    before = {p: p.read_bytes() for p in (tmp_path / "checkpoint.pt", tmp_path / "metrics.csv")}
+    r = subprocess.run([sys.executable, "run.py", "mode=train", f"resume={tmp_path}", "budget.iterations=2", f"hydra.run.dir={tmp_path}"],
+                       cwd=root, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and "error: dataset D_motion" in r.stderr and "is damaged" in r.stderr and "Traceback" not in r.stderr, r.stderr[-2000:]
+    assert all(p.read_bytes() == data for p, data in before.items())

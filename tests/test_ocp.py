@@ -1,6 +1,7 @@
 """OCP builders: every term vs its numeric twin, solutions checked by independent kinematics and coal distances."""
 
 import logging
+from collections import OrderedDict
 
 import casadi as ca
 import coal
@@ -229,7 +230,7 @@ def test_padded_collision_rows_leave_the_solution_unchanged(monkeypatch):
     solutions = []
     for block in (1, 8):
         monkeypatch.setattr(solvers, "COLLISION_ROW_BLOCK", block)
-        monkeypatch.setattr(solvers, "_QP_CACHE", {})
+        monkeypatch.setattr(solvers, "_QP_CACHE", OrderedDict())
         solutions.append(reach_around_post(solver="sqp")[-1])
     unpadded, padded = solutions
     assert unpadded.status == padded.status == "converged"
@@ -269,7 +270,7 @@ def test_log_iterates_logs_each_iterate_and_a_solve_prints_nothing(monkeypatch, 
     even qpOASES's banner (CasADi writes it there) from the solvers made during the solve (empty QP cache)."""
     from tamp_ocp.ocp import solvers
 
-    monkeypatch.setattr(solvers, "_QP_CACHE", {})
+    monkeypatch.setattr(solvers, "_QP_CACHE", OrderedDict())
     caplog.set_level(logging.DEBUG, logger="tamp_ocp.ocp")
     record = RecordIterates()
     *_, sol = reach_around_post(horizon=6, callbacks=[LogIterates(), record])

@@ -127,3 +127,57 @@ def test_a_trainer_actor_runs_at_its_niceness_and_trains_on_the_dataset_actors_r
         assert ray.get(trainer.run_for.remote(0.5, 4))["steps"] > 0
     finally:
         ray.shutdown()
+
+
+def test_actors_killed_mid_round_are_restarted_with_their_state_and_the_losses_counted(tmp_path):
+    """One actor of each kind SIGKILLed in the middle of a round of a real Ray run: the run finishes its rounds, each
+    restart is counted in metrics.csv, the counts go on from where they were, a trainer continues from the last
+    checkpoint's steps, the dataset actor comes back with every row that checkpoint saved, and what the run writes
+    stays readable."""
+    import signal
+    import threading
+    import time
+
+    import ray
+
+    from tamp_ocp.config import build_expert, build_runtime
+    from tamp_ocp.runtime.ray_runtime import ACTOR_KINDS
+
+    cfg = load_config(["mode=train", "runtime=ray", "runtime.num_cpus=3", "runtime.round_s=8", "budget.minutes=null", "budget.iterations=4", "feedback=full",
+                       "train.checkpoint_every_s=1"])
+    domain, expert = build_expert(cfg)
+    runtime = build_runtime(cfg, domain, expert, tmp_path)
+    plan = {1: [("queue", "Q_task"), ("task_planner", 0), ("trainer", "motion")],  # killed 3 s into the round after round 1
+            2: [("dataset", "D"), ("motion_planner", 0), ("rollout", 0)]}
+    seen = {}
+
+    def killer():
+        for after, keys in plan.items():
+            while runtime.iteration < after:
+                time.sleep(0.1)
+            time.sleep(3.0)
+            seen[after] = {"saved": dict(runtime._saved["sizes"]), "steps": {k: s["steps"] for k, s in runtime._saved["trainers"].items()}}
+            for key in keys:
+                os.kill(runtime._pids[key], signal.SIGKILL)
+
+    thread = threading.Thread(target=killer, daemon=True)
+    thread.start()
+    try:
+        runtime.run(max_iterations=4, progress=False)
+    finally:
+        ray.shutdown()
+    thread.join(timeout=1)
+    rows = list(csv.DictReader(open(tmp_path / "metrics.csv")))
+    assert [int(r["round"]) for r in rows] == [1, 2, 3, 4]
+    last = rows[-1]
+    assert {k: int(last[f"restarts_{k}"]) for k in ACTOR_KINDS} == {"task_planner": 1, "motion_planner": 1, "rollout": 1, "trainer": 1,
+                                                                    "dataset": 1, "queue": 1}
+    for key in ("supervised_steps", "plans_done", "rollouts"):  # restored counts never go back
+        values = [int(r[key]) for r in rows]
+        assert values == sorted(values), (key, values)
+    state = load_checkpoint(tmp_path / "checkpoint.pt")
+    assert state["trainers"]["motion"]["steps"] > seen[1]["steps"]["motion"] > 0  # went on from the checkpoint, not from 0
+    assert state["faults"]["restarts_dataset"] == 1
+    for name in ("D_motion", "D_task"):  # every row the checkpoint before the dataset's death saved came back
+        assert len(Dataset(name).load(tmp_path / "datasets")) >= seen[2]["saved"][name] > 0
+    assert int(last["lost_rows"]) == sum(max(0, int(rows[1][n]) - seen[2]["saved"][n]) for n in ("D_motion", "D_task", "D_neg"))

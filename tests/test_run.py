@@ -42,3 +42,15 @@ def test_cfg_job_prints_a_short_config():
     r = run("--cfg", "job")
     assert r.returncode == 0, r.stderr[-2000:]
     assert 40 < len(r.stdout.splitlines()) <= 80, len(r.stdout.splitlines())
+
+
+def test_a_run_directory_that_cannot_be_written_or_has_no_room_is_a_named_error_before_training(tmp_path):
+    from tamp_ocp.errors import RunDirError
+    from tamp_ocp.runtime.run_dir import check_run_dir
+
+    (tmp_path / "a_file").write_text("")
+    r = run("mode=train", "budget.iterations=1", f"hydra.run.dir={tmp_path / 'a_file' / 'run'}")
+    assert r.returncode == 2 and "error: the run directory" in r.stderr and "Not a directory" in r.stderr and "Traceback" not in r.stderr, r.stderr[-2000:]
+    with pytest.raises(RunDirError, match="MiB free on its disk; a run needs at least"):
+        check_run_dir(tmp_path / "run", min_free_bytes=2**62)  # more than any disk holds
+    assert check_run_dir(tmp_path / "run") == tmp_path / "run"

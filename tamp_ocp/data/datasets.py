@@ -5,14 +5,17 @@ Each row is a TensorDict. Rows carry a ``source`` (e.g. ``optimal`` — from the
 structured rollouts, ``negative``); :meth:`Dataset.sample` draws from the sources in the configured mix
 (the authors' per-source sampling), renormalised over the sources that have rows.
 
-:meth:`Dataset.save` writes ``<dir>/<name>/<source>/`` with ``ReplayBuffer.dumps`` into a temporary folder and
-swaps it in, so a kill during a save leaves the previous copy readable; :meth:`Dataset.load` restores it, also
+:meth:`Dataset.save` writes ``<dir>/<name>/<source>/`` with ``ReplayBuffer.dumps`` into a temporary folder, with a
+``manifest.json`` of every file's SHA-256, and swaps it in, so a kill during a save leaves the previous copy readable;
+:meth:`Dataset.load` checks the files against the manifest (a truncated storage file would otherwise load as rows of
+zeros) and refuses a changed or missing one with :class:`~tamp_ocp.errors.DatasetError`; it restores the rows, also
 into a Dataset of another ``capacity`` (rows per source; a full source overwrites its oldest rows): then it keeps the
 newest rows that fit.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import shutil
@@ -24,6 +27,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, ReplayBuffer
 
+from tamp_ocp.errors import DatasetError
 from tamp_ocp.schema import TrainConfig
 
 logging.getLogger("torchrl").setLevel(logging.WARNING)
@@ -46,6 +50,39 @@ def _saved_rows(path: Path, capacity: int) -> TensorDict:
         return rows
     cursor = json.loads((path / "writer" / "metadata.json").read_text())["cursor"]  # the next slot to overwrite: the oldest
     return torch.cat([rows[cursor:], rows[:cursor]], 0)
+
+
+MANIFEST = "manifest.json"
+
+
+def _digests(folder: Path) -> dict[str, str]:
+    """SHA-256 of every file under ``folder`` but the manifest, by path relative to it."""
+    out = {}
+    for path in sorted(p for p in folder.rglob("*") if p.is_file() and p.name != MANIFEST):
+        h = hashlib.sha256()
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+        out[str(path.relative_to(folder))] = h.hexdigest()
+    return out
+
+
+def _check_manifest(name: str, folder: Path) -> None:
+    """Raise DatasetError when a file the manifest lists is missing or differs (a folder saved before manifests passes)."""
+    manifest = folder / MANIFEST
+    if not manifest.exists():
+        return
+    hint = f"delete {folder} to start {name} empty, or resume from an intact copy of the run"
+    try:
+        saved = json.loads(manifest.read_text())
+    except (OSError, ValueError) as e:
+        raise DatasetError(f"dataset {name} in {folder}: its {MANIFEST} is unreadable ({e})", hint=hint) from None
+    found = _digests(folder)
+    for rel, digest in saved.items():
+        if rel not in found:
+            raise DatasetError(f"dataset {name} in {folder} is damaged: {rel} is missing", hint=hint)
+        if found[rel] != digest:
+            raise DatasetError(f"dataset {name} in {folder} is damaged: {rel} differs from what was saved (truncated or changed)", hint=hint)
 
 
 class Dataset:
@@ -93,6 +130,7 @@ class Dataset:
         for source, buf in self.buffers.items():
             if len(buf):
                 buf.dumps(tmp / source)
+        (tmp / MANIFEST).write_text(json.dumps(_digests(tmp), indent=1))
         old = target.with_name(f".{self.name}.old")
         if old.exists():
             shutil.rmtree(old)
@@ -112,15 +150,27 @@ class Dataset:
     def is_saved_in(self, directory: str | Path) -> bool:
         return self._saved_path(directory).exists()
 
-    def load(self, directory: str | Path) -> "Dataset":
+    def load(self, directory: str | Path, obs_dim: int | None = None) -> "Dataset":
+        """The rows saved under ``directory`` (checked against the manifest); with ``obs_dim``, rows whose
+        ``observation`` has another width are refused (a folder from a run of another policy spec)."""
         target = self._saved_path(directory)
         if not target.exists():
             raise FileNotFoundError(f"no saved dataset {self.name} under {directory}")
+        _check_manifest(self.name, target)
         for src in sorted(p for p in target.iterdir() if p.is_dir()):
-            saved = _saved_capacity(src)
-            if saved == self.capacity:
-                self._buffer(src.name).loads(src)
-            else:  # saved with another capacity: its rows oldest first, so that a smaller buffer keeps the newest
-                self.buffers.pop(src.name, None)
-                self._buffer(src.name).extend(_saved_rows(src, saved))
+            try:
+                saved = _saved_capacity(src)
+                if saved == self.capacity:
+                    self._buffer(src.name).loads(src)
+                else:  # saved with another capacity: its rows oldest first, so that a smaller buffer keeps the newest
+                    self.buffers.pop(src.name, None)
+                    self._buffer(src.name).extend(_saved_rows(src, saved))
+            except (OSError, ValueError, KeyError, RuntimeError) as e:
+                raise DatasetError(f"dataset {self.name}: the {src.name} rows in {src} are unreadable ({type(e).__name__}: {e})",
+                                   hint=f"delete {target} to start {self.name} empty, or resume from an intact copy of the run") from None
+            buf = self.buffers[src.name]
+            width = buf[:1]["observation"].shape[-1] if obs_dim is not None and len(buf) and "observation" in buf[:1].keys() else obs_dim
+            if width != obs_dim:
+                raise DatasetError(f"dataset {self.name} in {target} holds observations of {width} values; this policy spec reads {obs_dim}",
+                                   hint="resume it with the domain and spec it was gathered with, or start a new run")
         return self

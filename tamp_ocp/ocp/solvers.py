@@ -21,6 +21,7 @@ import logging
 import os
 import sys
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Callable, Sequence
@@ -129,7 +130,11 @@ class SqpOptions:
     qp_max_time_s: float = 2.0  # CPU-time limit of one QP (qpOASES)
 
 
-_QP_CACHE: dict[tuple, ca.Function] = {}
+# QP solvers by shape, least recently used first. A dense qpOASES solver for a robosuite OCP holds about 4.5 MiB, and
+# the row count changes with the active collision pairs, so new shapes keep coming (about 2 per new problem): at 512
+# entries a motion planner's process grew by 1.2 GiB an hour in a Ray soak run (docs/reliability.md#long-runs).
+QP_CACHE_SIZE = 64
+_QP_CACHE: OrderedDict[tuple, ca.Function] = OrderedDict()
 # collision rows are padded to a multiple of this, so the QP's shape (and so its qpOASES instance, which hot-starts
 # from its previous QP) changes less often from one iteration to the next: 2 objects, 10 problems, working-set
 # changes per QP 5.0 → 3.5 cold, 14.8 → 10.0 initialised from a motion policy
@@ -154,9 +159,11 @@ def _quiet_stdout():
 def _qp(n: int, m: int, n_dense: int, solver: str, max_time_s: float = 2.0) -> ca.Function:
     """Dense QP solver for n variables (the first n_dense with a Hessian) and m rows, cached by shape."""
     key = (n, m, n_dense, solver, max_time_s)
-    if key not in _QP_CACHE:
-        if len(_QP_CACHE) >= 512:  # row counts vary with active collision pairs: bound the cache
-            _QP_CACHE.pop(next(iter(_QP_CACHE)))
+    if key in _QP_CACHE:
+        _QP_CACHE.move_to_end(key)
+    else:
+        while len(_QP_CACHE) >= QP_CACHE_SIZE:
+            _QP_CACHE.popitem(last=False)
         H = ca.Sparsity.dense(n_dense, n_dense)
         if n > n_dense:  # slacks: a tiny diagonal keeps the Hessian positive definite for the active-set solver
             H = ca.diagcat(H, ca.Sparsity.diag(n - n_dense))

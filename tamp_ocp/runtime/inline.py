@@ -114,7 +114,7 @@ class InlineRuntime:
         check_resumable(run_dir, state["spec"], asdict(self.spec))
         for d in (self.d_task, self.d_motion, self.d_neg):
             if d.is_saved_in(run_dir / "datasets"):
-                d.load(run_dir / "datasets")
+                d.load(run_dir / "datasets", obs_dim=self.spec.obs_dim)  # a damaged or foreign folder: DatasetError
         for k, t in self.trainers.items():
             t.load_state(state["trainers"][k])
         for key, value in state["stats"].items():

@@ -13,6 +13,15 @@ The task planners keep at most ``plans_ahead`` plans per motion planner waiting 
 left running plans about twice as fast as a motion planner refines (2 objects: 31 plans against 17 refined in 100 s),
 Q_motion grows without end, and as it serves the highest priority first the plans of new problems (priority 0)
 wait for ever behind those of failed refinements and rollout states: ``p_new`` would not reach the motion planners.
+
+Faults (``runtime.max_restarts``): every actor is restarted by Ray after its process dies, up to ``max_restarts`` times,
+and calls to it wait for the new process and are retried (``max_task_retries``), so a planner whose queue actor died
+simply waits. What the new process lacks the driver puts back after the round, as it finds a changed process id:
+the dataset actor reloads its sets from the run's last checkpoint by itself, Q_task gets the checkpoint's entries,
+a trainer the checkpoint's weights and optimiser, a planner or rollout worker its last reported counts (and the
+weights, which every round sends anyway). What was lost is counted in ``metrics.csv`` (``FAULT_COLUMNS``): restarts
+per kind of actor, dataset rows and training steps since the checkpoint, queued items; a planner or rollout worker
+loses the plan or episode it was working on and the counts of that round.
 """
 
 from __future__ import annotations
@@ -20,6 +29,7 @@ from __future__ import annotations
 import io
 import os
 import time
+import uuid
 from dataclasses import asdict
 from pathlib import Path
 
@@ -34,9 +44,19 @@ from tamp_ocp.runtime.metrics import MetricsLog
 from tamp_ocp.workers import count_columns
 
 QUEUE_CAPACITY = 10_000  # items Q_task and Q_motion hold (a full queue refuses; refusals are counted)
+DATASETS = ("D_motion", "D_task", "D_neg")
+ACTOR_KINDS = ("task_planner", "motion_planner", "rollout", "trainer", "dataset", "queue")
+FAULT_COLUMNS = (*(f"restarts_{k}" for k in ACTOR_KINDS), "lost_rows", "lost_train_steps", "lost_queue_items")
+OWNER = ".owner"  # in a datasets folder: the run token of the dataset actor that saved it
 
 
-class _QueueActor:
+class _Actor:
+    def pid(self) -> int:
+        """The process id: a new one means Ray restarted the actor (the driver then puts back its state)."""
+        return os.getpid()
+
+
+class _QueueActor(_Actor):
     def __init__(self, name: str, capacity: int, ties: str = "oldest"):
         from tamp_ocp.workers import PriorityQueue
 
@@ -58,9 +78,16 @@ class _QueueActor:
         self.q.restore(entries)
 
 
-class _DatasetActor:
-    def __init__(self, train, seed: int):
+class _DatasetActor(_Actor):
+    """D_task, D_motion and D_neg. ``save`` marks the folder with the run's ``token``; a restarted actor (the same
+    arguments) finds its own run's last save in ``restore_dir`` and reloads it, before it answers any call."""
+
+    def __init__(self, train, seed: int, restore_dir: str | None = None, token: str = ""):
         self.sets = dict(zip(("D_task", "D_motion", "D_neg"), make_datasets(train, seed)))
+        self.token = token
+        owner = Path(restore_dir) / OWNER if restore_dir else None
+        if owner is not None and owner.exists() and owner.read_text() == token:
+            self.load(restore_dir)
 
     def extend(self, name, rows, source="optimal"):
         self.sets[name].extend(rows, source)
@@ -74,11 +101,12 @@ class _DatasetActor:
     def save(self, directory):
         for d in self.sets.values():
             d.save(directory)
+        atomic_write_bytes(Path(directory) / OWNER, self.token.encode())
 
-    def load(self, directory):
+    def load(self, directory, obs_dim=None):
         for d in self.sets.values():
             if d.is_saved_in(directory):
-                d.load(directory)
+                d.load(directory, obs_dim=obs_dim)
 
 
 class RemoteQueue:
@@ -128,7 +156,7 @@ class RemoteDataset:
         return self._size
 
 
-class _PlannerActor:
+class _PlannerActor(_Actor):
     """A TaskPlanner or a MotionPlanner (``kind``) inside an actor."""
 
     def __init__(self, kind: str, make_expert, queues: dict, datasets, seed: int, cfg):
@@ -166,7 +194,7 @@ class _PlannerActor:
         return {"plans": self.worker.plans, "plan_cache_hits": getattr(planner, "cache_hits", 0), "plan_calls": getattr(planner, "calls", 0)}
 
 
-class _RolloutActor:
+class _RolloutActor(_Actor):
     """A StructuredRollout worker (Algorithm 4) inside an actor: its own TorchRL env and copies of both networks,
     pushing to the Q_task actor and writing D_task / D_neg through the dataset actor."""
 
@@ -219,7 +247,7 @@ class _RolloutActor:
         return self.worker.counts()
 
 
-class _TrainerActor:
+class _TrainerActor(_Actor):
     def __init__(self, kind: str, spec: dict, datasets, seed: int, cfg, separate: bool):
         torch.set_num_threads(1)
         if cfg.runtime.trainer_niceness:
@@ -290,20 +318,62 @@ class RayRuntime:
         self.checkpoint_every_s, self.snapshot_every_s = cfg.train.checkpoint_every_s, cfg.train.snapshot_every_s
         spec = domain.policy_spec()
         self.spec = spec
-        Q = ray.remote(num_cpus=0)(_QueueActor)
+        # restarted by Ray after a death, calls to it retried once it is back (runtime.max_restarts)
+        faults = {"max_restarts": r.max_restarts, "max_task_retries": -1 if r.max_restarts else 0}
+        Q = ray.remote(num_cpus=0, **faults)(_QueueActor)
         self.queues = {"Q_task": Q.remote("Q_task", QUEUE_CAPACITY, cfg.train.extensions.q_task_ties), "Q_motion": Q.remote("Q_motion", QUEUE_CAPACITY)}
-        self.datasets = ray.remote(num_cpus=0)(_DatasetActor).remote(cfg.train, seed)
-        P = ray.remote(num_cpus=1)(_PlannerActor)
+        self.datasets = ray.remote(num_cpus=0, **faults)(_DatasetActor).remote(cfg.train, seed, str(self.out_dir / "datasets"), uuid.uuid4().hex)
+        P = ray.remote(num_cpus=1, **faults)(_PlannerActor)
         self.task_planners = [P.remote("task", make_expert, self.queues, self.datasets, seed + i, cfg) for i in range(r.task_workers)]
         self.motion_planners = [P.remote("motion", make_expert, self.queues, self.datasets, seed + 100 + i, cfg) for i in range(r.motion_workers)]
-        T = ray.remote(num_cpus=0)(_TrainerActor)  # trainers share the CPUs with the planners
+        T = ray.remote(num_cpus=0, **faults)(_TrainerActor)  # trainers share the CPUs with the planners
         separate = cfg.policy.separate(domain)
         self.trainers = {k: T.remote(k, spec, self.datasets, seed, cfg, separate and k == "motion") for k in cfg.policy.kinds()}
         self.use_policy = cfg.use_motion_policy
-        R = ray.remote(num_cpus=1)(_RolloutActor)
+        R = ray.remote(num_cpus=1, **faults)(_RolloutActor)
         self.rollout_workers = [R.remote(make_expert, spec, self.queues, self.datasets, seed + 200 + i, cfg) for i in range(rollout_workers)]
         self.iteration, self.elapsed_s = 0, 0.0
         self.metrics_log = MetricsLog(self.out_dir, step_key="round")
+        # supervision: each actor's process id, what the last checkpoint saved (put back into a restarted actor), the
+        # last round's reports and sizes (what a death loses is counted against them), the faults counted so far
+        self._pids = dict(zip(self.actors(), ray.get([h.pid.remote() for h in self.actors().values()])))
+        self._saved = {"trainers": {}, "q_task": [], "sizes": {}}
+        self._last = {"reports": {}, "sizes": {}, "steps": {}}
+        self.faults = dict.fromkeys(FAULT_COLUMNS, 0)
+
+    def actors(self) -> dict:
+        """Every actor by (kind, name): the kinds of ``ACTOR_KINDS``."""
+        return {**{("task_planner", i): a for i, a in enumerate(self.task_planners)}, **{("motion_planner", i): a for i, a in enumerate(self.motion_planners)},
+                **{("rollout", i): a for i, a in enumerate(self.rollout_workers)}, **{("trainer", k): t for k, t in self.trainers.items()},
+                ("dataset", "D"): self.datasets, **{("queue", name): q for name, q in self.queues.items()}}
+
+    def heal(self) -> set:
+        """Find the actors Ray restarted since the last look (a new process id), put back their state and count what
+        was lost; return their keys. A planner or rollout worker gets its last reported counts; a trainer the last
+        checkpoint's state; Q_task the last checkpoint's entries; the dataset actor has reloaded the last checkpoint's
+        save by itself."""
+        actors = self.actors()
+        pids = dict(zip(actors, ray.get([h.pid.remote() for h in actors.values()])))  # a call to a restarting actor waits
+        restarted = {key for key, pid in pids.items() if pid != self._pids.get(key)}
+        for key in restarted:
+            (kind, name), handle = key, actors[key]
+            self.faults[f"restarts_{kind}"] += 1
+            if kind in ("motion_planner", "rollout") and key in self._last["reports"]:
+                ray.get(handle.restore_counts.remote(self._last["reports"][key]))
+            elif kind == "trainer":
+                state = self._saved["trainers"].get(name)
+                if state is not None:
+                    ray.get(handle.load_state.remote(state))
+                self.faults["lost_train_steps"] += max(0, self._last["steps"].get(name, 0) - (state["steps"] if state else 0))
+            elif kind == "dataset":
+                self.faults["lost_rows"] += sum(max(0, self._last["sizes"].get(n, 0) - self._saved["sizes"].get(n, 0)) for n in DATASETS)
+            elif kind == "queue":
+                kept = self._saved["q_task"] if name == "Q_task" else []
+                if kept:
+                    ray.get(handle.restore.remote(kept))
+                self.faults["lost_queue_items"] += max(0, self._last["sizes"].get(name, 0) - len(kept))
+        self._pids = pids
+        return restarted
 
     def run(self, budget_s: float | None = None, max_iterations: int | None = None, progress: bool = True) -> dict:
         """Rounds until ``budget_s`` of wall time (counted from the run's start, across resumes) or
@@ -322,6 +392,18 @@ class RayRuntime:
             while working and len(ray.wait(working, num_returns=len(working), timeout=0)[0]) < len(working):
                 trained = ray.get([t.run_for.remote(1.0, self.train_steps) for t in self.trainers.values()])
             results = ray.get(working) + trained
+            # an actor restarted during the round: its report is the new process's; keep the last one, put back its state
+            keys = [*[("task_planner", i) for i in range(len(self.task_planners))], *[("motion_planner", i) for i in range(len(self.motion_planners))],
+                    *[("rollout", i) for i in range(len(workers))], *[("trainer", k) for k in self.trainers]]
+            restarted = self.heal()
+            for i, key in enumerate(keys):
+                if key in restarted and key[0] in ("motion_planner", "rollout") and key in self._last["reports"]:
+                    results[i] = self._last["reports"][key]
+                elif key in restarted and key[0] == "trainer":
+                    state = self._saved["trainers"].get(key[1])
+                    results[i] = {"steps": state["steps"] if state else 0, "loss": None}
+            self._last["reports"].update((key, r_) for key, r_ in zip(keys, results) if key[0] in ("motion_planner", "rollout"))
+            self._last["steps"].update((key[1], r_["steps"]) for key, r_ in zip(keys, results) if key[0] == "trainer")
             motion = results[len(self.task_planners):len(planners)]
             rollouts = results[len(planners):len(planners) + len(workers)]
             if self.use_policy or self.rollout_workers:
@@ -347,7 +429,8 @@ class RayRuntime:
                      # the task planners' calls answered from the plan cache (since the run or its last resume started)
                      "task_plan_cache_hits": sum(t["plan_cache_hits"] for t in self._task_stats),
                      "task_plan_calls": sum(t["plan_calls"] for t in self._task_stats),
-                     **{f"steps_{k}": v["steps"] for k, v in zip(self.trainers, results[-len(self.trainers):])}}
+                     **{f"steps_{k}": v["steps"] for k, v in zip(self.trainers, results[-len(self.trainers):])}, **self.faults}
+            self._last["sizes"] = {k: stats[k] for k in (*DATASETS, *self.queues)}
             self.metrics_log.write(stats)
             if progress:
                 print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in stats.items()), flush=True)
@@ -366,13 +449,21 @@ class RayRuntime:
                               {k: ray.get(t.weights.remote()) for k, t in self.trainers.items()})
 
     def checkpoint(self) -> Path:
+        self.heal()  # a trainer restarted since the round would otherwise save its fresh weights
         ray.get(self.datasets.save.remote(str(self.out_dir / "datasets")))
         state = {"iteration": self.iteration, "elapsed_s": self.elapsed_s, "policy": self.policy, "feedback": self.feedback,
                  "spec": self.spec, "trainers": {k: ray.get(t.state.remote()) for k, t in self.trainers.items()},
-                 "q_task": ray.get(self.queues["Q_task"].entries.remote()), "worker_counts": summed_counts(*self._worker_stats)}
+                 "q_task": ray.get(self.queues["Q_task"].entries.remote()), "worker_counts": summed_counts(*self._worker_stats),
+                 "faults": dict(self.faults)}
+        self._keep(state)
         buf = io.BytesIO()
         torch.save(state, buf)
         return atomic_write_bytes(self.out_dir / CHECKPOINT, buf.getvalue())
+
+    def _keep(self, state: dict) -> None:
+        """What a restarted actor gets back: the checkpoint's trainers and Q_task, and its dataset sizes."""
+        self._saved = {"trainers": state["trainers"], "q_task": state.get("q_task", []),
+                       "sizes": {n: ray.get(self.datasets.size.remote(n)) for n in DATASETS}}
 
     def resume(self, run_dir: str | Path) -> None:
         """Continue a killed run from its checkpoint: datasets, trainers (weights, optimiser, step counts), Q_task,
@@ -380,7 +471,10 @@ class RayRuntime:
         run_dir = Path(run_dir)
         state = load_checkpoint(run_dir / CHECKPOINT)
         check_resumable(run_dir, state["spec"], self.spec)
-        ray.get(self.datasets.load.remote(str(run_dir / "datasets")))
+        try:
+            ray.get(self.datasets.load.remote(str(run_dir / "datasets"), self.spec["obs_dim"]))
+        except ray.exceptions.RayTaskError as e:  # a damaged or foreign folder: the actor's DatasetError, without Ray's trace
+            raise e.cause from None
         ray.get([t.load_state.remote(state["trainers"][k]) for k, t in self.trainers.items()])
         ray.get(self.queues["Q_task"].restore.remote(state.get("q_task", [])))
         self.iteration, self.elapsed_s = state["iteration"], state["elapsed_s"]
@@ -392,6 +486,14 @@ class RayRuntime:
         if counts["rollouts"] and self.rollout_workers:
             ray.get(self.rollout_workers[0].restore_counts.remote(counts["rollouts"]))
         self._worker_stats = ([counts["motion"]] if counts["motion"] else [], [counts["rollouts"]] if counts["rollouts"] and self.rollout_workers else [])
+        if counts["motion"]:
+            self._last["reports"][("motion_planner", 0)] = counts["motion"]
+        if counts["rollouts"] and self.rollout_workers:
+            self._last["reports"][("rollout", 0)] = counts["rollouts"]
+        self.faults.update(state.get("faults", {}))
+        # the dataset actor reloads only its own run's save: make this run's folder hold what was resumed
+        ray.get(self.datasets.save.remote(str(self.out_dir / "datasets")))
+        self._keep(state)
 
     def shutdown(self) -> None:
         ray.shutdown()
