@@ -40,6 +40,14 @@ class DatasetError(TampOcpError):
     unreadable, or rows of another shape than the policy spec reads."""
 
 
+class SimulationUnstable(TampOcpError):
+    """The simulator's state diverged during a step: MuJoCo's bad position, velocity or acceleration warning (NaN,
+    Inf or beyond 1e10). MuJoCo then resets its data to the model's home pose, so nothing after it is trustworthy; the
+    learning loop abandons that problem or episode and counts it."""
+
+    hint = "the problem or episode is abandoned; if it recurs, lower the controls' limits or the physics timestep"
+
+
 class RunDirError(TampOcpError):
     """The run directory cannot be created or written, or its disk has too little space for a run's files."""
 

@@ -177,3 +177,34 @@ def test_the_task_planner_waits_while_plans_ahead_plans_wait_in_q_motion():
     assert planner.step() and len(q_motion) == 2 and planner.plans == 3
     with pytest.raises(ValueError, match="plans_ahead=0"):
         TaskPlanner(domain, FastDownwardPlanner(), ProblemSampler(domain, q_task, p_new=0.5), q_motion, plans_ahead=0)
+
+
+def test_a_problem_whose_execution_diverges_is_abandoned_counted_and_the_planner_goes_on():
+    """The motion planner's simulator really diverges in the middle of executing a plan (a velocity beyond
+    MuJoCo's limit, injected into the real physics at the 3rd control step): the problem is dropped and counted,
+    none of its rows is kept, and the next problem is refined as usual."""
+    from tamp_ocp.config import build_expert, load_config
+    from tamp_ocp.runtime.inline import make_datasets
+    from tamp_ocp.workers import MotionPlanner, PriorityQueue, ProblemSampler, TaskPlanner
+
+    cfg = load_config(["domain.n_objects=1"])
+    domain, expert = build_expert(cfg)
+    q_task, q_motion = PriorityQueue("Q_task"), PriorityQueue("Q_motion")
+    d_task, d_motion, _ = make_datasets(cfg.train, 0)
+    tasks = TaskPlanner(domain, expert.planner, ProblemSampler(domain, q_task, 1.0, 0), q_motion, 4)
+    while len(q_motion) < 2:
+        tasks.step()
+    planner = MotionPlanner(domain, expert, q_motion, q_task, d_motion, d_task, cfg, seed=0)
+    step, calls = planner.sim.step, []
+
+    def diverging_step(u):
+        calls.append(1)
+        if len(calls) == 3:
+            planner.sim.physics.data.qvel[:] = 1e12
+        step(u)
+
+    planner.sim.step = diverging_step
+    planner.step()
+    assert planner.stats.unstable_problems == 1 and planner.stats.plans_done == 0 and len(d_motion) == 0 and len(calls) == 3
+    planner.sim.step = step
+    assert planner.step() and planner.stats.plans_done == 1 and len(d_motion) > 0 and planner.stats.unstable_problems == 1

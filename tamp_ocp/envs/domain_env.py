@@ -10,11 +10,14 @@ problem; ``step`` () int64; ``action`` — the domain's controls (pick2d: x, y v
 7 joint velocities scaled to [−1, 1] and the gripper).
 Reward: the decrease of the summed object–goal distance; ``terminated`` when the domain's success test holds,
 ``truncated`` after ``max_steps``. An action that is not finite (a policy's NaN) is refused: the simulator does not
-step, the episode ends ``truncated`` where it is, and ``refused_steps`` counts it.
+step, the episode ends ``truncated`` where it is, and ``refused_steps`` counts it. A step on which the simulator
+diverges (:class:`~tamp_ocp.errors.SimulationUnstable`) ends the episode ``truncated`` on the last good observation,
+counted by ``unstable_steps``.
 """
 
 from __future__ import annotations
 
+import logging
 from itertools import product
 
 import numpy as np
@@ -23,7 +26,10 @@ from tensordict import TensorDict
 from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from tamp_ocp.errors import SimulationUnstable
 from tamp_ocp.task import Atom
+
+_LOG = logging.getLogger(__name__)
 
 
 class DomainEnv(EnvBase):
@@ -56,6 +62,8 @@ class DomainEnv(EnvBase):
         self.state = None
         self.steps = 0
         self.refused_steps = 0  # non-finite actions refused (the simulator never saw them)
+        self.unstable_steps = 0  # steps on which the simulator diverged (SimulationUnstable); each ended its episode
+        self._last_out = None  # the last observation: an unstable step ends the episode on it
         self._goal_atoms = torch.zeros(len(self.atoms), dtype=torch.bool)
 
     def _observe(self) -> dict:
@@ -86,22 +94,29 @@ class DomainEnv(EnvBase):
         out = self._observe()
         goal = {lit.atom for lit in self.domain.task_problem(self.state).goal if lit.positive}
         self._goal_atoms = out["goal_atoms"] = torch.tensor([a in goal for a in self.atoms], dtype=torch.bool)
+        self._last_out = out
         false = torch.zeros(1, dtype=torch.bool)
         return TensorDict({**out, "done": false.clone(), "terminated": false.clone(), "truncated": false.clone()}, batch_size=[])
 
     def _step(self, tensordict: TensorDict) -> TensorDict:
         before = self._distance()
         u = tensordict["action"].detach().cpu().numpy().astype(float)
-        refused = not np.all(np.isfinite(u))
+        refused, unstable = not np.all(np.isfinite(u)), False
         if refused:
             self.refused_steps += 1  # MuJoCo would integrate the NaN into the state: the episode ends here instead
         else:
             u = np.clip(u, self.action_spec.space.low.numpy(), self.action_spec.space.high.numpy())
-            self.sim.step(u)
+            try:
+                self.sim.step(u)
+            except SimulationUnstable as e:
+                self.unstable_steps += 1  # the state is MuJoCo's reset (or NaN), not the episode's: it ends on the last good one
+                unstable = True
+                _LOG.warning("episode ended: %s", e)
         self.steps += 1
-        out = self._observe()
-        success = self.domain.success(self.state) and not refused
-        truncated = (self.steps >= self.max_steps or refused) and not success
+        out = {**self._last_out, "step": torch.tensor(self.steps, dtype=torch.int64)} if unstable else self._observe()
+        self._last_out = out
+        success = self.domain.success(self.state) and not (refused or unstable)
+        truncated = (self.steps >= self.max_steps or refused or unstable) and not success
         return TensorDict({**out, "reward": torch.tensor([before - self._distance()], dtype=torch.float32),
                            "done": torch.tensor([success or truncated]), "terminated": torch.tensor([success]),
                            "truncated": torch.tensor([truncated])}, batch_size=[])

@@ -47,8 +47,9 @@ def one_torch_thread():
 
 def evaluate(domain, policy, problems, max_steps: int = 300, progress: bool = True) -> dict:
     """Success rate, mean remaining object–target distance (m), mean steps, the indices of the problems
-    that failed (``failed``) and how many non-finite actions were refused (``refused_steps``; each ended its
-    episode: :class:`~tamp_ocp.envs.DomainEnv`), over one episode per problem. Where the domain measures it
+    that failed (``failed``), how many non-finite actions were refused (``refused_steps``) and on how many steps the
+    simulator diverged (``unstable_steps``; each ended its episode: :class:`~tamp_ocp.envs.DomainEnv`), over one
+    episode per problem. Where the domain measures it
     (``domain.pushed_distance``), also how far objects were shoved with open fingers (m; ``pushed_distance``: one
     per problem), the mean over failures and successes, and how many episodes pushed more than 0.5 m; likewise
     (``unheld_distance``) every object's travel while it was not held, closed-finger drags included.
@@ -74,7 +75,8 @@ def evaluate(domain, policy, problems, max_steps: int = 300, progress: bool = Tr
                 unheld.append(domain.unheld_distance(configurations))
     result = {"success_rate": float(np.mean(successes)), "mean_object_target_distance": float(np.mean(distances)),
               "mean_steps": float(np.mean(steps)), "problems": len(problems), "max_steps": max_steps,
-              "failed": [i for i, ok in enumerate(successes) if not ok], "refused_steps": base_env.refused_steps}
+              "failed": [i for i, ok in enumerate(successes) if not ok], "refused_steps": base_env.refused_steps,
+              "unstable_steps": base_env.unstable_steps}
     if pushed:
         ok, p = np.array(successes), np.array(pushed)
         result.update({"pushed_distance": pushed, "pushed_over_0.5m": {"failed": int((p[~ok] > 0.5).sum()), "succeeded": int((p[ok] > 0.5).sum())},

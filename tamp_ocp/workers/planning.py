@@ -22,7 +22,7 @@ import torch
 from tensordict import TensorDict
 
 from tamp_ocp.domains.tracking import ExecutionNoise
-from tamp_ocp.errors import InvalidPlan, PlanningFailed
+from tamp_ocp.errors import InvalidPlan, PlanningFailed, SimulationUnstable
 from tamp_ocp.ocp import costs
 from tamp_ocp.tamp import TampExpert, plan_task
 from tamp_ocp.workers.queues import PriorityQueue
@@ -99,6 +99,7 @@ class MotionStats:
     plans_failed: int = 0
     actions_refined: int = 0
     problems_abandoned: int = 0  # dropped after max_failures failed refinements (counted, never silent)
+    unstable_problems: int = 0  # dropped because the simulator diverged while the plan was executed (SimulationUnstable)
 
     @property
     def time_per_supervised_step(self) -> float:
@@ -141,7 +142,13 @@ class MotionPlanner:
         state = self.domain.reset(self.sim, item.problem)
         records, trajectory = [], [state.robot.copy()]
         t0 = time.perf_counter()
-        ok, state, failed_action, error = self.expert.refine_plan(self.sim, state, item.plan, records, trajectory)
+        try:
+            ok, state, failed_action, error = self.expert.refine_plan(self.sim, state, item.plan, records, trajectory)
+        except SimulationUnstable as e:  # the state after it is MuJoCo's reset: nothing of this plan is kept
+            self.stats.refinement_time_s += time.perf_counter() - t0
+            self.stats.unstable_problems += 1
+            _LOG.warning("problem abandoned: %s", e)
+            return False
         self.stats.refinement_time_s += time.perf_counter() - t0
         self.stats.actions_refined += len(records)
         for rec in records:

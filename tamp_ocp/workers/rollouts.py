@@ -208,7 +208,7 @@ class StructuredPolicy(nn.Module):
 
 # metrics column → StructuredRollout's counter; with a labeller its LABEL_COUNTS too (StructuredRollout.counts)
 ROLLOUT_COUNTS = {"rollouts": "episodes", "rollout_successes": "successes", "refused_pushes": "refused_pushes", "rollout_shoves": "shoves",
-                  "refused_steps": "refused_steps"}
+                  "refused_steps": "refused_steps", "unstable_steps": "unstable_steps"}
 FREE_COUNTS = {"free_rollouts": "free_episodes", "free_rollout_successes": "free_successes"}  # with free_rollouts > 0 only
 
 
@@ -338,6 +338,15 @@ class StructuredRollout:
     @refused_steps.setter
     def refused_steps(self, n: int) -> None:
         self.env.refused_steps = n
+
+    @property
+    def unstable_steps(self) -> int:
+        """Steps on which its environment's simulator diverged (each ended its episode)."""
+        return self.env.unstable_steps
+
+    @unstable_steps.setter
+    def unstable_steps(self, n: int) -> None:
+        self.env.unstable_steps = n
 
     def counts(self) -> dict[str, int]:
         """The cumulative counters by metrics column (:func:`count_columns`), for the metrics and a checkpoint."""

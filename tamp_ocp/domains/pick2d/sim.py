@@ -19,8 +19,10 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 from dm_control import mjcf
+from dm_control.rl.control import PhysicsError
 
 from tamp_ocp.domains.pick2d.layout import Pick2DLayout
+from tamp_ocp.errors import SimulationUnstable
 
 ROBOT_GROUP = 1  # geom group of the robot: LIDAR rays skip it
 
@@ -169,7 +171,10 @@ class Pick2DSim:
         d = self.physics.data
         d.ctrl[0] = d.ctrl[1] = self.gripper_target(u[3])
         d.ctrl[2:5] = u[:3]
-        self.physics.step(self.n_substeps)  # one call: the same steps as n calls, without n Python round trips
+        try:
+            self.physics.step(self.n_substeps)  # one call: the same steps as n calls, without n Python round trips
+        except PhysicsError as e:  # dm_control's check of MuJoCo's warnings after the steps
+            raise SimulationUnstable(f"pick2d: {e}") from None
 
     # -- sensors --------------------------------------------------------------------------------------
     def lidar(self) -> np.ndarray:

@@ -18,6 +18,11 @@ import numpy as np
 import pinocchio as pin
 
 from tamp_ocp.domains.robosuite.layout import BIN_FLOOR_TOP, BIN_OF, CONTROL_FREQ, OBJECTS
+from tamp_ocp.errors import SimulationUnstable
+
+# MuJoCo resets its data after any of these (a NaN, Inf or > 1e10 entry in qpos, qvel, qacc: mjtWarning's
+# mjWARN_BADQPOS, mjWARN_BADQVEL, mjWARN_BADQACC): the step is reported unstable
+UNSTABLE_WARNINGS = {4: "mjWARN_BADQPOS", 5: "mjWARN_BADQVEL", 6: "mjWARN_BADQACC"}
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -206,7 +211,13 @@ class RobosuiteSim:
         action = np.clip(np.asarray(action, float), -1.0, 1.0)
         action[7] = 1.0 if action[7] > 0 else -1.0
         self.gripper_command = float(action[7])
+        warnings = self.env.sim.data._data.warning
+        for w in UNSTABLE_WARNINGS:
+            warnings[w].number = 0
         self.env.step(action)
+        diverged = [name for w, name in UNSTABLE_WARNINGS.items() if warnings[w].number]
+        if diverged:  # MuJoCo has reset its data to the home pose: robosuite goes on without a word
+            raise SimulationUnstable(f"robosuite: MuJoCo warned {', '.join(diverged)} at t={self.env.sim.data.time:.2f} s and reset the state")
 
     def snapshot(self):
         sim, c = self.env.sim, self.controller
