@@ -212,6 +212,11 @@ ROLLOUT_COUNTS = {"rollouts": "episodes", "rollout_successes": "successes", "ref
 FREE_COUNTS = {"free_rollouts": "free_episodes", "free_rollout_successes": "free_successes"}  # with free_rollouts > 0 only
 
 
+def _env_counter(name: str, doc: str) -> property:
+    """A StructuredRollout counter kept by its environment (``env.<name>``), readable and settable on the worker."""
+    return property(lambda self: getattr(self.env, name), lambda self, n: setattr(self.env, name, n), doc=doc)
+
+
 def checked_shove_tolerance(domain, tolerance: float | None) -> float | None:
     """``train.extensions.shove_tolerance`` (m, > 0 by the schema) checked against the domain: the check needs a
     domain that measures shoves (its ``pushed_distance``)."""
@@ -330,23 +335,9 @@ class StructuredRollout:
                                        **{h: torch.tensor([a[i] for a in labels]) for i, h in enumerate(self.policy.heads)}},
                                       batch_size=[end]), "rollout")
 
-    @property
-    def refused_steps(self) -> int:
-        """Non-finite actions of the policy its environment refused (each ended its episode)."""
-        return self.env.refused_steps
-
-    @refused_steps.setter
-    def refused_steps(self, n: int) -> None:
-        self.env.refused_steps = n
-
-    @property
-    def unstable_steps(self) -> int:
-        """Steps on which its environment's simulator diverged (each ended its episode)."""
-        return self.env.unstable_steps
-
-    @unstable_steps.setter
-    def unstable_steps(self, n: int) -> None:
-        self.env.unstable_steps = n
+    # the environment's counters, read and restored through the worker (each ended its episode)
+    refused_steps = _env_counter("refused_steps", "Non-finite actions of the policy its environment refused.")
+    unstable_steps = _env_counter("unstable_steps", "Steps on which its environment's simulator diverged.")
 
     def counts(self) -> dict[str, int]:
         """The cumulative counters by metrics column (:func:`count_columns`), for the metrics and a checkpoint."""
