@@ -90,7 +90,7 @@ def test_prefetched_batches_are_drawn_from_every_source():
 
     from tamp_ocp.runtime.ray_runtime import RemoteDataset, _DatasetActor
 
-    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+    ray.init(address="local", num_cpus=1, include_dashboard=False, log_to_driver=False)
     try:
         actor = ray.remote(num_cpus=0)(_DatasetActor).remote(load_config().train, 0)
         for source, label in (("optimal", 0), ("rollout", 1)):
@@ -115,7 +115,7 @@ def test_a_trainer_actor_runs_at_its_niceness_and_trains_on_the_dataset_actors_r
         labels = {h: torch.full((n,), min(action, k - 1)) for h, k in spec["heads"].items()}
         return TensorDict({"observation": torch.randn(n, spec["obs_dim"]), **labels}, batch_size=[n])
 
-    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+    ray.init(address="local", num_cpus=1, include_dashboard=False, log_to_driver=False)
     try:
         cfg = load_config(["runtime=ray", "runtime.trainer_niceness=3", "train.batch_size=8"])
         actor = ray.remote(num_cpus=0)(_DatasetActor).remote(cfg.train, 0)

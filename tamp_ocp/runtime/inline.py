@@ -131,7 +131,7 @@ class InlineRuntime:
         s = self.motion_planner.stats
         row = {"iteration": self.iteration, "elapsed_s": round(self.elapsed_s, 2), "D_task": len(self.d_task),
                "D_motion": len(self.d_motion), "D_neg": len(self.d_neg), "plans_done": s.plans_done, "plans_failed": s.plans_failed,
-               "problems_abandoned": s.problems_abandoned,
+               "problems_abandoned": s.problems_abandoned, "unstable_problems": s.unstable_problems,
                "refine_s_per_step": s.time_per_supervised_step, "Q_task": len(self.q_task),
                **(self.rollouts.counts() if self.rollouts else dict.fromkeys(ROLLOUT_COUNTS, 0)),
                # the planner's calls (the task planner's, the labeller's, the replans': one planner) answered from its cache

@@ -302,7 +302,8 @@ class RayRuntime:
             # Ray starts its workers at niceness 15: on a machine that also runs anything else the actors, which
             # are the whole job here, would starve (a worker import took 180 s instead of 16 s beside 5 busy jobs)
             os.environ.setdefault("RAY_worker_niceness", "0")
-            ray.init(address=r.address, num_cpus=r.num_cpus, include_dashboard=False, log_to_driver=False)
+            # address null: a new local cluster ("local"), never one a stale /tmp/ray/ray_current_cluster names
+            ray.init(address=r.address or "local", num_cpus=r.num_cpus, include_dashboard=False, log_to_driver=False)
         # every planner and rollout actor holds one CPU: more actors than CPUs would wait for one for ever
         rollout_workers = r.rollout_workers if cfg.structured_rollouts else 0
         needed, available = r.task_workers + r.motion_workers + rollout_workers, ray.cluster_resources().get("CPU", 0)
@@ -423,6 +424,7 @@ class RayRuntime:
             stats = {"round": self.iteration, "elapsed_s": round(self.elapsed_s, 2), "supervised_steps": steps,
                      "supervision_steps_per_s": steps / self.elapsed_s, "plans_done": motion.get("plans_done", 0),
                      "refine_s_per_step": motion.get("refinement_time_s", 0.0) / max(steps, 1),
+                     "problems_abandoned": motion.get("problems_abandoned", 0), "unstable_problems": motion.get("unstable_problems", 0),
                      **{name: ray.get(self.datasets.size.remote(name)) for name in ("D_motion", "D_task", "D_neg")},
                      **{name: ray.get(q.size.remote()) for name, q in self.queues.items()},
                      **totals["rollouts"],
