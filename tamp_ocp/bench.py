@@ -441,14 +441,17 @@ def _soak_plot(result: dict, out: str) -> list[str]:
     axes[0].set_ylabel("resident memory (MiB)")
     axes[1].set_ylabel("open file descriptors")
     axes[0].legend(fontsize=7, ncol=2)
-    for key in ("Q_task", "Q_motion", "D_neg"):
+    rows = axes[2].twinx()  # the datasets (rows) on the right, the queues (items) on the left
+    for key, ax, style in (("Q_task", axes[2], "-"), ("Q_motion", axes[2], "-"), ("D_motion", rows, "--"), ("D_neg", rows, "--")):
         pts = [(s["t_s"] / 60, s["metrics"][key]) for s in samples if key in s.get("metrics", {})]
         if pts:
-            axes[2].plot(*zip(*pts), label=key)
-    axes[2].set_ylabel("items")
+            ax.plot(*zip(*pts), style, label=key, color=f"C{['Q_task', 'Q_motion', 'D_motion', 'D_neg'].index(key)}")
+    axes[2].set_ylabel("queued items (solid)")
+    rows.set_ylabel("dataset rows (dashed)")
     axes[2].set_xlabel("minutes")
-    axes[2].legend(fontsize=8)
-    fig.suptitle(f"bench soak: {' '.join(result['overrides'])}", fontsize=9)
+    axes[2].legend(loc="upper left", fontsize=8)
+    rows.legend(loc="center right", fontsize=8)
+    fig.suptitle("bench soak: " + " ".join(o for o in result["overrides"] if not o.startswith("mode=")), fontsize=8)
     fig.tight_layout()
     stem = out.rsplit(".", 1)[0]
     paths = [f"{stem}.png", f"{stem}.svg"]

@@ -130,9 +130,9 @@ class SqpOptions:
     qp_max_time_s: float = 2.0  # CPU-time limit of one QP (qpOASES)
 
 
-# QP solvers by shape, least recently used first. A dense qpOASES solver for a robosuite OCP holds about 4.5 MiB, and
-# the row count changes with the active collision pairs, so new shapes keep coming (about 2 per new problem): at 512
-# entries a motion planner's process grew by 1.2 GiB an hour in a Ray soak run (docs/reliability.md#long-runs).
+# QP solvers by shape, least recently used first. A dense qpOASES solver for a robosuite OCP holds about 3.9 MiB, and
+# the row count changes with the active collision pairs, so new shapes keep coming (2 to 5 per new problem): at 512
+# entries a motion planner's process grew by 1.1 GiB in a Ray soak run's first hour (docs/reliability.md#the-qp-cache).
 QP_CACHE_SIZE = 64
 _QP_CACHE: OrderedDict[tuple, ca.Function] = OrderedDict()
 # collision rows are padded to a multiple of this, so the QP's shape (and so its qpOASES instance, which hot-starts
