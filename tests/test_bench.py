@@ -101,7 +101,7 @@ def test_bench_refit_trains_a_fresh_net_on_the_runs_datasets(tmp_path):
     assert r.returncode != 0 and "is not a run directory" in r.stderr
 
 
-def test_the_soak_samples_a_process_tree_and_fits_growth_per_hour():
+def test_the_soak_samples_a_process_tree_and_fits_growth_per_hour(tmp_path):
     import os
     import time
 
@@ -128,3 +128,7 @@ def test_the_soak_samples_a_process_tree_and_fits_growth_per_hour():
     p = summary["processes"]["7"]
     assert p["name"] == "ray::_PlannerActor" and abs(p["rss_mib_per_hour"] - 30.0) < 1e-6 and abs(p["fds_per_hour"]) < 1e-9
     assert abs(summary["metrics"]["Q_task"]["per_hour"] - 600.0) < 1e-6 and summary["metrics"]["Q_task"]["last"] == 290.0
+    from tamp_ocp.bench import _soak_plot
+
+    paths = _soak_plot({"samples": samples, "summary": summary, "overrides": ["runtime=ray"]}, str(tmp_path / "soak.json"))
+    assert [p.rsplit(".", 1)[1] for p in paths] == ["png", "svg"] and all(Path(p).stat().st_size > 1000 for p in paths)
