@@ -394,8 +394,7 @@ class RayRuntime:
                 trained = ray.get([t.run_for.remote(1.0, self.train_steps) for t in self.trainers.values()])
             results = ray.get(working) + trained
             # an actor restarted during the round: its report is the new process's; keep the last one, put back its state
-            keys = [*[("task_planner", i) for i in range(len(self.task_planners))], *[("motion_planner", i) for i in range(len(self.motion_planners))],
-                    *[("rollout", i) for i in range(len(workers))], *[("trainer", k) for k in self.trainers]]
+            keys = [k for k in self.actors() if k[0] in ("task_planner", "motion_planner", "rollout", "trainer")]  # the order of results
             restarted = self.heal()
             for i, key in enumerate(keys):
                 if key in restarted and key[0] in ("motion_planner", "rollout") and key in self._last["reports"]:
