@@ -121,10 +121,15 @@ class RobosuiteConfig:
     control_dt: float = 0.05
     ocp: dict[str, Any] = field(default_factory=dict)
     policy_rollout: str = "kinematic"  # where π_motion's rollout that initialises an OCP runs: kinematic (Pinocchio) | simulator
+    # rad: ready(o) needs the fingers' closing axis within this of o's narrow side; null: READY_YAW (0.15) of
+    # tamp_ocp/domains/robosuite/symbolic.py (docs/notes/learning_robosuite.md#two-objects-where-the-policy-stops)
+    ready_yaw: Optional[float] = None
 
     def __post_init__(self):
         check_positive("domain.control_dt", self.control_dt)
         check_choice("domain.policy_rollout", self.policy_rollout, POLICY_ROLLOUTS)
+        if self.ready_yaw is not None:
+            check_range("domain.ready_yaw", self.ready_yaw, 0.0, math.pi / 2)
 
 
 # -- planning -------------------------------------------------------------------------------------------------------

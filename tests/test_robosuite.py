@@ -12,7 +12,7 @@ from tamp_ocp.domains.robosuite.symbolic import finger_misalignment, ready
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.ocp import SqpOptions, solve
 from tamp_ocp.robot.sawyer import sawyer_finger_axis
-from tamp_ocp.task import FastDownwardPlanner, validate
+from tamp_ocp.task import Atom, FastDownwardPlanner, validate
 
 # horizons ≤ 10 knots: 5 control steps (0.25 s) per knot and short phases
 SMALL = RobosuiteOcpParams(knot_steps=5, descend_knots=3, close_knots=2, lift_knots=3, open_knots=2, retreat_knots=3,
@@ -103,6 +103,12 @@ def test_grasp_pose_is_reached_in_mujoco(cereal):
     mj.data.qpos[sim.arm_q[6]] += 0.3  # the wrist turned 0.3 rad about the vertical: no longer ready
     mj.forward()
     assert finger_misalignment(sim.state(), "cereal") == pytest.approx(0.3, abs=0.06) and not ready(sim.state(), "cereal")
+    # domain.ready_yaw: the symbolic domain's ready takes that tolerance instead (the default's stays)
+    atom = Atom("ready", ("cereal",))
+    assert atom not in domain.symbolic_state(sim.state())
+    assert atom in make_domain("robosuite", n_objects=1, ready_yaw=0.4).symbolic_state(sim.state())
+    with pytest.raises(ConfigError, match="domain.ready_yaw"):
+        make_domain("robosuite", n_objects=1, ready_yaw=2.0)
 
 
 def test_execution_noise_perturbs_what_runs_and_the_labels_stay_the_clean_feedback_commands(cereal):

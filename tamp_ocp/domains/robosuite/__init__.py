@@ -38,7 +38,7 @@ class RobosuiteDomain(RobosuiteConfig):
         if not isinstance(self.ocp, RobosuiteOcpParams):
             self.ocp = options_of(RobosuiteOcpParams, self.ocp, "domain.ocp")
         self.robot = build_sawyer_robot()
-        self.symbolic = make_domain()
+        self.symbolic = make_domain(self.ready_yaw)
         self._scene: PlanningScene | None = None
 
     @property

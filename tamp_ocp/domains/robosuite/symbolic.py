@@ -12,6 +12,8 @@ and the report's four actions moveto / grasp / moveholding / putdown.
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 
 from tamp_ocp.domains.robosuite.layout import BIN_SIZE, BIN_WALL_TOP, compartment_centre
@@ -71,12 +73,14 @@ def gripper_down(state: RobosuiteState, tol: float = 0.25) -> bool:
     return bool(state.grip_rot[2, 2] <= -np.cos(tol))
 
 
-def ready(state: RobosuiteState, o: str) -> bool:
+def ready(state: RobosuiteState, o: str, yaw_tolerance: float = READY_YAW) -> bool:
+    """The open gripper pointing down over o, centred within READY_XY, READY_HEIGHT above its top, its fingers'
+    closing axis within ``yaw_tolerance`` (rad) of o's narrow side."""
     i = index(state, o)
     dxy = np.linalg.norm(state.grip_pos[:2] - state.objects[i, :2])
     above = state.grip_pos[2] - top(state, o)
     return bool(state.robot[7] < 0 and gripper_down(state) and dxy <= READY_XY and READY_HEIGHT[0] <= above <= READY_HEIGHT[1]
-                and finger_misalignment(state, o) <= READY_YAW)
+                and finger_misalignment(state, o) <= yaw_tolerance)
 
 
 def between_fingers(state: RobosuiteState, o: str) -> bool:
@@ -110,11 +114,13 @@ def inbin(state: RobosuiteState, o: str) -> bool:
     return bool(state.in_bin[index(state, o)])
 
 
-def make_domain() -> SymbolicDomain:
+def make_domain(ready_yaw: float | None = None) -> SymbolicDomain:
+    """The symbolic domain; ``ready_yaw``: the yaw tolerance of ``ready`` (rad; None: READY_YAW)."""
     OBJ = "obj"
+    tolerance = READY_YAW if ready_yaw is None else float(ready_yaw)
     predicates = {
         "handempty": Predicate("handempty", (), handempty, doc="no object is held"),
-        "ready": Predicate("ready", (("?o", OBJ),), ready, doc="open gripper above o, pointing down"),
+        "ready": Predicate("ready", (("?o", OBJ),), partial(ready, yaw_tolerance=tolerance), doc="open gripper above o, pointing down"),
         "holding": Predicate("holding", (("?o", OBJ),), holding, doc="o between the closed fingers"),
         "lifted": Predicate("lifted", (("?o", OBJ),), lifted, doc="o's bottom above the bin walls"),
         "overbin": Predicate("overbin", (("?o", OBJ),), overbin, doc="o held above its compartment"),
