@@ -85,3 +85,44 @@ def test_a_resume_whose_datasets_are_damaged_is_a_named_error_and_changes_nothin
                        cwd=root, capture_output=True, text=True, timeout=300)
     assert r.returncode == 2 and "error: dataset D_motion" in r.stderr and "is damaged" in r.stderr and "Traceback" not in r.stderr, r.stderr[-2000:]
     assert all(p.read_bytes() == data for p, data in before.items())
+
+
+class _Payload:
+    """Unpickled, calls os.system: what a dataset folder someone sends could hold in place of prefetch.pkl."""
+
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        import os
+        return os.system, (f"touch {self.marker}",)
+
+
+def test_a_dataset_folder_whose_files_would_run_code_is_refused_and_nothing_runs(tmp_path):
+    """The manifest rewritten to match, as a sender would: a prefetch.pkl that calls os.system and a storage meta.json
+    naming another class are refused by name, before TorchRL reads them; the run's own save loads."""
+    import json
+    import pickle
+
+    from tamp_ocp.data.datasets import MANIFEST, _digests
+    from tamp_ocp.errors import DatasetError
+
+    d = Dataset("D_task")
+    d.extend(rows(5, 1))
+    d.save(tmp_path / "run")
+    folder = tmp_path / "run" / "D_task"
+    assert len(Dataset("D_task").load(tmp_path / "run")) == 5
+    marker = tmp_path / "ran"
+    prefetch = folder / "optimal" / "prefetch.pkl"
+    original = prefetch.read_bytes()
+    prefetch.write_bytes(pickle.dumps(_Payload(marker)))
+    (folder / MANIFEST).write_text(json.dumps(_digests(folder)))
+    with pytest.raises(DatasetError, match="prefetch.pkl refused: it names posix.system"):
+        Dataset("D_task").load(tmp_path / "run")
+    assert not marker.exists()
+    prefetch.write_bytes(original)
+    meta = folder / "optimal" / "storage" / "meta.json"
+    meta.write_text(meta.read_text().replace("tensordict._td.TensorDict", "os.system"))
+    (folder / MANIFEST).write_text(json.dumps(_digests(folder)))
+    with pytest.raises(DatasetError, match="meta.json refused: it names the type <class 'os.system'>"):
+        Dataset("D_task").load(tmp_path / "run")

@@ -8,7 +8,8 @@ structured rollouts, ``negative``); :meth:`Dataset.sample` draws from the source
 :meth:`Dataset.save` writes ``<dir>/<name>/<source>/`` with ``ReplayBuffer.dumps`` into a temporary folder, with a
 ``manifest.json`` of every file's SHA-256, and swaps it in, so a kill during a save leaves the previous copy readable;
 :meth:`Dataset.load` checks the files against the manifest (a truncated storage file would otherwise load as rows of
-zeros) and refuses a changed or missing one with :class:`~tamp_ocp.errors.DatasetError`; it restores the rows, also
+zeros) and refuses a changed or missing one with :class:`~tamp_ocp.errors.DatasetError`, as it refuses a file that
+loading would let run code (a pickle naming a global, a foreign class named in a storage's metadata); it restores the rows, also
 into a Dataset of another ``capacity`` (rows per source; a full source overwrites its oldest rows): then it keeps the
 newest rows that fit.
 """
@@ -18,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import pickle
 import shutil
 import tempfile
 from pathlib import Path
@@ -65,6 +67,54 @@ def _digests(folder: Path) -> dict[str, str]:
                 h.update(block)
         out[str(path.relative_to(folder))] = h.hexdigest()
     return out
+
+
+class _PlainUnpickler(pickle.Unpickler):
+    """Unpickles plain data only (dicts, lists, tuples, numbers, strings): a pickle naming any global, the class or
+    function it would build or call, is refused before anything is built."""
+
+    def find_class(self, module, name):
+        raise pickle.UnpicklingError(f"it names {module}.{name}")
+
+
+PLAIN_TENSORDICT = "<class 'tensordict._td.TensorDict'>"  # the only "_type" a saved storage's meta.json may name
+
+
+def _json_types(value) -> list:
+    """Every "_type" value anywhere in a parsed JSON document."""
+    if isinstance(value, dict):
+        return [v for k, v in value.items() if k == "_type"] + [t for v in value.values() for t in _json_types(v)]
+    if isinstance(value, list):
+        return [t for v in value for t in _json_types(v)]
+    return []
+
+
+def _check_runs_no_code(name: str, folder: Path) -> None:
+    """Raise DatasetError for a file that ``ReplayBuffer.loads`` would let run code, before it reads any (the manifest
+    proves a folder intact, not harmless: whoever wrote it can write its manifest too). TorchRL reads ``prefetch.pkl``
+    with ``pickle.load`` and a ``transform.t`` with ``torch.load``; tensordict imports the class a storage's
+    ``meta.json`` names as its ``_type``. A run's own saves hold a plain pickled dict, no transform, and plain
+    TensorDicts."""
+    hint = f"load datasets only from runs you trust; delete {folder} to start {name} empty"
+    for path in sorted(folder.rglob("*")):
+        rel = path.relative_to(folder)
+        if path.name == "transform.t":
+            raise DatasetError(f"dataset {name} in {folder}: {rel} refused: loading it would unpickle a transform, which tamp_ocp never saves", hint=hint)
+        if path.suffix == ".pkl":
+            try:
+                with open(path, "rb") as f:
+                    _PlainUnpickler(f).load()
+            except (pickle.UnpicklingError, EOFError, ValueError, TypeError, IndexError) as e:
+                raise DatasetError(f"dataset {name} in {folder}: {rel} refused: {e}; only plain data may be unpickled", hint=hint) from None
+        if path.suffix == ".json" and path.name != MANIFEST:
+            try:
+                types = _json_types(json.loads(path.read_text()))
+            except (OSError, ValueError) as e:
+                raise DatasetError(f"dataset {name} in {folder}: {rel} is unreadable ({e})", hint=hint) from None
+            foreign = sorted({str(t) for t in types} - {PLAIN_TENSORDICT})
+            if foreign:
+                raise DatasetError(f"dataset {name} in {folder}: {rel} refused: it names the type {', '.join(foreign)}, which loading would "
+                                   "import and build; tamp_ocp saves plain TensorDicts", hint=hint)
 
 
 def _check_manifest(name: str, folder: Path) -> None:
@@ -157,6 +207,7 @@ class Dataset:
         if not target.exists():
             raise FileNotFoundError(f"no saved dataset {self.name} under {directory}")
         _check_manifest(self.name, target)
+        _check_runs_no_code(self.name, target)
         for src in sorted(p for p in target.iterdir() if p.is_dir()):
             try:
                 saved = _saved_capacity(src)
