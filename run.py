@@ -45,6 +45,12 @@ def main(dict_cfg: DictConfig) -> None:
 
     if cfg.mode == "plan":
         sim = domain.make_sim()
+        if cfg.checkpoint:  # each OCP starts from the checkpoint's motion policy, as the motion planner's do (τ̂ kept beside it)
+            from tamp_ocp.runtime import motion_policy_from_checkpoint
+            from tamp_ocp.workers import policy_initializer
+
+            state = load_checkpoint_or_exit(cfg.checkpoint)
+            expert.initializer = policy_initializer(domain, sim, motion_policy_from_checkpoint(state), cfg.train.deviation_weight)
         problem = domain.sample_problem(cfg.seed)
         result = expert.solve(sim, problem)
         summary = write_run(out_dir, result, domain, problem)
@@ -66,24 +72,40 @@ def main(dict_cfg: DictConfig) -> None:
         print(f"wrote {out_dir / 'checkpoint.pt'}, {out_dir / 'metrics.csv'} and {out_dir / 'datasets'}")
 
     else:
-        from tamp_ocp.runtime import CHECKPOINT, evaluate_held_out, load_checkpoint, policy_from_checkpoint
+        from tamp_ocp.runtime import evaluate_held_out, policy_from_checkpoint
 
-        path = Path(str(cfg.checkpoint or ""))
-        path = path / CHECKPOINT if path.is_dir() else path
-        if not path.is_file() or path.suffix != ".pt":
-            print(f"error: {ConfigError('checkpoint', cfg.checkpoint, 'a run directory holding checkpoint.pt, or a .pt file')}", file=sys.stderr)
-            sys.exit(2)
-        try:
-            state = load_checkpoint(path)  # weights_only: a file naming code to run is refused before it is unpickled
-        except TampOcpError as e:
-            print(f"error: {e}", file=sys.stderr)
-            sys.exit(2)
+        path = checkpoint_path(cfg.checkpoint)
+        state = load_checkpoint_or_exit(cfg.checkpoint)
         policy = policy_from_checkpoint(state, switch_margin=cfg.eval.switch_margin)
         result = evaluate_held_out(domain, policy, cfg.eval.seed_offset, cfg.eval.problems, max_steps=cfg.eval.max_steps)
         result["checkpoint"], result["switch_margin"] = str(path), cfg.eval.switch_margin
         write_json(out_dir / "eval.json", result)
         print(f"eval: success_rate={result['success_rate']:.3f} mean_distance={result['mean_object_target_distance']:.3f} "
               f"over {result['problems']} problems; wrote {out_dir / 'eval.json'}")
+
+
+def checkpoint_path(checkpoint) -> Path:
+    """``checkpoint`` (a run directory holding checkpoint.pt, or a .pt file) as the .pt file's path; exit 2 otherwise."""
+    from tamp_ocp.runtime import CHECKPOINT
+
+    path = Path(str(checkpoint or ""))
+    path = path / CHECKPOINT if path.is_dir() else path
+    if not path.is_file() or path.suffix != ".pt":
+        print(f"error: {ConfigError('checkpoint', checkpoint, 'a run directory holding checkpoint.pt, or a .pt file')}", file=sys.stderr)
+        sys.exit(2)
+    return path
+
+
+def load_checkpoint_or_exit(checkpoint) -> dict:
+    """The checkpoint's state (weights_only: a file naming code to run is refused before it is unpickled); exit 2 with
+    the named error of a damaged, hostile or foreign file."""
+    from tamp_ocp.runtime import load_checkpoint
+
+    try:
+        return load_checkpoint(checkpoint_path(checkpoint))
+    except TampOcpError as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)
 
 
 if __name__ == "__main__":

@@ -45,5 +45,12 @@ def test_imports_point_one_way():
 
 def test_the_check_catches_a_wrong_import(tmp_path):
     fake = tmp_path / "mod.py"
-    fake.write_text("from tamp_ocp.domains import make_domain\nimport torch\n")
-    assert set(imports_of(fake)) == {"tamp_ocp.domains", "torch"}
+    fake.write_text("from tamp_ocp.domains import make_domain\nimport torch\nfrom viz.app import Viewer\n")
+    assert set(imports_of(fake)) == {"tamp_ocp.domains", "torch", "viz.app"}
+
+
+def test_nothing_in_the_package_imports_the_viewer():
+    bad = [f"{path.relative_to(PACKAGE)} imports {name}" for path in PACKAGE.rglob("*.py") for name in imports_of(path)
+           if name.split(".")[0] == "viz"]
+    assert not bad, "\n".join(bad)
+

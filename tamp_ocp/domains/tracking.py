@@ -29,7 +29,7 @@ class ExecutionNoise:
 
 
 def track(domain, sim, xs: np.ndarray, control: Callable, read_state: Callable, steps_per_knot: int = 1,
-          record: bool = True, action=None, noise: ExecutionNoise | None = None):
+          record: bool = True, action=None, noise: ExecutionNoise | None = None, on_step: Callable | None = None):
     """Track the knots ``xs`` (T + 1, nq), ``steps_per_knot`` control steps per knot interval.
 
     ``control(xs, state, k, s) -> u`` is the domain's feedback law for step ``s`` of interval ``k`` from the
@@ -38,8 +38,11 @@ def track(domain, sim, xs: np.ndarray, control: Callable, read_state: Callable, 
     already held when each observation was taken; all False without ``action``), N = T · steps_per_knot.
 
     ``noise`` (:class:`ExecutionNoise`) perturbs what is executed, clipped to the domain's control limits; the
-    controls returned are the clean commands, the labels of the rows."""
+    controls returned are the clean commands, the labels of the rows. ``on_step(state)``, if given, sees the
+    state read before the first step and after every step (N + 1 calls, as the configurations returned)."""
     state = read_state(record)  # one read per step: robosuite's state() runs its success check
+    if on_step is not None:
+        on_step(state)
     obs, us, qs, held = [], [], [state.robot], []
     for k in range(len(xs) - 1):
         for s in range(steps_per_knot):
@@ -55,6 +58,8 @@ def track(domain, sim, xs: np.ndarray, control: Callable, read_state: Callable, 
                 sim.step(u)
             state = read_state(record)
             qs.append(state.robot)
+            if on_step is not None:
+                on_step(state)
     nu = len(domain.control_limits())
     return (np.array(obs, dtype=np.float32).reshape(-1, domain.observation_size), np.array(us).reshape(-1, nu), np.array(qs),
             np.array(held, dtype=bool))

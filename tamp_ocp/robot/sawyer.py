@@ -88,6 +88,18 @@ def build_sawyer_robot(base: pin.SE3 = PICKPLACE_BASE, velocity_limit: float = 0
     return RobotModel(model, geometry, "sawyer", velocity_limit=np.r_[np.full(7, velocity_limit), gripper_rate])
 
 
+def sawyer_visual_geometry(base: pin.SE3 = PICKPLACE_BASE) -> pin.GeometryModel:
+    """The arm's visual meshes from robosuite's ``robot.xml`` (``pin.GeometryType.VISUAL``: each object's
+    ``meshPath``, ``meshScale`` and ``meshColor``), for the model of :func:`build_sawyer_robot` with the same
+    ``base``: its joints 1–7 are the MJCF's, so the objects' parent joints are valid there."""
+    path = str(sawyer_mjcf_path())
+    visual = pin.buildGeomFromMJCF(pin.buildModelFromMJCF(path), path, pin.GeometryType.VISUAL)
+    for g in visual.geometryObjects:
+        if g.parentJoint == 0:
+            g.placement = base * g.placement
+    return visual
+
+
 def sawyer_finger_axis(robot: RobotModel) -> np.ndarray:
     """Direction (3,) along which the fingers close, in the ``grip_site`` frame."""
     m = robot.model

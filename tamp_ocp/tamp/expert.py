@@ -46,6 +46,9 @@ class ActionRecord:
     failed: list[str] = field(default_factory=list)
     start_time: float | None = None  # perf_counter when execution began
     post_held: np.ndarray | None = None  # (T,) the action's post-conditions already held at that observation
+    knots: np.ndarray | None = None  # (H + 1, nq) the OCP's solution (the last iterate where it was infeasible)
+    guess: np.ndarray | None = None  # (H + 1, nq) the initial guess it started from (a policy rollout τ̂ where one was used)
+    scene: np.ndarray | None = None  # (N + 1, k) domain.scene_pose of every state read while it was executed
 
 
 @dataclass
@@ -61,6 +64,17 @@ class TampResult:
     trajectory: np.ndarray  # executed robot configurations (N, nq)
     final_state: Any = None
     message: str = ""
+    initial_scene: np.ndarray | None = None  # (k,) domain.scene_pose of the problem's first state
+
+    def scene(self) -> tuple[np.ndarray, np.ndarray]:
+        """(scene poses (N, k), executing action (N,)) beside ``trajectory``: the objects' poses at every executed
+        configuration, and the index in ``actions`` of the action whose execution reached it (−1: the start)."""
+        rows, which = [self.initial_scene], [-1]
+        for i, a in enumerate(self.actions):
+            if a.scene is not None and len(a.scene) > 1:
+                rows += list(a.scene[1:])
+                which += [i] * (len(a.scene) - 1)
+        return np.array(rows, dtype=float), np.array(which, dtype=int)
 
     def samples(self):
         """(observations, controls, action labels) of the successful actions: the supervision."""
@@ -100,6 +114,7 @@ class TampExpert:
         records: list[ActionRecord] = []
         plan_log: list[str] = []
         trajectory = [state.robot.copy()]
+        scene0 = self.domain.scene_pose(state)
         first_action_s = None
         planning_s = 0.0
         replans = 0
@@ -111,7 +126,7 @@ class TampExpert:
                 planning_s += time.perf_counter() - tp
             except (PlanningFailed, InvalidPlan) as e:
                 planning_s += time.perf_counter() - tp
-                return self._result(False, "planning_failed", plan_log, records, replans, first_action_s, t0, planning_s, trajectory, state, str(e))
+                return self._result(False, "planning_failed", plan_log, records, replans, first_action_s, t0, planning_s, trajectory, state, str(e), scene0)
             plan_log = [str(a) for a in plan]
             ok, state, failed_action, error = self.refine_plan(sim, state, plan, records, trajectory)
             if first_action_s is None:
@@ -120,13 +135,13 @@ class TampExpert:
             if ok:
                 success = self.domain.success(state)
                 return self._result(success, "success" if success else "goal_not_reached", plan_log, records, replans, first_action_s, t0, planning_s,
-                                    trajectory, state, message)
+                                    trajectory, state, message, scene0)
             facts |= self.domain.failure_facts(failed_action, state, error)
             message = f"{failed_action}: {error if error else 'post-conditions failed: ' + ', '.join(records[-1].failed)}"
             replans += 1
             if replans > self.max_replans:
                 return self._result(False, "gave_up", plan_log, records, replans - 1, first_action_s, t0, planning_s, trajectory, state,
-                                    f"gave up after {self.max_replans} replans; last failure: {message}")
+                                    f"gave up after {self.max_replans} replans; last failure: {message}", scene0)
 
     def refine_plan(self, sim, state, plan, records: list, trajectory: list):
         """Refine and execute ``plan`` action by action from ``state`` (Algorithm 3's inner loop).
@@ -162,19 +177,22 @@ class TampExpert:
         if sol is None:
             last = error.solution
             records.append(ActionRecord(str(action), spent, last.iterations if last else 0, prob.horizon, False, "infeasible",
-                                        failed=list(error.violations)))
+                                        failed=list(error.violations), knots=last.xs if last else None, guess=init))
             return False, state, error
         start = time.perf_counter()
-        obs, us, qs, post_held = self.domain.execute(sim, sol.xs, record=self.record, action=action, noise=self.noise)
+        scene: list[np.ndarray] = []
+        obs, us, qs, post_held = self.domain.execute(sim, sol.xs, record=self.record, action=action, noise=self.noise,
+                                                     on_step=lambda s: scene.append(self.domain.scene_pose(s)))
         trajectory.extend(qs[1:])
         new_state = sim.state()
         failed = self.domain.failed_post(action, new_state)
         rec = ActionRecord(str(action), spent, sol.iterations, prob.horizon, not failed, "executed" if not failed else "post_failed",
                            obs if not failed else None, us if not failed else None, [str(lit) for lit in failed])
         rec.start_time, rec.post_held = start, post_held
+        rec.knots, rec.guess, rec.scene = sol.xs, init, np.array(scene)
         records.append(rec)
         return not failed, new_state, None
 
-    def _result(self, success, status, plan, records, replans, first, t0, planning_s, trajectory, state, message):
+    def _result(self, success, status, plan, records, replans, first, t0, planning_s, trajectory, state, message, initial_scene=None):
         return TampResult(success, status, plan, records, replans, first, time.perf_counter() - t0, planning_s,
-                          np.array(trajectory), state, message)
+                          np.array(trajectory), state, message, initial_scene)

@@ -35,9 +35,25 @@ def write_run(out_dir: str | Path, result: TampResult, domain, problem) -> dict:
     summary = result_summary(result, domain, problem)
     write_json(out_dir / "result.json", summary)
     obs, us, labels = result.samples()
+    scene, step_action = result.scene()
+    knots, guesses = padded_knots(result)
     write_npz(out_dir / "trajectory.npz", configurations=result.trajectory, observations=obs, controls=us,
-              actions=np.array(labels, dtype=str), dt=np.array(domain.control_dt))
+              actions=np.array(labels, dtype=str), dt=np.array(domain.control_dt), scene=scene, step_action=step_action,
+              knots=knots, guesses=guesses)
     return summary
+
+
+def padded_knots(result: TampResult) -> tuple[np.ndarray, np.ndarray]:
+    """(knots, guesses), each (A, H_max + 1, nq) with NaN past an action's own horizon: the OCP solution (or last
+    iterate) and the initial guess of every action in ``result.actions``, in its order."""
+    nq = result.trajectory.shape[1]
+    rows = max([len(a.knots) for a in result.actions if a.knots is not None] + [1])
+    knots, guesses = (np.full((len(result.actions), rows, nq), np.nan) for _ in range(2))
+    for i, a in enumerate(result.actions):
+        for out, xs in ((knots, a.knots), (guesses, a.guess)):
+            if xs is not None:
+                out[i, : len(xs)] = np.asarray(xs)[:, :nq]
+    return knots, guesses
 
 
 def one_line(summary: dict) -> str:

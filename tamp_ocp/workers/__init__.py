@@ -10,6 +10,7 @@ from tamp_ocp.workers.planning import (
                                       TaskPlanner,
                                       initialize_from_policy,
                                       motion_rows,
+                                      policy_initializer,
                                       policy_rollout,
                                       state_as_problem,
                                       task_rows,
@@ -20,4 +21,4 @@ from tamp_ocp.workers.training import PolicyTrainer, published_weights
 
 __all__ = ["published_weights", "LABEL_COUNTS", "PlannerLabeller", "label_counts", "ROLLOUT_COUNTS", "count_columns", "Decision", "StructuredPolicy",
            "StructuredRollout", "structured_step", "PriorityQueue", "QueueFull", "ProblemItem", "ProblemSampler", "TaskPlanner", "MotionPlanner", "MotionStats",
-           "PolicyTrainer", "initialize_from_policy", "motion_rows", "task_rows", "policy_rollout", "state_as_problem"]
+           "PolicyTrainer", "initialize_from_policy", "policy_initializer", "motion_rows", "task_rows", "policy_rollout", "state_as_problem"]

@@ -207,6 +207,16 @@ def task_rows(domain, rec, next_rec=None) -> TensorDict:
     return rows
 
 
+def policy_initializer(domain, sim, motion_policy, deviation_weight: float) -> Callable:
+    """A :attr:`TampExpert.initializer` that starts every OCP from ``motion_policy``'s rollout in ``sim``'s state, with the
+    deviation cost around it (:func:`initialize_from_policy`): ``run.py mode=plan checkpoint=...``."""
+
+    def initializer(action, state, problem, cold_init):
+        return initialize_from_policy(domain, sim, motion_policy, action, problem, cold_init, deviation_weight)
+
+    return initializer
+
+
 def policy_rollout(domain, sim, motion_policy, action: str, horizon: int) -> np.ndarray:
     """Configurations at the knots (horizon + 1, nq) of π_motion(·|action) run from the simulator's current state,
     ``domain.steps_per_knot`` control steps per knot: on the domain's own model where it has one

@@ -124,15 +124,16 @@ class Pick2DDomain(Pick2DConfig):
         clearance = self.layout.object_radius + self.layout.robot.body_radius + self.layout.robot.finger_length + 0.3
         return detour_inits(init, moving_knots(action, problem.horizon, self.ocp), state.objects[obj_index(name)], clearance)
 
-    def execute(self, sim: Pick2DSim, xs: np.ndarray, record: bool = True, action: GroundAction | None = None, noise=None):
-        """Track the knots ``xs`` (T + 1, 4), one control step per knot, perturbed by ``noise`` if given (see
-        :func:`~tamp_ocp.domains.tracking.track`)."""
+    def execute(self, sim: Pick2DSim, xs: np.ndarray, record: bool = True, action: GroundAction | None = None, noise=None,
+                on_step=None):
+        """Track the knots ``xs`` (T + 1, 4), one control step per knot, perturbed by ``noise`` if given, each
+        state read shown to ``on_step`` (see :func:`~tamp_ocp.domains.tracking.track`)."""
         p = self.layout.robot
 
         def control(xs, state, k, s):
             return controls(xs, state.robot, k, self.control_dt, self.robot, p.gripper_open, p.gripper_closed)
 
-        return track(self, sim, xs, control, lambda record: sim.state(with_lidar=record), 1, record, action, noise)
+        return track(self, sim, xs, control, lambda record: sim.state(with_lidar=record), 1, record, action, noise, on_step)
 
     # -- learning ----------------------------------------------------------------------------------
     ACTIONS = ("moveto_and_grasp", "transfer", "place_and_retreat")
@@ -240,6 +241,10 @@ class Pick2DDomain(Pick2DConfig):
         """What result.json reports of the final state."""
         return {"final_object_positions": np.asarray(state.objects).tolist(),
                 "target_positions": np.asarray(state.targets[state.goal]).tolist(), "object_radius": self.layout.object_radius}
+
+    def scene_pose(self, state: Pick2DState) -> np.ndarray:
+        """(2n,) what a viewer needs beside the robot's configuration to draw ``state``: each object's (x, y) (m)."""
+        return np.ravel(state.objects).astype(float)
 
     def success(self, state: Pick2DState) -> bool:
         """Every object within its radius of its target: ‖p_obj − p_targ‖₂ ≤ r_obj."""

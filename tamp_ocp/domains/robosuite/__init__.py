@@ -95,14 +95,16 @@ class RobosuiteDomain(RobosuiteConfig):
             raise RuntimeError("make_sim() first: the planning scene reads the bins from the simulator")
         return build_ocp(action, state, self.robot, self._scene, self.control_dt, self.ocp)
 
-    def execute(self, sim: RobosuiteSim, xs: np.ndarray, record: bool = True, action: GroundAction | None = None, noise=None):
+    def execute(self, sim: RobosuiteSim, xs: np.ndarray, record: bool = True, action: GroundAction | None = None, noise=None,
+                on_step=None):
         """Track the knots ``xs`` (T + 1, 8) with joint velocities, ``ocp.knot_steps`` control steps per knot,
-        perturbed by ``noise`` if given (see :func:`~tamp_ocp.domains.tracking.track`)."""
+        perturbed by ``noise`` if given, each state read shown to ``on_step`` (see
+        :func:`~tamp_ocp.domains.tracking.track`)."""
 
         def control(xs, state, k, s):
             return controls(xs, state.robot, k, s, self.ocp, sim.dt, sim.velocity_scale)
 
-        return track(self, sim, xs, control, lambda record: sim.state(), self.ocp.knot_steps, record, action, noise)
+        return track(self, sim, xs, control, lambda record: sim.state(), self.ocp.knot_steps, record, action, noise, on_step)
 
     def rollout_predictor(self, sim: RobosuiteSim, state: RobosuiteState):
         """``step(state, u) -> state`` of a policy rollout from ``state`` on the Pinocchio model (the object held
@@ -179,6 +181,11 @@ class RobosuiteDomain(RobosuiteConfig):
         ``objects_in_bins`` and its ``_check_success()``."""
         return {"objects": list(self.names), "final_object_positions": np.asarray(state.objects[:, :3]).tolist(),
                 "objects_in_bins": [bool(b) for b in state.in_bin], "check_success": bool(state.success)}
+
+    def scene_pose(self, state: RobosuiteState) -> np.ndarray:
+        """(7n + 2,) what a viewer needs beside the robot's configuration to draw ``state``: each active object's
+        position (m) and quaternion (w, x, y, z), then the two finger slide positions (m)."""
+        return np.r_[np.ravel(state.objects), state.fingers].astype(float)
 
     def success(self, state: RobosuiteState) -> bool:
         """robosuite's ``_check_success()`` (1 or 4 objects), else every active object in its bin."""

@@ -1,0 +1,218 @@
+"""The viewer (viz/): a recorded pick2d run with horizons ≤ 10 played back against what MuJoCo left, the Sawyer posed by
+Pinocchio against MuJoCo's bodies, the page drawn in headless Chromium, and the named errors of bad input."""
+
+import json
+import shutil
+import socket
+import time
+import urllib.request
+
+import numpy as np
+import pytest
+
+from tamp_ocp.domains import make_domain
+from tamp_ocp.domains.pick2d import Pick2DProblem
+from tamp_ocp.tamp import TampExpert, write_run
+from tamp_ocp.task import FastDownwardPlanner
+from viz import RecordingError, Viewer, ViewerError, load_recording
+from viz.__main__ import main as viz_main
+
+HORIZONS = {"moveto_and_grasp": 10, "transfer": 10, "place_and_retreat": 7}
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+@pytest.fixture(scope="module")
+def pick2d_run(tmp_path_factory):
+    """A solved 1-object pick2d problem written by write_run, and the MuJoCo state it ended in."""
+    domain = make_domain("pick2d", n_objects=1, horizons=HORIZONS)
+    problem = Pick2DProblem(np.array([1.0, -2.2, np.pi / 2]), np.array([[1.0, 0.2]]), np.array([4]), seed=7)
+    sim = domain.make_sim()
+    result = TampExpert(domain, FastDownwardPlanner(timeout_s=20)).solve(sim, problem)
+    assert result.success, result.message
+    out = tmp_path_factory.mktemp("pick2d_run")
+    write_run(out, result, domain, problem)
+    return out, sim.state(), problem
+
+
+def test_a_recorded_run_holds_every_step_of_every_action_and_ends_where_mujoco_did(pick2d_run):
+    out, final, problem = pick2d_run
+    rec = load_recording(out)
+    assert rec.domain == "pick2d" and rec.success and rec.n_steps == 1 + sum(a["horizon"] for a in rec.actions)
+    assert np.allclose(rec.scene[0], problem.objects.ravel()) and np.allclose(rec.configurations[0][:3], problem.robot_q)
+    assert np.allclose(rec.scene[-1], final.objects.ravel()) and np.allclose(rec.configurations[-1], final.robot)
+    assert rec.step_action[0] == -1 and [len(rec.steps_of(i)) for i in range(3)] == [a["horizon"] for a in rec.actions]
+    for i, a in enumerate(rec.actions):  # each OCP's knots: its horizon + 1 rows, then NaN
+        assert np.isfinite(rec.knots[i, : a["horizon"] + 1]).all() and np.isnan(rec.knots[i, a["horizon"] + 1:]).all()
+        assert np.isfinite(rec.guesses[i, : a["horizon"] + 1]).all()
+
+
+def _non_loopback_address() -> str | None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.connect(("10.255.255.255", 1))  # no packet is sent: this only picks the outgoing interface
+            address = s.getsockname()[0]
+        except OSError:
+            return None
+    return None if address.startswith("127.") else address
+
+
+def test_the_viewer_serves_its_page_and_poses_the_robot_and_object_of_each_step(pick2d_run):
+    out, final, _ = pick2d_run
+    rec = load_recording(out)
+    viewer = Viewer(rec, port=0)
+    try:
+        page = urllib.request.urlopen(viewer.url, timeout=10).read().decode()
+        assert "<html" in page.lower()
+        outside = _non_loopback_address()
+        if outside is not None:  # by default the viewer listens on 127.0.0.1 only, not on the machine's other addresses
+            with pytest.raises(OSError):
+                socket.create_connection((outside, int(viewer.url.rsplit(":", 1)[1])), timeout=2).close()
+        viewer.step.value = rec.n_steps - 1  # as the slider does: its callback poses the scene
+        x, y, yaw = final.robot[:3]
+        assert np.allclose(viewer.scene.robot.position, (x, y, viewer.scene.HEIGHT))
+        assert np.allclose(viewer.scene.robot.wxyz, (np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)), atol=1e-6)
+        assert np.allclose(viewer.scene.objects[0].position[:2], final.objects[0])
+        assert "▶ **3. place_and_retreat(obj0, targ4)" in viewer.plan_text.content
+        solution = viewer.scene.grip_path(rec.knots[2])
+        assert len(solution) == rec.actions[2]["horizon"] + 1
+        viewer.step.value = 1
+        assert "▶ **1. moveto_and_grasp(obj0)" in viewer.plan_text.content
+    finally:
+        viewer.close()
+
+
+VIEWPORT = {"width": 1400, "height": 900}
+SCENE_PIXELS = (slice(160, 820), slice(0, 960))  # rows, columns: clear of the GUI panel, the notice and the axes gizmo
+
+
+def _blue_centroid(png) -> np.ndarray:
+    from PIL import Image
+
+    img = np.asarray(Image.open(png).convert("RGB")).astype(int)[SCENE_PIXELS]
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    mask = (b > 120) & (b - r > 70) & (b - g > 50)  # the robot body's blue (50, 75, 200), shaded
+    assert mask.sum() > 200, f"no robot in {png}: {mask.sum()} blue pixels"
+    rows, cols = np.nonzero(mask)
+    return np.array([cols.mean(), rows.mean()])
+
+
+def _screenshot(url: str, png, wait_s: float = 60.0) -> np.ndarray:
+    """A PNG of ``url`` in headless Chromium (software WebGL), taken once the GUI is up and the robot is drawn; its
+    robot centroid."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox", "--use-gl=angle", "--use-angle=swiftshader",
+                                                                    "--enable-unsafe-swiftshader"])
+        try:
+            page = browser.new_page(viewport=VIEWPORT)
+            page.goto(url)
+            page.get_by_text("collision geometry").wait_for(timeout=wait_s * 1000)
+            deadline = time.monotonic() + wait_s
+            while True:  # the scene arrives after the GUI: until the robot's pixels show
+                page.screenshot(path=str(png))
+                try:
+                    _blue_centroid(png)
+                    break
+                except AssertionError:
+                    if time.monotonic() > deadline:
+                        raise
+                    time.sleep(1.0)
+            time.sleep(2.0)  # the rest of the scene, drawn
+            page.screenshot(path=str(png))
+            return _blue_centroid(png)
+        finally:
+            browser.close()
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (.ci/run installs it)")
+def test_headless_chromium_draws_the_robot_where_it_stands_at_the_first_and_last_step(pick2d_run, tmp_path):
+    pytest.importorskip("playwright")
+    out, final, problem = pick2d_run
+    rec = load_recording(out)
+    viewer = Viewer(rec, port=0)
+    viewer.server.initial_camera.position = (1.0, -1.0, 14.0)  # straight down: image right is world x, image up world y
+    viewer.server.initial_camera.look_at = (1.0, -1.0, 0.0)
+    viewer.server.initial_camera.up = (0.0, 1.0, 0.0)
+    try:
+        centroids = []
+        for step in (0, rec.n_steps - 1):
+            viewer.step.value = step
+            centroids.append(_screenshot(viewer.url, tmp_path / f"step{step}.png"))
+        moved = final.robot[:2] - problem.robot_q[:2]  # world metres
+        shift = centroids[1] - centroids[0]  # pixels: +x right, +y down
+        assert abs(moved[1]) > 1.0 and np.sign(-shift[1]) == np.sign(moved[1]) and abs(shift[1]) > 20, (moved, shift)
+        assert abs(shift[0]) < abs(shift[1])  # it moved mostly along y, on the screen too
+    finally:
+        viewer.close()
+
+
+def test_the_sawyer_meshes_stand_where_mujoco_has_its_links():
+    import viser
+
+    from tamp_ocp.domains.robosuite import RobosuiteDomain
+    from viz.recording import Recording
+    from viz.scenes import RobosuiteScene, _wxyz
+
+    domain = RobosuiteDomain(n_objects=1)
+    sim = domain.make_sim()
+    state = domain.reset(sim, domain.sample_problem(3))
+    rec = Recording(None, "robosuite", 1, list(domain.names), 3, False, [], [], state.robot[None], domain.scene_pose(state)[None],
+                    np.array([-1]), np.zeros((0, 1, 8)), np.zeros((0, 1, 8)), domain.control_dt, {})
+    server = viser.ViserServer(port=0, verbose=False)
+    try:
+        scene = RobosuiteScene(server, rec)
+        scene.pose(0)
+        mj = sim.env.sim
+        links = set()
+        for i, h in scene.meshes.items():  # each visual mesh drawn on its link, the link where MuJoCo has its body
+            g = scene.visual.geometryObjects[i]
+            assert np.allclose(h.position, scene.visual_data.oMg[i].translation) and np.allclose(h.wxyz, _wxyz(scene.visual_data.oMg[i].rotation))
+            body = "robot0_" + scene.robot.model.frames[g.parentFrame].name
+            if body in mj.model.body_names:
+                link, b = scene.data.oMf[g.parentFrame], mj.model.body_name2id(body)
+                assert np.allclose(link.translation, mj.data.body_xpos[b], atol=1e-6), g.name
+                assert np.allclose(link.rotation, mj.data.body_xmat[b].reshape(3, 3), atol=1e-6), g.name
+                links.add(body)
+        assert {f"robot0_right_l{k}" for k in range(7)} <= links, links
+        assert np.allclose(scene.objects[0].position, state.object_centre(0), atol=1e-9)
+        for closing in (False, True):  # the fingers drawn as far apart as MuJoCo's finger tips, open and shut
+            if closing:
+                for _ in range(15):
+                    sim.step(np.r_[np.zeros(7), 1.0])
+                state = sim.state()
+                rec.configurations, rec.scene = state.robot[None], domain.scene_pose(state)[None]
+                scene.pose(0)
+            tips = [mj.data.body_xpos[mj.model.body_name2id(f"gripper0_right_{s}_finger_tip")] for s in ("l", "r")]
+            drawn = np.linalg.norm(np.subtract(scene.fingers[0].position, scene.fingers[1].position))
+            assert abs(drawn - np.linalg.norm(tips[0] - tips[1])) < 1e-3, (closing, drawn)
+        assert state.finger_gap < 0.0  # they did shut
+    finally:
+        server.stop()
+        sim.close()
+
+
+def test_bad_input_gets_a_named_error(pick2d_run, tmp_path):
+    out, _, _ = pick2d_run
+    with pytest.raises(RecordingError, match="no such file"):
+        load_recording(tmp_path / "nothing")
+    with pytest.raises(RecordingError, match="a pick2d run, not robosuite"):
+        load_recording(out, expect_domain="robosuite")
+    old = tmp_path / "old"  # a run written before the viewer: no scene poses
+    old.mkdir()
+    shutil.copy(out / "result.json", old / "result.json")
+    with np.load(out / "trajectory.npz") as z:
+        np.savez(old / "trajectory.npz", **{k: z[k] for k in z.files if k not in ("scene", "step_action")})
+    with pytest.raises(RecordingError, match="written before the viewer"):
+        load_recording(old)
+    (old / "result.json").write_text(json.dumps({"domain": "pick2d"})[:-3])
+    with pytest.raises(RecordingError, match="not readable JSON"):
+        load_recording(old)
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        with pytest.raises(ViewerError, match=f"port {port} on 127.0.0.1 is in use"):
+            Viewer(load_recording(out), port=port)
+        assert viz_main([str(out), "--port", str(port)]) == 2
+    assert viz_main([str(tmp_path / "nothing")]) == 2

@@ -1,0 +1,41 @@
+"""``python -m viz PATH [--host H] [--port P]``: play the TAMP run in PATH (its ``trajectory.npz`` or the folder with
+``result.json``) on http://H:P (default 127.0.0.1:8080, this machine only; ``--host 0.0.0.0`` serves the network).
+
+    python run.py mode=plan domain=robosuite seed=3 hydra.run.dir=out/plan3
+    python -m viz out/plan3
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m viz", description=__doc__.splitlines()[0])
+    ap.add_argument("path", help="a trajectory.npz, or the folder holding it and result.json")
+    ap.add_argument("--host", default="127.0.0.1", help="address to serve on (default: this machine only)")
+    ap.add_argument("--port", type=int, default=8080, help="port (0: any free one)")
+    args = ap.parse_args(argv)
+
+    from tamp_ocp.errors import TampOcpError
+    from viz import Viewer, load_recording
+
+    try:
+        viewer = Viewer(load_recording(args.path), host=args.host, port=args.port)
+    except TampOcpError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    where = "this machine only; --host 0.0.0.0 serves the network" if args.host in ("127.0.0.1", "localhost") else f"every client that reaches {args.host}"
+    print(f"viewer on {viewer.url} ({where}; Ctrl-C stops it)", flush=True)
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        viewer.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
