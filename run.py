@@ -52,6 +52,7 @@ def main(dict_cfg: DictConfig) -> None:
             state = load_checkpoint_or_exit(cfg.checkpoint)
             expert.initializer = policy_initializer(domain, sim, motion_policy_from_checkpoint(state), cfg.train.deviation_weight)
         problem = domain.sample_problem(cfg.seed)
+        expert.record_iterates = True  # the viewer draws them (python -m viz)
         result = expert.solve(sim, problem)
         summary = write_run(out_dir, result, domain, problem)
         print(one_line(summary))

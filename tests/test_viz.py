@@ -27,7 +27,7 @@ def pick2d_run(tmp_path_factory):
     domain = make_domain("pick2d", n_objects=1, horizons=HORIZONS)
     problem = Pick2DProblem(np.array([1.0, -2.2, np.pi / 2]), np.array([[1.0, 0.2]]), np.array([4]), seed=7)
     sim = domain.make_sim()
-    result = TampExpert(domain, FastDownwardPlanner(timeout_s=20)).solve(sim, problem)
+    result = TampExpert(domain, FastDownwardPlanner(timeout_s=20), record_iterates=True).solve(sim, problem)
     assert result.success, result.message
     out = tmp_path_factory.mktemp("pick2d_run")
     write_run(out, result, domain, problem)
@@ -44,6 +44,9 @@ def test_a_recorded_run_holds_every_step_of_every_action_and_ends_where_mujoco_d
     for i, a in enumerate(rec.actions):  # each OCP's knots: its horizon + 1 rows, then NaN
         assert np.isfinite(rec.knots[i, : a["horizon"] + 1]).all() and np.isnan(rec.knots[i, a["horizon"] + 1:]).all()
         assert np.isfinite(rec.guesses[i, : a["horizon"] + 1]).all()
+        # the solver callback kept one iterate per SQP iteration the solver counted; where the last one left z is the solution
+        assert rec.iterate_count(i) == a["iterations"] >= 1
+        assert np.allclose(rec.iterates[i, a["iterations"] - 1, : a["horizon"] + 1], rec.knots[i, : a["horizon"] + 1])
 
 
 def _non_loopback_address() -> str | None:
@@ -77,6 +80,9 @@ def test_the_viewer_serves_its_page_and_poses_the_robot_and_object_of_each_step(
         assert len(solution) == rec.actions[2]["horizon"] + 1
         viewer.step.value = 1
         assert "▶ **1. moveto_and_grasp(obj0)" in viewer.plan_text.content
+        assert viewer.iterate.max == rec.iterate_count(0)
+        viewer.iterate.value = 1
+        assert viewer.iterate_text.content.startswith(f"iterate 1 of {rec.iterate_count(0)} (blue): cost ")
     finally:
         viewer.close()
 
@@ -158,7 +164,7 @@ def test_the_sawyer_meshes_stand_where_mujoco_has_its_links():
     sim = domain.make_sim()
     state = domain.reset(sim, domain.sample_problem(3))
     rec = Recording(None, "robosuite", 1, list(domain.names), 3, False, [], [], state.robot[None], domain.scene_pose(state)[None],
-                    np.array([-1]), np.zeros((0, 1, 8)), np.zeros((0, 1, 8)), domain.control_dt, {})
+                    np.array([-1]), np.zeros((0, 1, 8)), np.zeros((0, 1, 8)), np.zeros((0, 0, 1, 8)), np.zeros((0, 0, 3)), domain.control_dt, {})
     server = viser.ViserServer(port=0, verbose=False)
     try:
         scene = RobosuiteScene(server, rec)

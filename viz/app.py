@@ -18,7 +18,7 @@ from tamp_ocp.errors import TampOcpError
 from viz.recording import Recording
 from viz.scenes import make_scene
 
-SOLUTION_COLOUR, GUESS_COLOUR = (40, 170, 60), (240, 140, 20)
+SOLUTION_COLOUR, GUESS_COLOUR, ITERATE_COLOUR = (40, 170, 60), (240, 140, 20), (60, 90, 230)
 
 
 class ViewerError(TampOcpError):
@@ -73,12 +73,15 @@ class Viewer:
         self.playing = gui.add_checkbox("play", initial_value=False)
         self.speed = gui.add_slider("speed", min=0.25, max=8.0, step=0.25, initial_value=1.0)
         self.paths = gui.add_checkbox("OCP solution and guess", initial_value=True)
+        self.iterate = gui.add_slider("SQP iterate", min=0, max=1, step=1, initial_value=0)  # 0: none drawn
+        self.iterate_text = gui.add_markdown("")
         self.collisions = gui.add_checkbox("collision geometry", initial_value=False)
         self.action_text = gui.add_markdown(action_markdown(rec, -1))
         self.plan_text = gui.add_markdown(plan_markdown(rec, -1))
         self.step.on_update(lambda _: self.show(int(self.step.value)))
         self.paths.on_update(lambda _: self._draw_paths(self.rec.action_at(int(self.step.value))))
         self.collisions.on_update(lambda _: self.scene.show_collisions(bool(self.collisions.value)))
+        self.iterate.on_update(lambda _: self._draw_iterate(self.rec.action_at(int(self.step.value)), int(self.iterate.value)))
         self._shown_action: int | None = None
         self._stop = threading.Event()
         self._player = threading.Thread(target=self._play, daemon=True)
@@ -96,6 +99,9 @@ class Viewer:
                 self.action_text.content = action_markdown(self.rec, current)
                 self._draw_paths(current)
                 self._shown_action = current
+                self.iterate.max = max(self.rec.iterate_count(current), 1)
+                self.iterate.value = 0
+                self._draw_iterate(current, 0)
 
     def _draw_paths(self, current: int) -> None:
         for name in ("solution", "guess"):
@@ -106,6 +112,20 @@ class Viewer:
             points = self.scene.grip_path(xs)
             if len(points) >= 2:
                 self.server.scene.add_spline_catmull_rom(f"/ocp/{name}", points, color=colour, thickness=0.01 if self.rec.domain == "robosuite" else 0.06)
+
+    def _draw_iterate(self, current: int, k: int) -> None:
+        """Iterate ``k`` (1-based; 0: none) of action ``current``'s SQP, in blue, with its cost and violation."""
+        self.server.scene.remove_by_name("/ocp/iterate")
+        n = self.rec.iterate_count(current)
+        if k < 1 or k > n:
+            self.iterate_text.content = f"{n} SQP iterates recorded; the slider draws one" if n else "no SQP iterates recorded"
+            return
+        cost, violation, accepted = self.rec.iterate_stats[current, k - 1]
+        self.iterate_text.content = (f"iterate {k} of {n} (blue): cost {cost:.4g}, violation {violation:.2g}, "
+                                     f"{'accepted' if accepted else 'rejected'}")
+        points = self.scene.grip_path(self.rec.iterates[current, k - 1])
+        if len(points) >= 2:
+            self.server.scene.add_spline_catmull_rom("/ocp/iterate", points, color=ITERATE_COLOUR, thickness=0.008 if self.rec.domain == "robosuite" else 0.05)
 
     def _play(self) -> None:
         while not self._stop.is_set():

@@ -17,7 +17,7 @@ from tamp_ocp.domains import DOMAINS
 from tamp_ocp.errors import TampOcpError
 
 TRAJECTORY, RESULT = "trajectory.npz", "result.json"
-ARRAYS = ("configurations", "scene", "step_action", "knots", "guesses", "dt")
+ARRAYS = ("configurations", "scene", "step_action", "knots", "guesses", "iterates", "iterate_stats", "dt")
 
 
 class RecordingError(TampOcpError):
@@ -28,7 +28,9 @@ class RecordingError(TampOcpError):
 class Recording:
     """One executed TAMP run. ``configurations`` (N, nq); ``scene`` (N, k); ``step_action`` (N,) the index in
     ``actions`` of the action whose execution reached each configuration (−1: the start); ``knots`` and
-    ``guesses`` (A, H + 1, nq), NaN past an action's horizon; ``dt`` (s) per configuration."""
+    ``guesses`` (A, H + 1, nq), NaN past an action's horizon; ``iterates`` (A, I, H + 1, nq) every SQP iterate of each
+    OCP and ``iterate_stats`` (A, I, 3) its (cost, violation, accepted), NaN past an OCP's own count; ``dt`` (s) per
+    configuration."""
 
     folder: Path
     domain: str
@@ -43,6 +45,8 @@ class Recording:
     step_action: np.ndarray
     knots: np.ndarray
     guesses: np.ndarray
+    iterates: np.ndarray
+    iterate_stats: np.ndarray
     dt: float
     summary: dict  # the whole result.json
 
@@ -53,6 +57,10 @@ class Recording:
     def action_at(self, step: int) -> int:
         """Index in ``actions`` of the action executing at ``step`` (−1 before the first)."""
         return int(self.step_action[int(np.clip(step, 0, self.n_steps - 1))])
+
+    def iterate_count(self, action: int) -> int:
+        """How many iterates of action ``action``'s OCP were recorded."""
+        return 0 if action < 0 or self.iterates.shape[1] == 0 else int(np.sum(np.isfinite(self.iterate_stats[action, :, 0])))
 
     def steps_of(self, action: int) -> np.ndarray:
         """The steps (indices into ``configurations``) that action ``action``'s execution reached."""
@@ -95,4 +103,5 @@ def load_recording(path: str | Path, expect_domain: str | None = None) -> Record
                              f"files are not from one run")
     return Recording(folder, domain, int(summary["n_objects"]), summary.get("objects"), int(summary["seed"]), bool(summary["success"]),
                      list(summary.get("plan", [])), actions, arrays["configurations"], arrays["scene"], arrays["step_action"].astype(int),
-                     arrays["knots"], arrays["guesses"], float(arrays["dt"]), summary)
+                     arrays["knots"], arrays["guesses"], arrays["iterates"],
+                     arrays["iterate_stats"], float(arrays["dt"]), summary)

@@ -19,7 +19,7 @@ from typing import Any, Callable
 import numpy as np
 
 from tamp_ocp.errors import InvalidPlan, OcpInfeasible, PlanningFailed
-from tamp_ocp.ocp import IpoptOptions, SqpOptions, solve
+from tamp_ocp.ocp import IpoptOptions, RecordIterates, SqpOptions, solve
 from tamp_ocp.schema import options_of
 from tamp_ocp.task import GroundAction
 
@@ -49,6 +49,7 @@ class ActionRecord:
     knots: np.ndarray | None = None  # (H + 1, nq) the OCP's solution (the last iterate where it was infeasible)
     guess: np.ndarray | None = None  # (H + 1, nq) the initial guess it started from (a policy rollout τ̂ where one was used)
     scene: np.ndarray | None = None  # (N + 1, k) domain.scene_pose of every state read while it was executed
+    iterates: tuple = (None, None)  # with TampExpert.record_iterates: (xs (I, H + 1, nq), (cost, violation, accepted) (I, 3))
 
 
 @dataclass
@@ -85,6 +86,13 @@ class TampResult:
                 [a.action for a in ok for _ in range(len(a.observations))])
 
 
+def iterate_arrays(iterates) -> tuple[np.ndarray, np.ndarray]:
+    """(xs (I, H + 1, nq), (cost, violation, accepted) (I, 3)) of the iterates a :class:`RecordIterates` kept."""
+    if not iterates:
+        return np.zeros((0, 0, 0)), np.zeros((0, 3))
+    return np.array([it.xs for it in iterates]), np.array([(it.cost, it.violation, float(it.accepted)) for it in iterates])
+
+
 def plan_task(domain, planner, sim, state, facts=()) -> list[GroundAction]:
     """The task planner's plan from ``state`` (of ``sim``) with the discovered ``facts``, in the domain's order of
     its objects (``domain.order_plan``). Raises PlanningFailed or InvalidPlan where there is none."""
@@ -105,6 +113,7 @@ class TampExpert:
     max_init_retries: int = 2  # further initial guesses (domain.retry_inits) before a refinement fails
     initializer: Callable | None = None
     record: bool = True
+    record_iterates: bool = False  # keep every SQP/IPOPT iterate of every OCP (ActionRecord.iterates), for the viewer
     noise: Any = None  # an ExecutionNoise (tamp_ocp.domains.tracking) perturbing every execution, or None
 
     def solve(self, sim, problem) -> TampResult:
@@ -154,13 +163,13 @@ class TampExpert:
                 return False, state, action, error
         return True, state, None, None
 
-    def _solve(self, action: GroundAction, state, prob, init):
+    def _solve(self, action: GroundAction, state, prob, init, callbacks=()):
         """Solve from ``init``; on failure retry from the domain's further guesses. Returns (solution or
-        None, last OcpInfeasible or None, wall time of all attempts)."""
+        None, last OcpInfeasible or None, wall time of all attempts). ``callbacks`` see every attempt's iterates."""
         guesses, error, spent = [init], None, 0.0
         while guesses:
             try:
-                sol = solve(prob, init=guesses.pop(0), solver=self.solver, options=self.solver_options)
+                sol = solve(prob, init=guesses.pop(0), solver=self.solver, options=self.solver_options, callbacks=callbacks)
                 return sol, None, spent + sol.time
             except OcpInfeasible as err:
                 spent += err.solution.time if err.solution is not None else 0.0
@@ -173,11 +182,13 @@ class TampExpert:
         prob, init = self.domain.build_ocp(action, state)
         if self.initializer is not None:
             init = self.initializer(action, state, prob, init)
-        sol, error, spent = self._solve(action, state, prob, init)
+        recorder = RecordIterates() if self.record_iterates else None
+        sol, error, spent = self._solve(action, state, prob, init, callbacks=[recorder] if recorder else ())
+        iterates = iterate_arrays(recorder.iterates) if recorder else (None, None)
         if sol is None:
             last = error.solution
             records.append(ActionRecord(str(action), spent, last.iterations if last else 0, prob.horizon, False, "infeasible",
-                                        failed=list(error.violations), knots=last.xs if last else None, guess=init))
+                                        failed=list(error.violations), knots=last.xs if last else None, guess=init, iterates=iterates))
             return False, state, error
         start = time.perf_counter()
         scene: list[np.ndarray] = []
@@ -189,7 +200,7 @@ class TampExpert:
         rec = ActionRecord(str(action), spent, sol.iterations, prob.horizon, not failed, "executed" if not failed else "post_failed",
                            obs if not failed else None, us if not failed else None, [str(lit) for lit in failed])
         rec.start_time, rec.post_held = start, post_held
-        rec.knots, rec.guess, rec.scene = sol.xs, init, np.array(scene)
+        rec.knots, rec.guess, rec.scene, rec.iterates = sol.xs, init, np.array(scene), iterates
         records.append(rec)
         return not failed, new_state, None
 

@@ -37,10 +37,26 @@ def write_run(out_dir: str | Path, result: TampResult, domain, problem) -> dict:
     obs, us, labels = result.samples()
     scene, step_action = result.scene()
     knots, guesses = padded_knots(result)
+    iterates, iterate_stats = padded_iterates(result)
     write_npz(out_dir / "trajectory.npz", configurations=result.trajectory, observations=obs, controls=us,
               actions=np.array(labels, dtype=str), dt=np.array(domain.control_dt), scene=scene, step_action=step_action,
-              knots=knots, guesses=guesses)
+              knots=knots, guesses=guesses, iterates=iterates, iterate_stats=iterate_stats)
     return summary
+
+
+def padded_iterates(result: TampResult) -> tuple[np.ndarray, np.ndarray]:
+    """(iterates (A, I_max, H_max + 1, nq), their (cost, violation, accepted) (A, I_max, 3)), NaN-padded: every SQP or
+    IPOPT iterate of every action's OCP where the expert recorded them (``record_iterates``), else I_max = 0."""
+    nq = result.trajectory.shape[1]
+    kept = [a.iterates for a in result.actions]
+    n_it = max([len(x) for x, _ in kept if x is not None] + [0])
+    rows = max([x.shape[1] for x, _ in kept if x is not None and len(x)] + [1])
+    xs, stats = np.full((len(kept), n_it, rows, nq), np.nan), np.full((len(kept), n_it, 3), np.nan)
+    for i, (x, st) in enumerate(kept):
+        if x is not None and len(x):
+            xs[i, : len(x), : x.shape[1]] = x[..., :nq]
+            stats[i, : len(st)] = st
+    return xs, stats
 
 
 def padded_knots(result: TampResult) -> tuple[np.ndarray, np.ndarray]:
