@@ -78,7 +78,8 @@ def main(dict_cfg: DictConfig) -> None:
         path = checkpoint_path(cfg.checkpoint)
         state = load_checkpoint_or_exit(cfg.checkpoint)
         policy = policy_from_checkpoint(state, switch_margin=cfg.eval.switch_margin)
-        result = evaluate_held_out(domain, policy, cfg.eval.seed_offset, cfg.eval.problems, max_steps=cfg.eval.max_steps)
+        result = evaluate_held_out(domain, policy, cfg.eval.seed_offset, cfg.eval.problems, max_steps=cfg.eval.max_steps,
+                                   record=cfg.eval.record, record_dir=out_dir / "rollouts")
         result["checkpoint"], result["switch_margin"] = str(path), cfg.eval.switch_margin
         write_json(out_dir / "eval.json", result)
         print(f"eval: success_rate={result['success_rate']:.3f} mean_distance={result['mean_object_target_distance']:.3f} "

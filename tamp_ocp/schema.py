@@ -330,9 +330,11 @@ class EvalConfig:
     # extension, nats: keep the last task choice unless the new one is this much likelier
     # (docs/notes/learning_pick2d.md#holding-the-last-choice-evalswitch_margin)
     switch_margin: float = 0.0
+    record: int = 0  # the first this many episodes saved as RUN/rollouts/rollout_<seed>.npz (the viewer's labelling mode)
 
     def __post_init__(self):
         check_positive("eval.problems", self.problems, integer=True)
+        check_range("eval.record", self.record, 0, math.inf, hint="0: none saved; e.g. 20 for a labelling session")
         check_positive("eval.max_steps", self.max_steps, integer=True)
         check_range("eval.seed_offset", self.seed_offset, 0, math.inf)
         check_range("eval.switch_margin", self.switch_margin, 0.0, math.inf, open_high=True,

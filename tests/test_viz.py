@@ -14,7 +14,7 @@ from tamp_ocp.domains import make_domain
 from tamp_ocp.domains.pick2d import Pick2DProblem
 from tamp_ocp.tamp import TampExpert, write_run
 from tamp_ocp.task import FastDownwardPlanner
-from viz import RecordingError, Viewer, ViewerError, load_recording
+from viz import Labeller, LabelsError, RecordingError, Viewer, ViewerError, load_recording
 from viz.__main__ import main as viz_main
 
 HORIZONS = {"moveto_and_grasp": 10, "transfer": 10, "place_and_retreat": 7}
@@ -222,3 +222,95 @@ def test_bad_input_gets_a_named_error(pick2d_run, tmp_path):
             Viewer(load_recording(out), port=port)
         assert viz_main([str(out), "--port", str(port)]) == 2
     assert viz_main([str(tmp_path / "nothing")]) == 2
+
+
+@pytest.fixture(scope="module")
+def rollouts(tmp_path_factory):
+    """Three saved 30-step pick2d rollouts of a policy that stands still, as mode=eval eval.record=3 writes them."""
+    import torch
+    from tensordict.nn import TensorDictModule
+
+    from tamp_ocp.runtime.evaluation import evaluate
+
+    domain = make_domain("pick2d", n_objects=1)
+    still = TensorDictModule(lambda obs: torch.zeros(obs.shape[:-1] + (4,)), in_keys=["observation"], out_keys=["action"])
+    folder = tmp_path_factory.mktemp("eval") / "rollouts"
+    result = evaluate(domain, still, [domain.sample_problem(s) for s in (11, 12, 13)], max_steps=30, progress=False, record=3, record_dir=folder)
+    assert result["success_rate"] == 0.0
+    return folder, domain
+
+
+def test_a_saved_rollout_rebuilds_every_step_in_the_simulator(rollouts):
+    from viz.labelling import load_rollout, rollout_files
+
+    folder, domain = rollouts
+    files = rollout_files(folder)
+    assert [f.name for f in files] == ["rollout_11.npz", "rollout_12.npz", "rollout_13.npz"]
+    sim = domain.make_sim()
+    rec, configurations, goal = load_rollout(files[0], domain, sim)
+    problem = domain.sample_problem(11)
+    assert len(configurations) == 31 and rec.n_steps == 31 and np.array_equal(goal, problem.goal)
+    assert np.allclose(rec.configurations[0][:3], problem.robot_q) and np.allclose(rec.scene[0], problem.objects.ravel())
+    state = domain.reset(sim, domain.problem_from_configuration(configurations[17], goal))  # any step: the problem exactly
+    assert np.allclose(domain.configuration(sim, state), configurations[17])
+
+
+def test_labelling_keys_in_the_page_append_the_reports_tuples(rollouts, tmp_path):
+    from viz.labelling import LabelFile, mark_rows
+
+    assert mark_rows(14) == [(14, "during"), (8, "after"), (2, "after")]
+    assert mark_rows(36)[-1] == (6, "after") and len(mark_rows(36)) == 6
+    folder, domain = rollouts
+    labels = tmp_path / "labels.jsonl"
+    lab = Labeller(folder, labels, port=0)
+    try:
+        if CHROMIUM is not None and _has_playwright():
+            _press_in_page(lab.url, ["ArrowRight", "Space", "u", "q"])
+        else:  # no browser here: the same keys through the handlers the page calls
+            for key in ("right", "space", "u", "q"):
+                lab.press(key)
+        assert lab.done.wait(10.0)
+    finally:
+        lab.close()
+    rows = [json.loads(line) for line in labels.read_text().splitlines()]
+    assert [(r["rollout"], r["t"], r["label"]) for r in rows] == [("rollout_11.npz", 6, "during"), ("rollout_11.npz", 0, "after"),
+                                                                ("rollout_12.npz", 0, "uncertain")]
+    state = domain.reset(domain.make_sim(), domain.problem_from_configuration(np.array(rows[0]["configuration"]), np.array(rows[0]["goal"])))
+    assert np.allclose(state.robot[:3], load_rollout_step(folder / "rollout_11.npz", 6)[:3])  # the line rebuilds step 6
+    assert LabelFile(labels).lines == 3
+    with open(labels, "a") as f:  # a crash mid-write: the last line cut short
+        f.write('{"domain": "pick2d", "t": 3')
+    with pytest.raises(LabelsError, match=r"labels.jsonl:4: not a label line"):
+        Labeller(folder, labels, port=0)
+    assert len(labels.read_text().splitlines()) == 4  # nothing lost or rewritten
+
+
+def load_rollout_step(path, t):
+    with np.load(path) as z:
+        return z["configurations"][t]
+
+
+def _has_playwright() -> bool:
+    try:
+        import playwright  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _press_in_page(url: str, keys: list[str]) -> None:
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox", "--use-gl=angle", "--use-angle=swiftshader",
+                                                                    "--enable-unsafe-swiftshader"])
+        try:
+            page = browser.new_page(viewport=VIEWPORT)
+            page.goto(url)
+            page.get_by_text("mistake in this segment (space)").wait_for(timeout=60000)
+            time.sleep(1.0)
+            for key in keys:
+                page.keyboard.press(key)
+                time.sleep(0.5)  # one key at a time, as a person presses them
+        finally:
+            browser.close()

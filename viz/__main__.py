@@ -3,6 +3,8 @@
 
     python run.py mode=plan domain=robosuite seed=3 hydra.run.dir=out/plan3
     python -m viz out/plan3
+    python run.py mode=eval checkpoint=models/robosuite_1obj.pt eval.problems=20 eval.record=20 hydra.run.dir=out/e
+    python -m viz --label out/e/rollouts          # appends to out/e/labels.jsonl
 """
 
 from __future__ import annotations
@@ -17,23 +19,33 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("path", help="a trajectory.npz, or the folder holding it and result.json")
     ap.add_argument("--host", default="127.0.0.1", help="address to serve on (default: this machine only)")
     ap.add_argument("--port", type=int, default=8080, help="port (0: any free one)")
+    ap.add_argument("--label", action="store_true", help="PATH is a folder of saved policy rollouts (run.py mode=eval eval.record=K): label them")
+    ap.add_argument("--labels", default=None, help="the labels file to append to (default: labels.jsonl beside PATH)")
     args = ap.parse_args(argv)
 
+    from pathlib import Path
+
     from tamp_ocp.errors import TampOcpError
-    from viz import Viewer, load_recording
+    from viz import Labeller, Viewer, load_recording
 
     try:
-        viewer = Viewer(load_recording(args.path), host=args.host, port=args.port)
+        if args.label:
+            labels = args.labels or Path(args.path).resolve().parent / "labels.jsonl"
+            viewer = Labeller(args.path, labels, host=args.host, port=args.port)
+        else:
+            viewer = Viewer(load_recording(args.path), host=args.host, port=args.port)
     except TampOcpError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     where = "this machine only; --host 0.0.0.0 serves the network" if args.host in ("127.0.0.1", "localhost") else f"every client that reaches {args.host}"
     print(f"viewer on {viewer.url} ({where}; Ctrl-C stops it)", flush=True)
+    done = getattr(viewer, "done", None)  # the labeller stops on q or after its last rollout
     try:
-        while True:
-            time.sleep(1.0)
+        while done is None or not done.is_set():
+            time.sleep(0.5)
     except KeyboardInterrupt:
-        viewer.close()
+        pass
+    viewer.close()
     return 0
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -45,7 +46,21 @@ def one_torch_thread():
         torch.set_num_threads(threads)
 
 
-def evaluate(domain, policy, problems, max_steps: int = 300, progress: bool = True) -> dict:
+def save_rollout(path, domain, td, problem, success: bool) -> None:
+    """One episode as ``rollout_<seed>.npz``: ``configurations`` (T + 1, C) the domain's flat state at every step (each
+    rebuilds its problem exactly: ``domain.problem_from_configuration``), ``goal`` (n,), ``success``, and ``meta`` (JSON:
+    domain, n_objects, objects, seed), written atomically."""
+    import json
+
+    from tamp_ocp.io import write_npz
+
+    configurations = torch.cat([td["configuration"], td["next", "configuration"][-1:]]).numpy()
+    meta = {"kind": "policy_rollout", "domain": domain.name, "n_objects": domain.n_objects, "objects": list(getattr(domain, "names", [])),
+            "seed": problem.seed}
+    write_npz(path, configurations=configurations, goal=td["goal"][0].numpy(), success=np.array(success), meta=np.array(json.dumps(meta)))
+
+
+def evaluate(domain, policy, problems, max_steps: int = 300, progress: bool = True, record: int = 0, record_dir=None) -> dict:
     """Success rate, mean remaining object–target distance (m), mean steps, the indices of the problems
     that failed (``failed``), how many non-finite actions were refused (``refused_steps``) and on how many steps the
     simulator diverged (``unstable_steps``; each ended its episode: :class:`~tamp_ocp.envs.DomainEnv`), over one
@@ -55,7 +70,7 @@ def evaluate(domain, policy, problems, max_steps: int = 300, progress: bool = Tr
     (``unheld_distance``) every object's travel while it was not held, closed-finger drags included.
 
     Runs on one torch thread (:func:`one_torch_thread`), as the workers do; ``progress`` shows a bar with the
-    successes so far."""
+    successes so far. The first ``record`` episodes are saved in ``record_dir`` (:func:`save_rollout`)."""
     base_env = DomainEnv(domain, max_steps=max_steps, problems=problems)
     primer = get_primers_from_module(policy, warn=False)  # the state a policy carries between steps, if any
     env = TransformedEnv(base_env, primer) if primer is not None else base_env
@@ -63,9 +78,11 @@ def evaluate(domain, policy, problems, max_steps: int = 300, progress: bool = Tr
     cols = [TextColumn("[bold]eval"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"), TimeElapsedColumn()]
     with torch.no_grad(), one_torch_thread(), Progress(*cols, disable=not progress) as bar:
         task = bar.add_task("", total=len(problems))
-        for _ in problems:
+        for i, problem in enumerate(problems):
             td = env.rollout(max_steps, policy=policy, break_when_any_done=True)
             successes.append(bool(td["next", "terminated"][-1].item()))
+            if i < record:
+                save_rollout(Path(record_dir) / f"rollout_{problem.seed if problem.seed is not None else i}.npz", domain, td, problem, successes[-1])
             bar.update(task, advance=1, description=f"{sum(successes)} succeeded")
             distances.append(float(np.mean(domain.goal_distances(base_env.state))))
             steps.append(int(td.shape[0]))
@@ -87,11 +104,11 @@ def evaluate(domain, policy, problems, max_steps: int = 300, progress: bool = Tr
     return result
 
 
-def evaluate_held_out(domain, policy, seed_offset: int, n_problems: int, max_steps: int = 300) -> dict:
+def evaluate_held_out(domain, policy, seed_offset: int, n_problems: int, max_steps: int = 300, record: int = 0, record_dir=None) -> dict:
     """:func:`evaluate` on the problems of seeds ``seed_offset`` … ``seed_offset + n_problems − 1``, with the seeds
     of the failures (``failed_seeds``, to replay one) in place of their indices, and ``seed_offset``."""
     seeds = [int(seed_offset) + i for i in range(n_problems)]
-    result = evaluate(domain, policy, [domain.sample_problem(s) for s in seeds], max_steps=max_steps)
+    result = evaluate(domain, policy, [domain.sample_problem(s) for s in seeds], max_steps=max_steps, record=record, record_dir=record_dir)
     result["failed_seeds"] = [seeds[i] for i in result.pop("failed")]
     result["seed_offset"] = int(seed_offset)
     return result
