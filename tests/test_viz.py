@@ -226,16 +226,18 @@ def test_bad_input_gets_a_named_error(pick2d_run, tmp_path):
 
 @pytest.fixture(scope="module")
 def rollouts(tmp_path_factory):
-    """Three saved 30-step pick2d rollouts of a policy that stands still, as mode=eval eval.record=3 writes them."""
+    """Three saved 30-step pick2d rollouts of a policy that drives at a constant 0.5 m/s along x and y, as mode=eval
+    eval.record=3 writes them."""
     import torch
     from tensordict.nn import TensorDictModule
 
     from tamp_ocp.runtime.evaluation import evaluate
 
     domain = make_domain("pick2d", n_objects=1)
-    still = TensorDictModule(lambda obs: torch.zeros(obs.shape[:-1] + (4,)), in_keys=["observation"], out_keys=["action"])
+    drive = torch.tensor([0.5, 0.5, 0.0, 0.0])
+    policy = TensorDictModule(lambda obs: drive.expand(obs.shape[:-1] + (4,)), in_keys=["observation"], out_keys=["action"])
     folder = tmp_path_factory.mktemp("eval") / "rollouts"
-    result = evaluate(domain, still, [domain.sample_problem(s) for s in (11, 12, 13)], max_steps=30, progress=False, record=3, record_dir=folder)
+    result = evaluate(domain, policy, [domain.sample_problem(s) for s in (11, 12, 13)], max_steps=30, progress=False, record=3, record_dir=folder)
     assert result["success_rate"] == 0.0
     return folder, domain
 
@@ -256,7 +258,7 @@ def test_a_saved_rollout_rebuilds_every_step_in_the_simulator(rollouts):
 
 
 def test_labelling_keys_in_the_page_append_the_reports_tuples(rollouts, tmp_path):
-    from viz.labelling import LabelFile, mark_rows
+    from tamp_ocp.workers.labels import LabelFile, mark_rows
 
     assert mark_rows(14) == [(14, "during"), (8, "after"), (2, "after")]
     assert mark_rows(36)[-1] == (6, "after") and len(mark_rows(36)) == 6
@@ -314,3 +316,38 @@ def _press_in_page(url: str, keys: list[str]) -> None:
                 time.sleep(0.5)  # one key at a time, as a person presses them
         finally:
             browser.close()
+
+
+def test_the_mistake_targets_follow_the_reports_exponential_and_the_classifier_learns_them(rollouts, tmp_path):
+    import math
+
+    import torch
+
+    from tamp_ocp.policy import MistakeClassifier, classifier_loss, mistake_targets
+    from tamp_ocp.workers import LabelFile, label_dataset, mark_rows
+
+    t, marked = torch.tensor([12, 6, 0, 18]), torch.tensor([12, 12, 12, 12])
+    assert torch.allclose(mistake_targets(t, marked), torch.tensor([1.0, math.exp(-1), math.exp(-2), 0.0]))  # by hand
+    folder, domain = rollouts
+    with np.load(folder / "rollout_12.npz") as z:
+        configurations, goal = z["configurations"], z["goal"]
+    labels = LabelFile(tmp_path / "labels.jsonl")
+    labels.append([{"domain": "pick2d", "n_objects": 1, "seed": 12, "rollout": "rollout_12.npz", "t": s, "marked_t": 24, "label": lab,
+                    "configuration": configurations[s].tolist(), "goal": goal.tolist()} for s, lab in mark_rows(24)])
+    sim = domain.make_sim()
+    obs, targets = label_dataset(domain, sim, LabelFile(labels.path).rows)
+    assert obs.shape == (5, domain.observation_size) and torch.allclose(targets, torch.exp(-torch.arange(5.0)))
+    domain.reset(sim, domain.problem_from_configuration(configurations[24], goal))
+    assert np.allclose(obs[0].numpy(), domain.observe_state(domain.read_state(sim)), atol=1e-6)  # the marked state, rebuilt
+    assert not np.allclose(obs[0].numpy(), obs[4].numpy())
+    torch.manual_seed(0)
+    model = MistakeClassifier(domain.observation_size, obs_scale=torch.as_tensor(domain.policy_spec()["obs_scale"]))
+    assert [m.out_features for m in model.net if isinstance(m, torch.nn.Linear)] == [64, 64, 1]  # the Appendix's 2 × 64
+    opt = torch.optim.Adam(model.parameters(), lr=1e-2)
+    first = float(classifier_loss(model, obs, targets))
+    for _ in range(200):
+        opt.zero_grad()
+        classifier_loss(model, obs, targets).backward()
+        opt.step()
+    p = model.probability(obs).detach()
+    assert float(classifier_loss(model, obs, targets)) < first and torch.all(p[:-1] > p[1:]), p  # the marked state likeliest

@@ -4,8 +4,9 @@ It consumes saved files only; nothing in ``tamp_ocp/`` imports it (tests/test_la
 :mod:`viz.recording` reads and checks a run, :mod:`viz.scenes` draws each domain from the project's models,
 :mod:`viz.app` is the server and its GUI, :mod:`viz.labelling` the labelling interface of the report's §2.3.3."""
 
+from tamp_ocp.workers.labels import LabelFile, LabelsError
 from viz.app import Viewer, ViewerError
-from viz.labelling import LabelFile, Labeller, LabelsError
+from viz.labelling import Labeller
 from viz.recording import Recording, RecordingError, load_recording
 
 __all__ = ["Viewer", "ViewerError", "Labeller", "LabelFile", "LabelsError", "Recording", "RecordingError", "load_recording"]

@@ -18,58 +18,16 @@ crash loses nothing already marked. Each line holds what rebuilds the problem ex
 from __future__ import annotations
 
 import json
-import os
 import threading
 import time
 from pathlib import Path
 
 import numpy as np
 
-from tamp_ocp.errors import TampOcpError
+from tamp_ocp.workers.labels import SHIFT, LabelFile, mark_rows
 from viz.recording import Recording, RecordingError
 
-SEGMENT, SHIFT, PRECEDING = 12, 6, 5
-LABEL_KEYS = ("domain", "n_objects", "seed", "rollout", "t", "marked_t", "label", "configuration", "goal")
-LABELS = ("during", "after", "uncertain")
-
-
-class LabelsError(TampOcpError):
-    """A labels file that cannot be appended to safely: the message names the file, the line and the fix."""
-
-
-def mark_rows(t: int) -> list[tuple[int, str]]:
-    """The (step, label) pairs a mark at segment start ``t`` records: (t, during), then (t − 6k, after) for
-    k = 1 … PRECEDING while t − 6k ≥ 0."""
-    return [(t, "during")] + [(t - SHIFT * k, "after") for k in range(1, PRECEDING + 1) if t - SHIFT * k >= 0]
-
-
-class LabelFile:
-    """Append-only JSON lines. Opening checks every line already there. A malformed or truncated line (say, from a
-    crash mid-write) raises :class:`LabelsError`, naming its line and leaving the file as it is."""
-
-    def __init__(self, path: str | Path):
-        self.path = Path(path)
-        self.lines = 0
-        if self.path.exists():
-            for n, line in enumerate(self.path.read_text().splitlines(), start=1):
-                try:
-                    row = json.loads(line)
-                    missing = [k for k in LABEL_KEYS if k not in row]
-                    if missing or row["label"] not in LABELS:
-                        raise ValueError(f"missing {missing}" if missing else f"label {row['label']!r}")
-                except (ValueError, TypeError) as e:
-                    raise LabelsError(f"{self.path}:{n}: not a label line ({e}); nothing was changed. Remove or repair that line "
-                                      f"(a crash can leave the last one cut short), or pass another --labels file") from e
-                self.lines += 1
-
-    def append(self, rows: list[dict]) -> None:
-        """Write ``rows`` as lines and fsync before returning."""
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        with open(self.path, "a") as f:
-            f.write("".join(json.dumps(r) + "\n" for r in rows))
-            f.flush()
-            os.fsync(f.fileno())
-        self.lines += len(rows)
+SEGMENT = 12  # policy steps shown at once
 
 
 def rollout_files(folder: str | Path) -> list[Path]:

@@ -1,0 +1,78 @@
+"""Part 2's human labels (report §2.3.3–2.4): the labels file a person writes with the labelling interface
+(``python -m viz --label``), and the classifier's dataset D_class built from it.
+
+A labels file is JSON lines, one per recorded state: ``domain``, ``n_objects``, ``seed``, ``rollout``, ``t`` (the
+state's policy step), ``marked_t`` (the step the person marked), ``label`` ('during': the marked step; 'after':
+an earlier step, the report's name; 'uncertain'), and ``configuration`` and ``goal``. The last two rebuild the
+problem exactly (``domain.problem_from_configuration``)."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from tamp_ocp.errors import TampOcpError
+from tamp_ocp.policy import mistake_targets
+from tamp_ocp.policy.classifier import SHIFT
+
+PRECEDING = 5  # earlier states recorded per mark, SHIFT policy steps apart
+LABEL_KEYS = ("domain", "n_objects", "seed", "rollout", "t", "marked_t", "label", "configuration", "goal")
+LABELS = ("during", "after", "uncertain")
+
+
+class LabelsError(TampOcpError):
+    """A labels file that cannot be appended to safely: the message names the file, the line and the fix."""
+
+
+def mark_rows(t: int) -> list[tuple[int, str]]:
+    """The (step, label) pairs a mark at segment start ``t`` records: (t, during), then (t − 6k, after) for
+    k = 1 … PRECEDING while t − 6k ≥ 0."""
+    return [(t, "during")] + [(t - SHIFT * k, "after") for k in range(1, PRECEDING + 1) if t - SHIFT * k >= 0]
+
+
+class LabelFile:
+    """Append-only JSON lines. Opening checks every line already there. A malformed or truncated line (say, from a
+    crash mid-write) raises :class:`LabelsError`, naming its line and leaving the file as it is."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.lines, self.rows = 0, []
+        if self.path.exists():
+            for n, line in enumerate(self.path.read_text().splitlines(), start=1):
+                try:
+                    row = json.loads(line)
+                    missing = [k for k in LABEL_KEYS if k not in row]
+                    if missing or row["label"] not in LABELS:
+                        raise ValueError(f"missing {missing}" if missing else f"label {row['label']!r}")
+                except (ValueError, TypeError) as e:
+                    raise LabelsError(f"{self.path}:{n}: not a label line ({e}); nothing was changed. Remove or repair that line "
+                                      f"(a crash can leave the last one cut short), or pass another --labels file") from e
+                self.rows.append(row)
+                self.lines += 1
+
+    def append(self, rows: list[dict]) -> None:
+        """Write ``rows`` as lines and fsync before returning."""
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        with open(self.path, "a") as f:
+            f.write("".join(json.dumps(r) + "\n" for r in rows))
+            f.flush()
+            os.fsync(f.fileno())
+        self.rows += rows
+        self.lines += len(rows)
+
+
+def label_dataset(domain, sim, rows: list[dict]) -> tuple[torch.Tensor, torch.Tensor]:
+    """D_class from label ``rows`` (uncertain ones left out): (observations (N, d) of the rebuilt states, targets (N,)
+    of :func:`~tamp_ocp.policy.mistake_targets`)."""
+    rows = [r for r in rows if r["label"] != "uncertain"]
+    obs = []
+    for r in rows:
+        domain.reset(sim, domain.problem_from_configuration(np.asarray(r["configuration"], float), np.asarray(r["goal"])))
+        obs.append(domain.observe_state(domain.read_state(sim)))  # read_state: what the policy sees (pick2d's LIDAR too)
+    t = torch.tensor([r["t"] for r in rows])
+    marked = torch.tensor([r["marked_t"] for r in rows])
+    return torch.as_tensor(np.array(obs, np.float32)).reshape(len(rows), -1), mistake_targets(t, marked, SHIFT)
