@@ -6,6 +6,7 @@ defaults:
   - planner: fast_downward
   - ocp: sqp
   - feedback: none
+  - part2: none
   - policy: hierarchical
   - runtime: inline
   - _self_

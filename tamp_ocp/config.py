@@ -22,13 +22,15 @@ from tamp_ocp.runtime.run_dir import check_run_dir
 from tamp_ocp.schema import Config
 from tamp_ocp.tamp import TampExpert, solver_options
 from tamp_ocp.task import make_planner
+from tamp_ocp.workers.labels import labelled_problems
 from tamp_ocp.workers.rollouts import checked_shove_tolerance
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 # ConfigStore name → schema: the root, and each group's base that its YAML options start from (conf/<group>/*.yaml)
 BASES = {"domain": {"base_pick2d": schema.Pick2DConfig, "base_robosuite": schema.RobosuiteConfig},
          "planner": {"base_planner": schema.PlannerConfig}, "ocp": {"base_ocp": schema.OcpConfig},
-         "feedback": {"base_feedback": schema.FeedbackConfig}, "policy": {"base_policy": schema.PolicyConfig},
+         "feedback": {"base_feedback": schema.FeedbackConfig}, "part2": {"base_part2": schema.Part2Config},
+         "policy": {"base_policy": schema.PolicyConfig},
          "runtime": {"base_inline": schema.InlineConfig, "base_ray": schema.RayConfig}}
 
 
@@ -131,6 +133,7 @@ def build_runtime(cfg: Config, domain, expert, out_dir):
     the domain run first, before Ray starts (the shove check needs the domain's ``pushed_distance``)."""
     checked_shove_tolerance(domain, cfg.train.extensions.shove_tolerance)
     check_run_dir(out_dir)  # unwritable or full: a named error before anything trains
+    labelled_problems(domain, cfg.part2)  # part2=offline: a missing or foreign labels file, named before Ray starts
     if cfg.runtime.name == "ray":
         import functools
 

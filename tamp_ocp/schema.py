@@ -29,6 +29,7 @@ from tamp_ocp.errors import ConfigError
 
 MODES = ("plan", "train", "eval")
 FEEDBACK = ("none", "motion", "task", "full")
+PART2 = ("none", "offline")  # the report's online and online_classifier variants are not built yet
 POLICIES = ("hierarchical", "flat")
 RUNTIMES = ("inline", "ray")
 SOLVERS = ("sqp", "ipopt")
@@ -183,6 +184,21 @@ class FeedbackConfig:
     @property
     def structured_rollouts(self) -> bool:
         return self.name in ("task", "full")
+
+
+@dataclass
+class Part2Config:
+    """Part 2 of the report (§2.3–2.4, Algorithm 5). ``none``: not used. ``offline``: the states a person marked in
+    ``labels`` (a labels file from ``python -m viz --label``) are planned first, in the file's order, before Q_task
+    and new problems (:class:`~tamp_ocp.workers.ProblemSampler`). The online variants (online, online_classifier) are
+    not built."""
+
+    name: str = "none"
+    labels: Optional[str] = None
+
+    def __post_init__(self):
+        if self.name not in PART2:
+            raise ConfigError("part2", self.name, PART2, hint="online and online_classifier (the report's online variants) are not built yet")
 
 
 @dataclass
@@ -389,7 +405,7 @@ class RayConfig:
 @dataclass
 class Config:
     """One run: ``python run.py`` composes it from conf/ (``tamp_ocp.config.load_config`` does the same in Python).
-    The group nodes (``domain``, ``planner``, ``ocp``, ``feedback``, ``policy``, ``runtime``) are filled by the
+    The group nodes (``domain``, ``planner``, ``ocp``, ``feedback``, ``part2``, ``policy``, ``runtime``) are filled by the
     defaults list of conf/config.yaml."""
 
     mode: str = "train"  # train: the learning loop | plan: one problem with the TAMP expert | eval: a checkpoint alone
@@ -400,6 +416,7 @@ class Config:
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     ocp: OcpConfig = field(default_factory=OcpConfig)
     feedback: FeedbackConfig = field(default_factory=FeedbackConfig)
+    part2: Part2Config = field(default_factory=Part2Config)
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     runtime: Any = None
     tamp: TampConfig = field(default_factory=TampConfig)

@@ -208,3 +208,39 @@ def test_a_problem_whose_execution_diverges_is_abandoned_counted_and_the_planner
     assert planner.stats.unstable_problems == 1 and planner.stats.plans_done == 0 and len(d_motion) == 0 and len(calls) == 3
     planner.sim.step = step
     assert planner.step() and planner.stats.plans_done == 1 and len(d_motion) > 0 and planner.stats.unstable_problems == 1
+
+
+def test_part2_offline_plans_the_labelled_states_first_in_order_then_q_task_then_new_problems(tmp_path):
+    from tamp_ocp.config import build_expert, build_runtime
+    from tamp_ocp.errors import ConfigError
+    from tamp_ocp.schema import Part2Config
+    from tamp_ocp.workers import LabelFile, ProblemItem, ProblemSampler, labelled_problems
+
+    domain = make_domain("pick2d", n_objects=1, horizons=HORIZONS)
+    sim = domain.make_sim()
+    states = [domain.reset(sim, domain.sample_problem(s)) for s in (3, 4, 5)]
+    labels = LabelFile(tmp_path / "labels.jsonl")  # as the labeller writes it: a mark, an earlier state, an uncertain one
+    labels.append([{"domain": "pick2d", "n_objects": 1, "seed": s, "rollout": f"rollout_{s}.npz", "t": t, "marked_t": 6, "label": lab,
+                    "configuration": domain.configuration(sim, st).tolist(), "goal": st.goal.tolist()}
+                   for s, st, t, lab in ((3, states[0], 6, "during"), (4, states[1], 0, "after"), (5, states[2], 6, "uncertain"))])
+    problems = labelled_problems(domain, Part2Config("offline", str(labels.path)))
+    assert len(problems) == 2  # the uncertain line plans nothing
+    for problem, state in zip(problems, states):  # each rebuilds its state exactly
+        assert np.allclose(domain.configuration(sim, domain.reset(sim, problem)), domain.configuration(sim, state))
+    q_task = PriorityQueue("Q_task")
+    queued = ProblemItem(domain.sample_problem(9))
+    q_task.push(queued, 1.0)
+    sampler = ProblemSampler(domain, q_task, p_new=0.0, labelled=problems)
+    order = [sampler.next() for _ in range(4)]
+    assert order[0].problem is problems[0] and order[1].problem is problems[1] and order[2] is queued
+    assert order[3].problem.seed is not None and len(q_task) == 0  # then P, Q_task being empty
+    with pytest.raises(ConfigError, match="part2.labels"):
+        labelled_problems(domain, Part2Config("offline", None))
+    with pytest.raises(ConfigError, match="labels of pick2d with 2 objects"):
+        labelled_problems(make_domain("pick2d", n_objects=2), Part2Config("offline", str(labels.path)))
+    with pytest.raises(ConfigError, match="not built yet"):
+        load_config(["part2=offline", "part2.name=online"])
+    cfg = load_config(["part2=offline", f"part2.labels={labels.path}"])
+    domain, expert = build_expert(cfg)
+    runtime = build_runtime(cfg, domain, expert, tmp_path / "run")
+    assert len(runtime.sampler.labelled) == 2

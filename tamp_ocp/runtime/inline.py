@@ -25,7 +25,7 @@ from tamp_ocp.io import atomic_write_bytes
 from tamp_ocp.policy import PolicySpec, motion_controls, net_from_weights, spec_differences
 from tamp_ocp.runtime.checkpoints import load_checkpoint
 from tamp_ocp.runtime.metrics import MetricsLog
-from tamp_ocp.workers import ROLLOUT_COUNTS, MotionPlanner, PlannerLabeller, PolicyTrainer, PriorityQueue, ProblemSampler, TaskPlanner
+from tamp_ocp.workers import ROLLOUT_COUNTS, MotionPlanner, PlannerLabeller, PolicyTrainer, PriorityQueue, ProblemSampler, TaskPlanner, labelled_problems
 
 CHECKPOINT = "checkpoint.pt"
 
@@ -63,7 +63,7 @@ class InlineRuntime:
         self.spec = PolicySpec(**domain.policy_spec())
         self.q_task, self.q_motion = PriorityQueue("Q_task", ties=cfg.train.extensions.q_task_ties), PriorityQueue("Q_motion")
         self.d_task, self.d_motion, self.d_neg = make_datasets(cfg.train, cfg.seed)
-        self.sampler = ProblemSampler(domain, self.q_task, p_new=cfg.train.p_new, seed=cfg.seed)
+        self.sampler = ProblemSampler(domain, self.q_task, p_new=cfg.train.p_new, seed=cfg.seed, labelled=labelled_problems(domain, cfg.part2))
         self.task_planner = TaskPlanner(domain, expert.planner, self.sampler, self.q_motion)
         self.trainers = make_trainers(cfg, self.spec, (self.d_task, self.d_motion, self.d_neg), domain, cfg.seed)
         self.motion_planner = MotionPlanner(domain, expert, self.q_motion, self.q_task, self.d_motion, self.d_task, cfg, cfg.seed)

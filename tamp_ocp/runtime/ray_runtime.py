@@ -161,14 +161,15 @@ class _PlannerActor(_Actor):
 
     def __init__(self, kind: str, make_expert, queues: dict, datasets, seed: int, cfg):
         torch.set_num_threads(1)
-        from tamp_ocp.workers import MotionPlanner, ProblemSampler, TaskPlanner
+        from tamp_ocp.workers import MotionPlanner, ProblemSampler, TaskPlanner, labelled_problems
 
         domain, expert = make_expert()
         self.domain, self.kind = domain, kind
         q_task, q_motion = RemoteQueue(queues["Q_task"]), RemoteQueue(queues["Q_motion"])
         if kind == "task":
             plans_ahead = cfg.runtime.plans_ahead * cfg.runtime.motion_workers
-            self.worker = TaskPlanner(domain, expert.planner, ProblemSampler(domain, q_task, cfg.train.p_new, seed), q_motion, plans_ahead)
+            sampler = ProblemSampler(domain, q_task, cfg.train.p_new, seed, labelled=labelled_problems(domain, cfg.part2))
+            self.worker = TaskPlanner(domain, expert.planner, sampler, q_motion, plans_ahead)
         else:
             self.worker = MotionPlanner(domain, expert, q_motion, q_task, RemoteDataset(datasets, "D_motion"), RemoteDataset(datasets, "D_task"), cfg, seed)
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from tamp_ocp.errors import TampOcpError
+from tamp_ocp.errors import ConfigError, TampOcpError
 from tamp_ocp.policy import mistake_targets
 from tamp_ocp.policy.classifier import SHIFT
 
@@ -76,3 +76,18 @@ def label_dataset(domain, sim, rows: list[dict]) -> tuple[torch.Tensor, torch.Te
     t = torch.tensor([r["t"] for r in rows])
     marked = torch.tensor([r["marked_t"] for r in rows])
     return torch.as_tensor(np.array(obs, np.float32)).reshape(len(rows), -1), mistake_targets(t, marked, SHIFT)
+
+
+def labelled_problems(domain, part2) -> list:
+    """The problems ``part2=offline`` plans first: one per recorded state of ``part2.labels`` that is not uncertain,
+    in the file's order, each rebuilt exactly (``domain.problem_from_configuration``); [] for ``part2=none``."""
+    if part2.name == "none":
+        return []
+    if not part2.labels or not Path(part2.labels).is_file():
+        raise ConfigError("part2.labels", part2.labels, "a labels file (python -m viz --label writes one)", hint="part2=offline needs it")
+    rows = [r for r in LabelFile(part2.labels).rows if r["label"] != "uncertain"]
+    other = [r for r in rows if r["domain"] != domain.name or int(r["n_objects"]) != domain.n_objects]
+    if other:
+        raise ConfigError("part2.labels", part2.labels, f"labels of {domain.name} with {domain.n_objects} objects",
+                          hint=f"{len(other)} of its lines are from {other[0]['domain']} with {other[0]['n_objects']} objects")
+    return [domain.problem_from_configuration(np.asarray(r["configuration"], float), np.asarray(r["goal"])) for r in rows]

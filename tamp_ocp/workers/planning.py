@@ -44,14 +44,18 @@ MAX_FAILURES = 2  # failed refinements of one problem before it is abandoned (Mo
 
 
 class ProblemSampler:
-    """Next problem: a new one from P_prob with probability ``p_new`` (or when Q_task is empty), else Q_task's
-    highest-priority item."""
+    """Next problem (Algorithm 5's order): the human-labelled states first (``labelled``, in order: ``part2=offline``),
+    then a new one from P_prob with probability ``p_new`` (or when Q_task is empty), else Q_task's highest-priority
+    item."""
 
-    def __init__(self, domain, q_task: PriorityQueue, p_new: float, seed: int = 0):
+    def __init__(self, domain, q_task: PriorityQueue, p_new: float, seed: int = 0, labelled=()):
         self.domain, self.q_task, self.p_new = domain, q_task, p_new
         self.rng = np.random.default_rng(seed)
+        self.labelled = list(labelled)
 
     def next(self) -> ProblemItem:
+        if self.labelled:
+            return ProblemItem(self.labelled.pop(0))
         if len(self.q_task) and self.rng.random() >= self.p_new:
             return self.q_task.pop()
         return ProblemItem(self.domain.sample_problem(int(self.rng.integers(2**31))))

@@ -1,0 +1,3 @@
+# Part 2 of the report not used (the schema default)
+defaults:
+  - base_part2
