@@ -351,3 +351,35 @@ def test_the_mistake_targets_follow_the_reports_exponential_and_the_classifier_l
         opt.step()
     p = model.probability(obs).detach()
     assert float(classifier_loss(model, obs, targets)) < first and torch.all(p[:-1] > p[1:]), p  # the marked state likeliest
+
+
+def test_the_scripted_labeller_marks_the_segment_where_an_object_is_first_knocked(rollouts, tmp_path):
+    from tamp_ocp.workers.labels import ScriptedLabeller
+
+    folder, domain = rollouts
+    with np.load(folder / "rollout_11.npz") as z:
+        c = z["configurations"].copy()
+    labeller = ScriptedLabeller(domain, threshold=0.35)
+    assert labeller.first_mistake(c) is None  # the robot drives by: no object moved
+    assert len(c) == 31
+    c[20:, 4:6] += np.linspace(0.0, 1.0, 11)[:, None] * [1.0, 0.0]  # from step 21 on, the object slides 0.1 m a step, unheld
+    m = labeller.first_mistake(c)
+    assert m == 24  # by hand: 0.4 m by step 24 is the first sum past 0.35 m
+    keys = labeller.keys(c)
+    assert keys == ["right"] * (len(keys) - 1) + ["space"]
+    start = 6 * (len(keys) - 1)
+    assert start <= m < start + 12  # the marked segment holds the mistake, and no earlier one did
+    early = ScriptedLabeller(domain, threshold=0.05)  # past 0.05 m at step 21: in view from the segment at 12
+    assert early.first_mistake(c) == 21 and early.keys(c) == ["right", "right", "space"]
+    assert ScriptedLabeller(domain, threshold=0.05, delay=1).keys(c) == ["right", "right", "right", "space"]  # one segment late
+    assert ScriptedLabeller(domain, threshold=0.35, delay=1).keys(c) == ["right"] * 4  # too late: the segment ran off the end
+    assert ScriptedLabeller(domain, threshold=0.35, noise=1.0).keys(c) == ["space"]  # every decision wrong: marks at once
+    lab = Labeller(folder, tmp_path / "labels.jsonl", port=0)  # the same keys through the interface
+    try:
+        lab.configurations = c
+        for key in keys:
+            lab.press(key)
+    finally:
+        lab.close()
+    rows = [json.loads(line) for line in (tmp_path / "labels.jsonl").read_text().splitlines()]
+    assert rows[0]["label"] == "during" and rows[0]["t"] == start and np.allclose(rows[0]["configuration"], c[start])

@@ -91,3 +91,45 @@ def labelled_problems(domain, part2) -> list:
         raise ConfigError("part2.labels", part2.labels, f"labels of {domain.name} with {domain.n_objects} objects",
                           hint=f"{len(other)} of its lines are from {other[0]['domain']} with {other[0]['n_objects']} objects")
     return [domain.problem_from_configuration(np.asarray(r["configuration"], float), np.asarray(r["goal"])) for r in rows]
+
+
+class ScriptedLabeller:
+    """Plays the person of the labelling interface, for tests and benchmarks: on one rollout it presses the keys a
+    careful person would. It shifts → until the segment of ``segment`` steps holds the first mistake, then presses
+    space; a rollout with no mistake gets u. A mistake is the domain's own check, :meth:`first_mistake`: the objects'
+    travel while held at neither end of a step (``domain.held_objects``: knocked or dragged) summed past
+    ``threshold`` (m).
+
+    ``noise``: the chance that each decision is the wrong one (space where → was due, → where space was). ``delay``:
+    extra → presses after the mistake came into view before space, a slow person. Seeded by ``seed``."""
+
+    def __init__(self, domain, threshold: float = 0.3, noise: float = 0.0, delay: int = 0, segment: int = 12, seed: int = 0):
+        if not hasattr(domain, "held_objects"):
+            raise ConfigError("scripted labeller domain", domain.name, "pick2d", hint="robosuite has no held_objects check yet")
+        self.domain, self.threshold, self.noise, self.delay, self.segment = domain, threshold, noise, delay, segment
+        self.rng = np.random.default_rng(seed)
+
+    def first_mistake(self, configurations: np.ndarray) -> int | None:
+        """The step (index into ``configurations`` (T + 1, C)) at which the unheld travel passes ``threshold``."""
+        c = np.asarray(configurations, float)
+        held = self.domain.held_objects(c)
+        travel = (self.domain._object_travel(c) * (~held[:-1] & ~held[1:])).sum(axis=1)
+        past = np.flatnonzero(np.cumsum(travel) > self.threshold)
+        return int(past[0]) + 1 if len(past) else None
+
+    def keys(self, configurations: np.ndarray) -> list[str]:
+        """The keys ('right', 'space', 'u') for one rollout, from the segment at step 0 until one loads the next."""
+        m, n = self.first_mistake(configurations), len(configurations)
+        if m is None:
+            return ["u"]
+        keys, start, late = [], 0, self.delay
+        while start + self.segment <= n:
+            due = "space" if start <= m < start + self.segment and late == 0 else "right"
+            if due == "right" and start <= m < start + self.segment:
+                late -= 1
+            key = ({"space": "right", "right": "space"}[due] if self.rng.random() < self.noise else due)
+            keys.append(key)
+            if key == "space":
+                return keys
+            start += SHIFT
+        return keys  # shifted off the end: the interface loads the next rollout
