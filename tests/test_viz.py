@@ -1,6 +1,7 @@
 """The viewer (viz/): a recorded pick2d run with horizons ≤ 10 played back against what MuJoCo left, the Sawyer posed by
 Pinocchio against MuJoCo's bodies, the page drawn in headless Chromium, and the named errors of bad input."""
 
+import contextlib
 import json
 import shutil
 import socket
@@ -102,9 +103,9 @@ def _blue_centroid(png) -> np.ndarray:
     return np.array([cols.mean(), rows.mean()])
 
 
-def _screenshot(url: str, png, wait_s: float = 60.0) -> np.ndarray:
-    """A PNG of ``url`` in headless Chromium (software WebGL), taken once the GUI is up and the robot is drawn; its
-    robot centroid."""
+@contextlib.contextmanager
+def _page(url: str, ready_text: str, wait_s: float = 60.0):
+    """A page of ``url`` in headless Chromium (software WebGL), once ``ready_text`` shows in the GUI."""
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:
@@ -113,22 +114,28 @@ def _screenshot(url: str, png, wait_s: float = 60.0) -> np.ndarray:
         try:
             page = browser.new_page(viewport=VIEWPORT)
             page.goto(url)
-            page.get_by_text("collision geometry").wait_for(timeout=wait_s * 1000)
-            deadline = time.monotonic() + wait_s
-            while True:  # the scene arrives after the GUI: until the robot's pixels show
-                page.screenshot(path=str(png))
-                try:
-                    _blue_centroid(png)
-                    break
-                except AssertionError:
-                    if time.monotonic() > deadline:
-                        raise
-                    time.sleep(1.0)
-            time.sleep(2.0)  # the rest of the scene, drawn
-            page.screenshot(path=str(png))
-            return _blue_centroid(png)
+            page.get_by_text(ready_text).wait_for(timeout=wait_s * 1000)
+            yield page
         finally:
             browser.close()
+
+
+def _screenshot(url: str, png, wait_s: float = 60.0) -> np.ndarray:
+    """A PNG of ``url`` taken once the GUI is up and the robot is drawn; its robot centroid."""
+    with _page(url, "collision geometry", wait_s) as page:
+        deadline = time.monotonic() + wait_s
+        while True:  # the scene arrives after the GUI: until the robot's pixels show
+            page.screenshot(path=str(png))
+            try:
+                _blue_centroid(png)
+                break
+            except AssertionError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(1.0)
+        time.sleep(2.0)  # the rest of the scene, drawn
+        page.screenshot(path=str(png))
+        return _blue_centroid(png)
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (.ci/run installs it)")
@@ -301,21 +308,11 @@ def _has_playwright() -> bool:
 
 
 def _press_in_page(url: str, keys: list[str]) -> None:
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox", "--use-gl=angle", "--use-angle=swiftshader",
-                                                                    "--enable-unsafe-swiftshader"])
-        try:
-            page = browser.new_page(viewport=VIEWPORT)
-            page.goto(url)
-            page.get_by_text("mistake in this segment (space)").wait_for(timeout=60000)
-            time.sleep(1.0)
-            for key in keys:
-                page.keyboard.press(key)
-                time.sleep(0.5)  # one key at a time, as a person presses them
-        finally:
-            browser.close()
+    with _page(url, "mistake in this segment (space)") as page:
+        time.sleep(1.0)
+        for key in keys:
+            page.keyboard.press(key)
+            time.sleep(0.5)  # one key at a time, as a person presses them
 
 
 def test_the_mistake_targets_follow_the_reports_exponential_and_the_classifier_learns_them(rollouts, tmp_path):
