@@ -216,7 +216,7 @@ def test_bad_input_gets_a_named_error(pick2d_run, tmp_path):
     shutil.copy(out / "result.json", old / "result.json")
     with np.load(out / "trajectory.npz") as z:
         np.savez(old / "trajectory.npz", **{k: z[k] for k in z.files if k not in ("scene", "step_action")})
-    with pytest.raises(RecordingError, match="written before the viewer"):
+    with pytest.raises(RecordingError, match="written by an older tamp_ocp"):
         load_recording(old)
     (old / "result.json").write_text(json.dumps({"domain": "pick2d"})[:-3])
     with pytest.raises(RecordingError, match="not readable JSON"):

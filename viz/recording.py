@@ -86,8 +86,8 @@ def load_recording(path: str | Path, expect_domain: str | None = None) -> Record
         with np.load(npz, allow_pickle=False) as z:
             missing = [k for k in ARRAYS if k not in z.files]
             if missing:
-                raise RecordingError(f"{npz}: no {', '.join(missing)}: written before the viewer existed; run "
-                                     f"`python run.py mode=plan` again to record the scene")
+                raise RecordingError(f"{npz}: no {', '.join(missing)}: written by an older tamp_ocp; run "
+                                     f"`python run.py mode=plan` again to record what the viewer draws")
             arrays = {k: z[k] for k in ARRAYS}
     except (OSError, ValueError) as e:
         raise RecordingError(f"{npz}: not a readable .npz ({e}); write it again with `python run.py mode=plan`") from e
