@@ -380,3 +380,34 @@ def test_the_scripted_labeller_marks_the_segment_where_an_object_is_first_knocke
         lab.close()
     rows = [json.loads(line) for line in (tmp_path / "labels.jsonl").read_text().splitlines()]
     assert rows[0]["label"] == "during" and rows[0]["t"] == start and np.allclose(rows[0]["configuration"], c[start])
+
+
+def test_a_run_directory_shows_its_metrics_and_follows_the_run_as_it_writes(tmp_path):
+    from tamp_ocp.runtime.metrics import MetricsLog
+    from viz import RunViewer
+
+    log = MetricsLog(tmp_path)
+    for i in range(3):  # as a run writes them, one row per iteration
+        log.write({"iteration": i, "elapsed_s": 60.0 * i, "D_task": 10 * i, "D_motion": 100 * i, "D_neg": i, "plans_done": i,
+                   "refine_s_per_step": 0.03, "rollouts": 2 * i, "rollout_successes": i})
+    viewer = RunViewer(tmp_path, port=0, refresh_s=3600)
+    try:
+        minutes, d_task, d_motion, d_neg = viewer.view.charts["dataset rows"].data
+        assert np.allclose(minutes, [0, 1, 2]) and np.allclose(d_motion, [0, 100, 200]) and np.allclose(d_neg, [0, 1, 2])
+        success = viewer.view.charts["structured rollouts that succeeded (fraction so far)"].data[1]
+        assert np.isnan(success[0]) and np.allclose(success[1:], 0.5)  # no rollout yet, then 1 of 2 and 2 of 4
+        log.write({"iteration": 3, "elapsed_s": 180.0, "D_task": 30, "D_motion": 300, "D_neg": 3, "plans_done": 3,
+                   "refine_s_per_step": 0.02, "rollouts": 6, "rollout_successes": 6})
+        (tmp_path / "eval").mkdir()
+        (tmp_path / "eval" / "eval.json").write_text(json.dumps({"success_rate": 0.75, "problems": 200}))
+        with open(tmp_path / "metrics.csv", "a") as f:
+            f.write("4,240.0,40")  # a row cut short by a kill mid-write
+        viewer.view.refresh()
+        minutes, _, d_motion, _ = viewer.view.charts["dataset rows"].data
+        assert np.allclose(minutes, [0, 1, 2, 3]) and d_motion[-1] == 300
+        assert "`eval/eval.json`: success 75.0% of 200 problems" in viewer.view.evals.content
+    finally:
+        viewer.close()
+        log.close()
+    with pytest.raises(RecordingError, match="no metrics.csv"):
+        RunViewer(tmp_path / "eval", port=0)

@@ -3,6 +3,7 @@
 
     python run.py mode=plan domain=robosuite seed=3 hydra.run.dir=out/plan3
     python -m viz out/plan3
+    python -m viz out/t1                          # a training run: its metrics, refreshed as it trains
     python run.py mode=eval checkpoint=models/robosuite_1obj.pt eval.problems=20 eval.record=20 hydra.run.dir=out/e
     python -m viz --label out/e/rollouts          # appends to out/e/labels.jsonl
 """
@@ -16,7 +17,7 @@ import time
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m viz", description=__doc__.splitlines()[0])
-    ap.add_argument("path", help="a trajectory.npz, or the folder holding it and result.json")
+    ap.add_argument("path", help="a trajectory.npz, the folder holding it and result.json, or a training run directory (metrics.csv)")
     ap.add_argument("--host", default="127.0.0.1", help="address to serve on (default: this machine only)")
     ap.add_argument("--port", type=int, default=8080, help="port (0: any free one)")
     ap.add_argument("--label", action="store_true", help="PATH is a folder of saved policy rollouts (run.py mode=eval eval.record=K): label them")
@@ -26,12 +27,14 @@ def main(argv: list[str] | None = None) -> int:
     from pathlib import Path
 
     from tamp_ocp.errors import TampOcpError
-    from viz import Labeller, Viewer, load_recording
+    from viz import Labeller, RunViewer, Viewer, load_recording
 
     try:
         if args.label:
             labels = args.labels or Path(args.path).resolve().parent / "labels.jsonl"
             viewer = Labeller(args.path, labels, host=args.host, port=args.port)
+        elif (Path(args.path) / "metrics.csv").is_file():  # a training run directory
+            viewer = RunViewer(args.path, host=args.host, port=args.port)
         else:
             viewer = Viewer(load_recording(args.path), host=args.host, port=args.port)
     except TampOcpError as e:

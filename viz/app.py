@@ -141,3 +141,23 @@ class Viewer:
         self._stop.set()
         self._player.join(timeout=2.0)
         self.server.stop()
+
+
+class RunViewer:
+    """A training run directory on ``http://host:port``: its metrics as plots that refresh while it trains
+    (:class:`~viz.metrics.RunView`)."""
+
+    def __init__(self, run_dir, host: str = "127.0.0.1", port: int = 8080, refresh_s: float = 5.0):
+        import viser
+
+        from viz.metrics import RunView, read_metrics
+
+        read_metrics(run_dir)  # not a run directory: a named error before anything is served
+        check_port(host, port)
+        self.server = viser.ViserServer(host=host, port=port, label=f"tamp_ocp · {run_dir}", verbose=False)
+        self.url = f"http://{host}:{self.server.get_port()}"
+        self.view = RunView(self.server, run_dir, refresh_s)
+
+    def close(self) -> None:
+        self.view.close()
+        self.server.stop()
