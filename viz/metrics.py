@@ -73,7 +73,7 @@ class RunView:
             data = (metrics["minutes"], *(series(metrics, c) for c in columns))
             self.charts[title] = server.gui.add_uplot(
                 data, (uplot.Series(label="minutes"), *(uplot.Series(label=c, stroke=k, width=2) for c, k in zip(columns, COLOURS))),
-                title=title, aspect=1.6)
+                title=title, aspect=1.6, scales={"x": uplot.Scale(time=False)}, axes=(uplot.Axis(label="minutes"), uplot.Axis(size=64)))
         self.evals = server.gui.add_markdown("")
         self.refresh()
         self._stop = threading.Event()
