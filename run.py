@@ -67,6 +67,9 @@ def main(dict_cfg: DictConfig) -> None:
                 print(f"error: {e}", file=sys.stderr)
                 sys.exit(2)
             print(f"resumed from {cfg.resume} at iteration {runtime.iteration}")
+            if cfg.budget_s is not None and runtime.elapsed_s >= cfg.budget_s:  # budget.minutes counts the whole run
+                print(f"note: the run has trained {runtime.elapsed_s / 60:.1f} of budget.minutes={cfg.budget_s / 60:g}: nothing more "
+                      f"to do; budget.minutes is the whole run's, so raise it to train on", file=sys.stderr)
         final = runtime.run(budget_s=cfg.budget_s, max_iterations=cfg.budget.iterations)
         runtime.shutdown()
         print("trained:", ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in final.items()))
