@@ -1,7 +1,7 @@
 """The mistake classifier of the report's Part 2 (§2.4, Algorithm 5, Appendix): C_θ(x) ∈ [0, 1], the probability that
 the policy makes a mistake within the next few steps from state x, a 2 × 64 ReLU MLP on the observation.
 
-Targets come from a person's marks (:mod:`viz.labelling`): a mark at step T gives 1 at T, e^{t − T} before it and
+Targets come from a person's marks (:mod:`tamp_ocp.workers.labels`): a mark at step T gives 1 at T, e^{t − T} before it and
 0 after. t and T are counted in labelling shifts of ``SHIFT`` = 6 policy steps: the report's states are 6 steps
 apart, and e^{−6} per state would make every earlier row a negative."""
 
