@@ -1,6 +1,6 @@
 # @package _global_
 # robosuite PickPlace, cereal and milk, full feedback, inline, the expert's executions perturbed, ready's yaw clause
-# relaxed to π/4 (docs/results.md#robosuite-learning: 56 % against 12 % at the default 0.15 rad, side by side)
+# relaxed to π/4 (measured against the default side by side: docs/results.md#robosuite-learning)
 #   python run.py +experiment=robosuite_2obj hydra.run.dir=out/rs2
 defaults:
   - robosuite_1obj
