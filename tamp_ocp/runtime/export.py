@@ -27,7 +27,8 @@ from tamp_ocp.workers import published_weights
 def export(run_dir: Path, out: Path, commit: str, evals: list[Path]) -> tuple[Path, Path]:
     """(policy file, card) for the run at ``run_dir``."""
     state = load_checkpoint(run_dir / CHECKPOINT)
-    overrides = [o for o in OmegaConf.load(run_dir / ".hydra" / "overrides.yaml") if not o.startswith("hydra.")]
+    # the run's own keys: not where it ran (hydra.*) nor what it continued (resume=, a path on the training machine)
+    overrides = [o for o in OmegaConf.load(run_dir / ".hydra" / "overrides.yaml") if not o.startswith(("hydra.", "resume="))]
     nets = {kind: published_weights(trainer) for kind, trainer in state["trainers"].items()}
     info = {"run": str(run_dir), "commit": commit, "overrides": overrides, "iteration": state.get("iteration"),
             "elapsed_s": state.get("elapsed_s")}
