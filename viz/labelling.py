@@ -39,15 +39,20 @@ def rollout_files(folder: str | Path) -> list[Path]:
     return files
 
 
+def read_rollout(path: Path) -> tuple[np.ndarray, np.ndarray, bool, dict]:
+    """(configurations (T + 1, C), goal (n,), success, meta) of a saved rollout, or a named :class:`RecordingError`."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return z["configurations"], z["goal"], bool(z["success"]), json.loads(str(z["meta"]))
+    except (OSError, ValueError, KeyError) as e:
+        raise RecordingError(f"{path}: not a saved rollout ({e}); save rollouts with `run.py mode=eval eval.record=K`") from e
+
+
 def rollout_domain(path: Path):
     """The domain of a saved rollout, from its ``meta`` (domain name, objects)."""
     from tamp_ocp.domains import make_domain
 
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            meta = json.loads(str(z["meta"]))
-    except (OSError, ValueError, KeyError) as e:
-        raise RecordingError(f"{path}: not a saved rollout ({e}); save rollouts with `run.py mode=eval eval.record=K`") from e
+    meta = read_rollout(path)[3]
     if meta.get("domain") == "robosuite":
         return make_domain("robosuite", objects=meta["objects"])
     return make_domain(str(meta.get("domain")), n_objects=int(meta["n_objects"]))
@@ -56,11 +61,7 @@ def rollout_domain(path: Path):
 def load_rollout(path: Path, domain, sim) -> tuple[Recording, np.ndarray, np.ndarray]:
     """(a Recording to draw, configurations (T + 1, C), goal (n,)) of one saved rollout. Each step's robot
     configuration and scene pose are read back from the simulator, reset to that step's configuration."""
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            configurations, goal, success, meta = z["configurations"], z["goal"], bool(z["success"]), json.loads(str(z["meta"]))
-    except (OSError, ValueError, KeyError) as e:
-        raise RecordingError(f"{path}: not a saved rollout ({e}); save rollouts with `run.py mode=eval eval.record=K`") from e
+    configurations, goal, success, meta = read_rollout(path)
     if meta.get("domain") != domain.name or int(meta.get("n_objects", -1)) != domain.n_objects:
         raise RecordingError(f"{path}: a {meta.get('domain')} rollout with {meta.get('n_objects')} objects, not {domain.name} with "
                              f"{domain.n_objects}; label one folder of rollouts at a time")
