@@ -29,7 +29,8 @@ from tamp_ocp.errors import ConfigError
 
 MODES = ("plan", "train", "eval")
 FEEDBACK = ("none", "motion", "task", "full")
-PART2 = ("none", "offline")  # the report's online and online_classifier variants are not built yet
+PART2 = ("none", "offline", "online", "online_classifier")
+LABELLERS = ("person", "scripted")
 POLICIES = ("hierarchical", "flat")
 RUNTIMES = ("inline", "ray")
 SOLVERS = ("sqp", "ipopt")
@@ -188,17 +189,56 @@ class FeedbackConfig:
 
 @dataclass
 class Part2Config:
-    """Part 2 of the report (§2.3–2.4, Algorithm 5). ``none``: not used. ``offline``: the states a person marked in
-    ``labels`` (a labels file from ``python -m viz --label``) are planned first, in the file's order, before Q_task
-    and new problems (:class:`~tamp_ocp.workers.ProblemSampler`). The online variants (online, online_classifier) are
-    not built."""
+    """Part 2 of the report (§2.3–2.4, Algorithms 5–8).
+
+    - ``none``: not used.
+    - ``offline``: the states a person marked in ``labels`` (a labels file from ``python -m viz --label``) are
+      planned first, in the file's order, before Q_task and new problems (:class:`~tamp_ocp.workers.ProblemSampler`).
+    - ``online``: the structured rollouts' episodes go to Q_roll. A labeller marks them while the run trains, and the
+      marked states go to Q_label and are planned first. ``labeller=person``: the episodes are written to
+      ``RUN/rollouts/live`` and a person labels them with ``python -m viz --label RUN``; the run reads what they append
+      to ``RUN/labels.jsonl``. ``labeller=scripted``: :class:`~tamp_ocp.workers.ScriptedLabeller` plays the person in
+      the run (tests, benchmarks); its marks go to ``RUN/labels.jsonl`` too.
+    - ``online_classifier``: ``online``, and a :class:`~tamp_ocp.policy.MistakeClassifier` trained on D_class (the
+      labelled states) ranks every state of each new episode. Its ``top_n`` likeliest pre-mistake states are planned
+      after the labelled ones and before Q_task and P.
+
+    ``scripted_threshold`` (m), ``scripted_noise`` and ``scripted_delay``: the scripted labeller's settings.
+    ``classifier_steps``: gradient steps per iteration (inline) or per driver round (Ray), at ``classifier_lr``, from
+    ``classifier_min_rows`` rows of D_class on. ``q_roll_capacity``: episodes Q_roll keeps for the labeller, the
+    newest (older ones are dropped and counted, ``q_roll_dropped``)."""
 
     name: str = "none"
     labels: Optional[str] = None
+    labeller: str = "person"
+    scripted_threshold: float = 0.3
+    scripted_noise: float = 0.0
+    scripted_delay: int = 0
+    top_n: int = 2
+    classifier_steps: int = 20
+    classifier_lr: float = 2e-4
+    classifier_min_rows: int = 12
+    q_roll_capacity: int = 20
 
     def __post_init__(self):
-        if self.name not in PART2:
-            raise ConfigError("part2", self.name, PART2, hint="online and online_classifier (the report's online variants) are not built yet")
+        check_choice("part2", self.name, PART2)
+        check_choice("part2.labeller", self.labeller, LABELLERS)
+        check_positive("part2.scripted_threshold", self.scripted_threshold)
+        check_range("part2.scripted_noise", self.scripted_noise, 0.0, 1.0)
+        check_range("part2.scripted_delay", self.scripted_delay, 0, 100)
+        check_range("part2.top_n", self.top_n, 0, 1000)
+        check_range("part2.classifier_steps", self.classifier_steps, 0, 100_000)
+        check_positive("part2.classifier_lr", self.classifier_lr)
+        check_positive("part2.classifier_min_rows", self.classifier_min_rows, integer=True)
+        check_positive("part2.q_roll_capacity", self.q_roll_capacity, integer=True)
+
+    @property
+    def online(self) -> bool:
+        return self.name in ("online", "online_classifier")
+
+    @property
+    def classifier(self) -> bool:
+        return self.name == "online_classifier"
 
 
 @dataclass
@@ -432,6 +472,9 @@ class Config:
             raise ConfigError("feedback", self.feedback.name, "none while policy=flat",
                               hint="the flat baseline takes no feedback (structured rollouts need π_task, the OCP warm start a "
                                    "π_motion rollout): use feedback=none with policy=flat, or policy=hierarchical")
+        if self.part2.online and not self.feedback.structured_rollouts:
+            raise ConfigError("feedback", self.feedback.name, "task or full while part2=" + self.part2.name,
+                              hint="the online labeller watches the structured rollouts' episodes: use feedback=full (or task)")
 
     @property
     def use_motion_policy(self) -> bool:

@@ -24,7 +24,8 @@ def options(group):
 
 @pytest.mark.parametrize("group,option", [(g, o) for g in GROUPS for o in options(g)])
 def test_every_group_option_composes_into_its_schema(group, option):
-    cfg = load_config([f"{group}={option}"] + (["feedback=none"] if (group, option) == ("policy", "flat") else []))
+    extra = {("policy", "flat"): ["feedback=none"], ("part2", "online"): ["feedback=full"], ("part2", "online_classifier"): ["feedback=full"]}
+    cfg = load_config([f"{group}={option}"] + extra.get((group, option), []))
     node = getattr(cfg, group)
     assert type(node) in BASES[group].values(), (group, option, type(node))
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "tamp_ocp"
 LEVEL = {"errors": 0, "io": 0, "schema": 0.5, "task": 1, "robot": 1, "ocp": 2, "domains": 3, "tamp": 4, "envs": 5, "policy": 5,
-         "data": 5, "workers": 6, "runtime": 7, "config": 8, "bench": 9, "__init__": 0}
+         "data": 5, "workers": 6, "runtime": 7, "config": 8, "bench": 9, "report": 9, "__init__": 0}
 FORBIDDEN = {"ocp": {"torch", "mujoco", "dm_control", "robosuite", "tensordict", "torchrl"},
              "policy": {"casadi", "pinocchio", "coal", "mujoco", "dm_control", "robosuite"},
              "task": {"pinocchio", "coal", "casadi", "torch", "mujoco"},

@@ -26,8 +26,9 @@ def ray_train(run_dir, *extra):
 
 
 def test_ray_rounds_supervise_roll_out_train_checkpoint_and_resume(tmp_path):
+    part2 = ("part2=online_classifier", "part2.labeller=scripted")  # Part 2 in the driver: every episode labelled, the marks planned first
     r = ray_train(tmp_path, "budget.iterations=2", "train.snapshot_every_s=1", "train.extensions.planner_labels=true",
-                  "train.extensions.planner_label_ties=planner")
+                  "train.extensions.planner_label_ties=planner", *part2)
     assert r.returncode == 0, r.stderr[-3000:]
     state = load_checkpoint(tmp_path / "checkpoint.pt")
     assert state["iteration"] == 2 and set(state["trainers"]) == {"task", "motion"}
@@ -47,14 +48,16 @@ def test_ray_rounds_supervise_roll_out_train_checkpoint_and_resume(tmp_path):
     counts = state["worker_counts"]  # the cumulative counts of round 2's metrics row, which a resumed run continues
     assert counts["motion"]["supervised_steps"] == int(rows[1]["supervised_steps"]) and counts["rollouts"]["rollouts"] == int(rows[1]["rollouts"])
     assert int(rows[0]["labelled_rows"]) == 0 < counts["rollouts"]["labelled_rows"] == int(rows[1]["labelled_rows"])  # every step of every episode
+    lines = (tmp_path / "labels.jsonl").read_text().splitlines()  # the scripted person: a mark or an 'uncertain' per episode
+    assert len(lines) == int(rows[1]["label_lines"]) >= int(rows[1]["rollouts"]) > 0 and state["part2"]["label_lines"] == len(lines)
 
-    r = ray_train(tmp_path, f"resume={tmp_path}", "budget.iterations=3", "train.extensions.planner_labels=true")
+    r = ray_train(tmp_path, f"resume={tmp_path}", "budget.iterations=3", "train.extensions.planner_labels=true", *part2)
     assert r.returncode == 0, r.stderr[-3000:]
     assert f"resumed from {tmp_path} at iteration 2" in r.stdout
     after = load_checkpoint(tmp_path / "checkpoint.pt")
     assert after["iteration"] == 3 and after["trainers"]["motion"]["steps"] > steps
     last = list(csv.DictReader(open(tmp_path / "metrics.csv")))[-1]
-    assert int(last["round"]) == 3
+    assert int(last["round"]) == 3 and int(last["label_lines"]) >= len(lines)  # the labels file goes on
     for kind, key in (("motion", "supervised_steps"), ("motion", "plans_done"), ("rollouts", "rollouts"), ("rollouts", "labelled_rows")):
         assert after["worker_counts"][kind][key] == int(last[key]) >= counts[kind][key]
     for name, n in saved.items():

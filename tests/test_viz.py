@@ -7,6 +7,7 @@ import shutil
 import socket
 import time
 import urllib.request
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -274,7 +275,18 @@ def test_labelling_keys_in_the_page_append_the_reports_tuples(rollouts, tmp_path
     lab = Labeller(folder, labels, port=0)
     try:
         if CHROMIUM is not None and _has_playwright():
-            _press_in_page(lab.url, ["ArrowRight", "Space", "u", "q"])
+            with _page(lab.url, "mistake in this segment (space)") as page:
+                time.sleep(1.0)
+                before = [c.camera.position.copy() for c in lab.server.get_clients().values()]
+                page.keyboard.down("ArrowRight")  # held: viser's camera controls turn the view meanwhile
+                time.sleep(0.3)
+                page.keyboard.up("ArrowRight")
+                time.sleep(1.5)
+                after = [c.camera.position.copy() for c in lab.server.get_clients().values()]
+                assert len(before) == 1 and np.allclose(before, after, atol=1e-3), (before, after)  # the labeller put it back
+                for key in ("Space", "u", "q"):
+                    page.keyboard.press(key)
+                    time.sleep(0.5)  # one key at a time, as a person presses them
         else:  # no browser here: the same keys through the handlers the page calls
             for key in ("right", "space", "u", "q"):
                 lab.press(key)
@@ -305,14 +317,6 @@ def _has_playwright() -> bool:
     except ImportError:
         return False
     return True
-
-
-def _press_in_page(url: str, keys: list[str]) -> None:
-    with _page(url, "mistake in this segment (space)") as page:
-        time.sleep(1.0)
-        for key in keys:
-            page.keyboard.press(key)
-            time.sleep(0.5)  # one key at a time, as a person presses them
 
 
 def test_the_mistake_targets_follow_the_reports_exponential_and_the_classifier_learns_them(rollouts, tmp_path):
@@ -382,7 +386,7 @@ def test_the_scripted_labeller_marks_the_segment_where_an_object_is_first_knocke
     assert rows[0]["label"] == "during" and rows[0]["t"] == start and np.allclose(rows[0]["configuration"], c[start])
 
 
-def test_a_run_directory_shows_its_metrics_and_follows_the_run_as_it_writes(tmp_path):
+def test_a_run_directory_shows_its_metrics_and_follows_the_run_as_it_writes(rollouts, tmp_path):
     from tamp_ocp.runtime.metrics import MetricsLog
     from viz import RunViewer
 
@@ -406,8 +410,113 @@ def test_a_run_directory_shows_its_metrics_and_follows_the_run_as_it_writes(tmp_
         minutes, _, d_motion, _ = viewer.view.charts["dataset rows"].data
         assert np.allclose(minutes, [0, 1, 2, 3]) and d_motion[-1] == 300
         assert "`eval/eval.json`: success 75.0% of 200 problems" in viewer.view.evals.content
+        assert viewer.view.latest.path is None and "none yet" in viewer.view.latest.text.content
+        latest = tmp_path / "rollouts" / "latest"  # the run's checkpoints save its newest structured rollout here
+        latest.mkdir(parents=True)
+        shutil.copy(rollouts[0] / "rollout_11.npz", latest / "rollout_000003.npz")
+        viewer.view.refresh()
+        assert viewer.view.latest.path.name == "rollout_000003.npz" and viewer.view.latest.rec.n_steps == 31
+        time.sleep(0.05)
+        shutil.copy(rollouts[0] / "rollout_12.npz", latest / "rollout_000007.npz")  # a later checkpoint's
+        viewer.view.refresh()
+        assert viewer.view.latest.path.name == "rollout_000007.npz" and "rollouts/latest/rollout_000007.npz" in viewer.view.latest.text.content
     finally:
         viewer.close()
         log.close()
     with pytest.raises(RecordingError, match="no metrics.csv"):
         RunViewer(tmp_path / "eval", port=0)
+
+
+def test_online_labelling_follows_a_run_newest_first_and_the_run_reads_each_mark(rollouts, tmp_path):
+    """Online (§2.4.3): the run writes its rollouts to RUN/rollouts/live (LiveRollouts, from Q_roll); the viewer shows
+    the newest unseen one, waits when none is left, and picks up the next one the run writes; the run's
+    MistakeSampling reads each mark from RUN/labels.jsonl and queues the marked state first."""
+    from tamp_ocp.schema import Part2Config
+    from tamp_ocp.workers import PriorityQueue
+    from tamp_ocp.workers.labels import LabelFile
+    from tamp_ocp.workers.part2 import LIVE, LiveRollouts, MistakeSampling, PolicyRollout, RolloutQueue
+    from viz.labelling import read_rollout
+
+    folder, domain = rollouts
+    saved = [read_rollout(folder / f"rollout_{s}.npz") for s in (11, 12, 13)]
+    q_roll, live = RolloutQueue(2), tmp_path / "rollouts" / LIVE
+    feed = LiveRollouts(domain, q_roll, live, keep=2)
+    for number, (c, goal, ok, _) in enumerate(saved[:2]):
+        q_roll.push(PolicyRollout(c, np.zeros((len(c), 1), np.float32), goal, ok, number))
+    assert feed.step() == 2 and sorted(f.name for f in live.iterdir()) == ["rollout_000000.npz", "rollout_000001.npz"]
+    run_side = MistakeSampling(domain, LabelFile(tmp_path / "labels.jsonl"), q_prob := PriorityQueue("Q_prob"), Part2Config("online"))
+    lab = Labeller(live, tmp_path / "labels.jsonl", port=0, follow=True)
+    try:
+        assert lab.path.name == "rollout_000001.npz"  # the newest first
+        lab.press("right"), lab.press("space")  # a mistake in the segment from step 6
+        assert lab.path.name == "rollout_000000.npz"
+        lab.press("u")
+        assert lab.cursor is None and "waiting" in lab.status.content
+        c, goal, ok, _ = saved[2]
+        q_roll.push(PolicyRollout(c, np.zeros((len(c), 1), np.float32), goal, ok, 2))
+        feed.step()  # the run writes its next rollout, and drops the oldest file
+        assert sorted(f.name for f in live.iterdir()) == ["rollout_000001.npz", "rollout_000002.npz"]
+        for _ in range(50):
+            if lab.cursor is not None:
+                break
+            time.sleep(0.1)
+        assert lab.path.name == "rollout_000002.npz"  # picked up while waiting
+    finally:
+        lab.close()
+    run_side.step()
+    rows = run_side.labels.rows
+    assert [(r["rollout"], r["t"], r["label"]) for r in rows] == [("rollout_000001.npz", 6, "during"), ("rollout_000001.npz", 0, "after"),
+                                                                  ("rollout_000000.npz", 0, "uncertain")]
+    assert len(run_side.obs) == 2 and run_side.labelled_pushes == 2 and len(q_prob) == 2
+    sim = domain.make_sim()
+    first = q_prob.pop()
+    assert first.origin == "labelled" and np.allclose(domain.configuration(sim, domain.reset(sim, first.problem)), saved[1][0][6])
+
+
+def test_a_shipped_model_plays_its_policy_alone_on_the_problem_asked_for(tmp_path):
+    """``python -m viz models/robosuite_1obj.pt --seed S``: the model's own training overrides choose the domain; the
+    episode succeeded, and the cereal box the viewer draws at its last step lies inside its bin compartment."""
+    from tamp_ocp.domains.robosuite.layout import BIN_SIZE, compartment_centre
+    from viz.policy import policy_recording
+
+    rec = policy_recording(Path(__file__).resolve().parents[1] / "models" / "robosuite_1obj.pt", seed=1000001)
+    assert rec.domain == "robosuite" and rec.n_objects == 1 and rec.objects == ["cereal"] and rec.success and 20 < rec.n_steps <= 300
+    offset = np.abs(rec.scene[-1, :2] - compartment_centre("cereal")[:2])
+    assert np.all(offset <= BIN_SIZE[:2] / 4), offset  # a compartment is a quarter of the bin's table
+    assert np.abs(rec.scene[0, :2] - compartment_centre("cereal")[:2]).max() > BIN_SIZE[0] / 4  # it started elsewhere
+    viewer = Viewer(rec, port=0)
+    try:
+        assert urllib.request.urlopen(viewer.url, timeout=10).status == 200
+    finally:
+        viewer.close()
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(RecordingError, match="not a torch checkpoint"):
+        policy_recording(bad)
+
+
+def test_the_scripted_labeller_labels_a_folder_of_saved_rollouts_for_part2_offline(rollouts, tmp_path):
+    """``python -m tamp_ocp.workers.labels DIR --out FILE``: the scripted person over saved rollouts: the knocked one is
+    marked where its segment holds the first mistake, the others are 'uncertain'; part2=offline plans the marked states."""
+    from tamp_ocp.schema import Part2Config
+    from tamp_ocp.workers import labelled_problems
+    from tamp_ocp.workers.labels import main as label_main
+    from tamp_ocp.workers.labels import read_rollout_file, write_rollout_file
+
+    folder, domain = rollouts
+    saved = tmp_path / "rollouts"
+    for seed in (11, 12):
+        c, goal, ok, _ = read_rollout_file(folder / f"rollout_{seed}.npz")
+        if seed == 11:  # from step 21 on, the object slides 0.1 m a step, unheld: past 0.35 m at step 24
+            c = c.copy()
+            c[20:, 4:6] += np.linspace(0.0, 1.0, 11)[:, None] * [1.0, 0.0]
+            knocked = c
+        write_rollout_file(saved / f"rollout_{seed}.npz", domain, c, goal, ok, seed)
+    assert label_main([str(saved), "--out", str(tmp_path / "labels.jsonl"), "--threshold", "0.35"]) == 0
+    rows = [json.loads(line) for line in (tmp_path / "labels.jsonl").read_text().splitlines()]
+    marked = [(r["rollout"], r["t"], r["label"]) for r in rows]
+    assert marked == [("rollout_11.npz", 18, "during"), ("rollout_11.npz", 12, "after"), ("rollout_11.npz", 6, "after"),
+                      ("rollout_11.npz", 0, "after"), ("rollout_12.npz", 0, "uncertain")]  # 18 ≤ 24 < 30, by hand
+    problems = labelled_problems(domain, Part2Config("offline", str(tmp_path / "labels.jsonl")))
+    sim = domain.make_sim()
+    assert len(problems) == 4 and np.allclose(domain.configuration(sim, domain.reset(sim, problems[0])), knocked[18])

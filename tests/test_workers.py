@@ -238,9 +238,56 @@ def test_part2_offline_plans_the_labelled_states_first_in_order_then_q_task_then
         labelled_problems(domain, Part2Config("offline", None))
     with pytest.raises(ConfigError, match="labels of pick2d with 2 objects"):
         labelled_problems(make_domain("pick2d", n_objects=2), Part2Config("offline", str(labels.path)))
-    with pytest.raises(ConfigError, match="not built yet"):
-        load_config(["part2=offline", "part2.name=online"])
+    with pytest.raises(ConfigError, match="part2"):
+        load_config(["part2=offline", "part2.name=later"])
+    with pytest.raises(ConfigError, match="task or full while part2=online"):  # the labeller watches structured rollouts
+        load_config(["part2=online", "feedback=none"])
     cfg = load_config(["part2=offline", f"part2.labels={labels.path}"])
     domain, expert = build_expert(cfg)
     runtime = build_runtime(cfg, domain, expert, tmp_path / "run")
     assert len(runtime.sampler.labelled) == 2
+
+
+class MarkAtSix:
+    """A labeller that presses → then space on every rollout: a mark at step 6, and step 0 recorded as 'after'."""
+
+    def keys(self, configurations):
+        return ["right", "space"]
+
+
+def test_part2_online_classifier_labels_rollouts_while_training_plans_the_marks_first_and_resumes(tmp_path):
+    """Algorithms 5 and 8 in the inline loop: each structured rollout goes to Q_roll, the labeller's marks to
+    RUN/labels.jsonl (Q_label) with the states of the rollout, and from there to D_class and Q_prob; the
+    classifier trains on D_class and ranks the next rollouts; the sampler serves a marked state before the
+    classifier's and both before P. A resumed run rebuilds D_class from the file and keeps the classifier."""
+    from tamp_ocp.workers import LabelFile
+
+    overrides = ("feedback=full", "part2=online_classifier", "part2.labeller=scripted", "part2.classifier_min_rows=2", "part2.top_n=2",
+                 "part2.classifier_steps=5")
+    rt = near_runtime(tmp_path, *overrides)
+    rt.part2.labelling.labeller = MarkAtSix()
+    rt.run(max_iterations=1, progress=False)  # plan, one rollout, label it, train the classifier, rank the rollout
+    assert rt.rollouts.episodes == 1
+    episode = rt.rollouts.last_episode
+    configurations = torch.cat([episode["configuration"], episode["next", "configuration"][-1:]]).numpy()
+    rows = LabelFile(tmp_path / "labels.jsonl").rows
+    assert [(r["t"], r["marked_t"], r["label"]) for r in rows] == [(6, 6, "during"), (0, 6, "after")]
+    assert np.allclose(rows[0]["configuration"], configurations[6]) and np.allclose(rows[1]["configuration"], configurations[0])
+    m = rt.metrics()
+    assert m["label_lines"] == 2 and m["D_class"] == 2 and m["labelled_pushes"] == 2
+    assert m["classified_pushes"] == 2  # trained on the two marks, it ranked that same rollout's states
+    served = [rt.sampler.next() for _ in range(5)]
+    assert [s.origin for s in served] == ["labelled", "labelled", "classified", "classified", "new"]
+    sim = rt.domain.make_sim()
+    assert np.allclose(rt.domain.configuration(sim, rt.domain.reset(sim, served[0].problem)), configurations[6])  # the marked state
+    rt.checkpoint()
+    latest = sorted((tmp_path / "rollouts" / "latest").glob("rollout_*.npz"))  # for the viewer of the run
+    with np.load(latest[-1]) as z:
+        assert len(latest) == 1 and np.allclose(z["configurations"], configurations)
+    weights = {k: v.clone() for k, v in rt.part2.sampling.classifier.state_dict().items()}
+    resumed = near_runtime(tmp_path, *overrides)
+    resumed.resume(tmp_path)
+    m2 = resumed.metrics()
+    assert m2["label_lines"] == 2 and m2["D_class"] == 2 and m2["classified_pushes"] == 2
+    assert all(torch.equal(weights[k], v) for k, v in resumed.part2.sampling.classifier.state_dict().items())
+    assert resumed.part2.sampling.labels.new_rows() == []  # the lines read before the checkpoint are not read again

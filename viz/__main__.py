@@ -4,8 +4,11 @@
     python run.py mode=plan domain=robosuite seed=3 hydra.run.dir=out/plan3
     python -m viz out/plan3
     python -m viz out/t1                          # a training run: its metrics, refreshed as it trains
+    python -m viz models/robosuite_1obj.pt --seed 1000003   # a policy alone on one held-out problem
     python run.py mode=eval checkpoint=models/robosuite_1obj.pt eval.problems=20 eval.record=20 hydra.run.dir=out/e
     python -m viz --label out/e/rollouts          # appends to out/e/labels.jsonl
+    python run.py part2=online feedback=full hydra.run.dir=out/p2 &
+    python -m viz --label out/p2                  # online: the run's rollouts as it trains; labels to out/p2/labels.jsonl
 """
 
 from __future__ import annotations
@@ -17,10 +20,13 @@ import time
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m viz", description=__doc__.splitlines()[0])
-    ap.add_argument("path", help="a trajectory.npz, the folder holding it and result.json, or a training run directory (metrics.csv)")
+    ap.add_argument("path", help="a trajectory.npz, the folder holding it and result.json, a training run directory (metrics.csv), "
+                    "or a policy file (.pt: a shipped model, a snapshot, a checkpoint.pt)")
     ap.add_argument("--host", default="127.0.0.1", help="address to serve on (default: this machine only)")
     ap.add_argument("--port", type=int, default=8080, help="port (0: any free one)")
-    ap.add_argument("--label", action="store_true", help="PATH is a folder of saved policy rollouts (run.py mode=eval eval.record=K): label them")
+    ap.add_argument("--label", action="store_true", help="label policy rollouts: PATH is a folder of saved ones (run.py mode=eval "
+                    "eval.record=K), or a run training with part2=online (its rollouts as it writes them)")
+    ap.add_argument("--seed", type=int, default=1000000, help="a policy file (.pt): the problem it is rolled out on")
     ap.add_argument("--labels", default=None, help="the labels file to append to (default: labels.jsonl beside PATH)")
     args = ap.parse_args(argv)
 
@@ -30,9 +36,19 @@ def main(argv: list[str] | None = None) -> int:
     from viz import Labeller, RunViewer, Viewer, load_recording
 
     try:
-        if args.label:
+        if args.label and (Path(args.path) / "metrics.csv").is_file():  # online: a run training with part2=online
+            from tamp_ocp.workers.part2 import LABELS_FILE, LIVE
+
+            labels = args.labels or Path(args.path) / LABELS_FILE  # the file the run reads as Q_label
+            viewer = Labeller(Path(args.path) / "rollouts" / LIVE, labels, host=args.host, port=args.port, follow=True)
+        elif args.label:
             labels = args.labels or Path(args.path).resolve().parent / "labels.jsonl"
             viewer = Labeller(args.path, labels, host=args.host, port=args.port)
+        elif Path(args.path).suffix == ".pt":  # a shipped model, a snapshot or a checkpoint.pt: the policy alone
+            from viz.policy import policy_recording
+
+            print(f"rolling the policy in {args.path} out on problem {args.seed}", flush=True)
+            viewer = Viewer(policy_recording(args.path, args.seed), host=args.host, port=args.port)
         elif (Path(args.path) / "metrics.csv").is_file():  # a training run directory
             viewer = RunViewer(args.path, host=args.host, port=args.port)
         else:

@@ -1,11 +1,14 @@
-"""The labelling interface of the report's §2.3.3, offline: a person watches saved policy rollouts in segments and marks
-where a mistake is coming.
+"""The labelling interface of the report's §2.3.3: a person watches policy rollouts in segments and marks where a mistake
+is coming.
 
-A rollout is a ``rollout_<seed>.npz`` that ``run.py mode=eval eval.record=K`` writes
-(:func:`tamp_ocp.runtime.evaluation.save_rollout`). Each is shown as a looping segment of ``SEGMENT`` = 12 policy
-steps. The keys, each also a button:
+A rollout is a ``rollout_*.npz`` (:func:`tamp_ocp.workers.labels.write_rollout_file`). Offline, they are the episodes
+``run.py mode=eval eval.record=K`` saved. Online (``follow``: ``python -m viz --label RUN`` on a run training with
+``part2=online``), they are the run's structured rollouts as it writes them to ``RUN/rollouts/live`` (Q_roll), the
+newest first, and the labels go to ``RUN/labels.jsonl``, which the run reads as Q_label. Each is shown as a looping
+segment of ``SEGMENT`` = 12 policy steps. The keys, each also a button:
 
-- → / ←: shift the segment by ``SHIFT`` = 6 steps. Shifting it off either end loads the next rollout.
+- → / ←: shift the segment by ``SHIFT`` = 6 steps. Shifting it off either end loads the next rollout. viser's own
+  camera controls turn the view with the same keys; the labeller puts the camera back.
 - space: "a mistake happens inside this segment". The segment's first step t is recorded as (x_t, during), and up
   to ``PRECEDING`` = 5 earlier steps t − 6, t − 12, … as (x_{t_i}, after), as the report does. The next rollout loads.
 - u: uncertain. The line records that, and the next rollout loads.
@@ -17,35 +20,35 @@ crash loses nothing already marked. Each line holds what rebuilds the problem ex
 
 from __future__ import annotations
 
-import json
 import threading
 import time
 from pathlib import Path
 
 import numpy as np
 
-from tamp_ocp.workers.labels import SHIFT, LabelFile, mark_rows
+from tamp_ocp.workers.labels import SEGMENT, LabelFile, LabelsError, SegmentCursor, label_row, read_rollout_file
 from viz.recording import Recording, RecordingError
 
-SEGMENT = 12  # policy steps shown at once
+WAIT_S = 1.0  # online: how often the folder is looked at again while no new rollout has come
+VIEW_RESTORE_S = (0.05, 0.4, 1.0)  # after an arrow key: when each client's camera is put back (s), a short press and a held one
 
 
-def rollout_files(folder: str | Path) -> list[Path]:
+def rollout_files(folder: str | Path, follow: bool = False) -> list[Path]:
     folder = Path(folder)
     files = sorted(folder.glob("rollout_*.npz"))
     if not files:
-        raise RecordingError(f"{folder}: no rollout_*.npz; `python run.py mode=eval checkpoint=RUN eval.record=20 "
-                             f"hydra.run.dir=DIR` saves 20 in DIR/rollouts")
+        how = ("a run with part2=online writes one per structured rollout: try again once its rollouts have started" if follow else
+               "`python run.py mode=eval checkpoint=RUN eval.record=20 hydra.run.dir=DIR` saves 20 in DIR/rollouts")
+        raise RecordingError(f"{folder}: no rollout_*.npz; {how}")
     return files
 
 
 def read_rollout(path: Path) -> tuple[np.ndarray, np.ndarray, bool, dict]:
     """(configurations (T + 1, C), goal (n,), success, meta) of a saved rollout, or a named :class:`RecordingError`."""
     try:
-        with np.load(path, allow_pickle=False) as z:
-            return z["configurations"], z["goal"], bool(z["success"]), json.loads(str(z["meta"]))
-    except (OSError, ValueError, KeyError) as e:
-        raise RecordingError(f"{path}: not a saved rollout ({e}); save rollouts with `run.py mode=eval eval.record=K`") from e
+        return read_rollout_file(path)
+    except LabelsError as e:
+        raise RecordingError(str(e)) from e
 
 
 def rollout_domain(path: Path):
@@ -82,15 +85,18 @@ def load_rollout(path: Path, domain, sim) -> tuple[Recording, np.ndarray, np.nda
 
 class Labeller:
     """The labelling server over the rollouts in ``folder``, appending to ``labels``. ``press(key)`` is what each key
-    and button does ('right', 'left', 'space', 'u', 'q'); ``done`` is set after q or the last rollout."""
+    and button does ('right', 'left', 'space', 'u', 'q'); ``done`` is set after q or, offline, after the last
+    rollout. ``follow`` (online): the newest rollout not yet seen comes next, and when none is left the viewer
+    waits for the run's next one."""
 
-    def __init__(self, folder: str | Path, labels: str | Path, host: str = "127.0.0.1", port: int = 8080):
+    def __init__(self, folder: str | Path, labels: str | Path, host: str = "127.0.0.1", port: int = 8080, follow: bool = False):
         import viser
 
         from viz.app import check_port
         from viz.scenes import make_scene
 
-        self.files = rollout_files(folder)
+        self.folder, self.follow, self.seen = Path(folder), follow, set()
+        self.files = rollout_files(folder, follow)
         self.labels = LabelFile(labels)  # a damaged file: a named error before anything is served
         check_port(host, port)
         self.domain = rollout_domain(self.files[0])
@@ -106,7 +112,7 @@ class Labeller:
                                    ("mistake in this segment (space)", "space", "space"), ("uncertain (u)", "u", "u"), ("quit (q)", "q", "q")):
             gui.add_button(label).on_click(lambda _, k=key: self.press(k))
             gui.add_command(label, hotkey=hotkey).on_trigger(lambda _, k=key: self.press(k))
-        self.index, self.start, self.scene = -1, 0, None
+        self.index, self.cursor, self.scene = -1, None, None
         self._next_rollout()
         self._player = threading.Thread(target=self._play, daemon=True)
         self._player.start()
@@ -116,36 +122,64 @@ class Labeller:
         with self._lock:
             if self.done.is_set():
                 return
-            if key in ("right", "left"):
-                self.start += SHIFT if key == "right" else -SHIFT
-                if self.start < 0 or self.start + SEGMENT > len(self.configurations):
-                    self._next_rollout()  # off either end: a new rollout, as the report's interface did
-                else:
-                    self._show_status()
-            elif key == "space":
-                self.labels.append([self._row(t, label) for t, label in mark_rows(self.start)])
-                self._next_rollout()
-            elif key == "u":
-                self.labels.append([self._row(self.start, "uncertain")])
-                self._next_rollout()
-            elif key == "q":
+            if key == "q":
                 self._finish("quit")
+                return
+            if key in ("right", "left"):
+                self._keep_views()
+            if self.cursor is None:  # online, waiting for the run's next rollout
+                return
+            marked, next_rollout = self.cursor.press(key)
+            if marked:
+                self.labels.append([label_row(self.domain, self.rec.seed, self.path.name, t, self.cursor.start, label,
+                                              self.configurations[t], self.goal) for t, label in marked])
+            if next_rollout:
+                self._next_rollout()  # after a mark, or off either end: a new rollout, as the report's interface did
             else:
-                raise ValueError(f"unknown key {key!r}")
+                self._show_status()
 
-    def _row(self, t: int, label: str) -> dict:
-        return {"domain": self.domain.name, "n_objects": self.domain.n_objects, "seed": self.rec.seed, "rollout": self.files[self.index].name,
-                "t": int(t), "marked_t": int(self.start), "label": label, "configuration": self.configurations[t].tolist(),
-                "goal": np.asarray(self.goal).tolist()}
+    def _keep_views(self) -> None:
+        """viser's camera controls turn the view with the arrow keys too (they listen on the whole page): put every
+        client's camera back where it was when the key came, a few times while the key may still be held."""
+        views = {c.client_id: (c.camera.position.copy(), c.camera.look_at.copy(), c.camera.up_direction.copy())
+                 for c in self.server.get_clients().values()}
+
+        def restore():
+            start = time.monotonic()
+            for at in VIEW_RESTORE_S:
+                time.sleep(max(0.0, start + at - time.monotonic()))
+                for client in self.server.get_clients().values():
+                    if client.client_id in views:
+                        position, look_at, up = views[client.client_id]
+                        client.camera.look_at, client.camera.up_direction, client.camera.position = look_at, up, position
+
+        threading.Thread(target=restore, daemon=True).start()
+
+    @property
+    def start(self) -> int:
+        return self.cursor.start if self.cursor is not None else 0
 
     # -- display -----------------------------------------------------------------------------------------
+    def _next_file(self) -> Path | None:
+        if not self.follow:
+            self.index += 1
+            return self.files[self.index] if self.index < len(self.files) else None
+        fresh = [f for f in sorted(self.folder.glob("rollout_*.npz"), reverse=True) if f.name not in self.seen]
+        return fresh[0] if fresh else None
+
     def _next_rollout(self) -> None:
-        self.index += 1
-        if self.index >= len(self.files):
-            self._finish("every rollout seen")
+        path = self._next_file()
+        if path is None:
+            if not self.follow:
+                self._finish("every rollout seen")
+                return
+            self.cursor = None
+            self.status.content = f"**waiting** for the run's next rollout in {self.folder}. {self.labels.lines} lines in {self.labels.path.name}"
             return
-        self.rec, self.configurations, self.goal = load_rollout(self.files[self.index], self.domain, self.sim)
-        self.start = 0
+        self.path = path
+        self.seen.add(path.name)
+        self.rec, self.configurations, self.goal = load_rollout(path, self.domain, self.sim)
+        self.cursor = SegmentCursor(len(self.configurations))
         if self.scene is None or self.domain.name == "pick2d":  # pick2d colours each problem's targets; robosuite's scene stays
             self.server.scene.reset()
             self.scene = self._make_scene(self.server, self.rec)
@@ -155,7 +189,8 @@ class Labeller:
 
     def _show_status(self) -> None:
         end = min(self.start + SEGMENT, len(self.configurations)) - 1
-        self.status.content = (f"**rollout {self.index + 1} of {len(self.files)}** ({self.files[self.index].name}, "
+        which = f"rollout {len(self.seen)}, online" if self.follow else f"rollout {self.index + 1} of {len(self.files)}"
+        self.status.content = (f"**{which}** ({self.path.name}, "
                                f"{'succeeded' if self.rec.success else 'failed'}): steps {self.start}–{end} of "
                                f"{len(self.configurations) - 1}. {self.labels.lines} lines in {self.labels.path.name}")
 
@@ -167,11 +202,14 @@ class Labeller:
         k = 0
         while not self.done.is_set():
             with self._lock:
-                if not self.done.is_set():
+                if self.cursor is None and not self.done.is_set():
+                    self._next_rollout()  # online: has the run written a new one?
+                waiting = self.cursor is None
+                if not waiting and not self.done.is_set():
                     steps = range(self.start, min(self.start + SEGMENT, len(self.configurations)))
                     self.scene.pose(steps[k % len(steps)])
             k += 1
-            time.sleep(self.rec.dt)
+            time.sleep(WAIT_S if waiting else self.rec.dt)
 
     def close(self) -> None:
         self.done.set()

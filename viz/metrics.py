@@ -1,7 +1,8 @@
 """A training run directory in the viewer: its ``metrics.csv`` (``tamp_ocp.runtime.metrics.MetricsLog``) as plots that
 refresh while the run writes it. Against training time (minutes): the structured rollouts' success so far, the
 dataset sizes (D_task, D_motion, D_neg) and the refinement time per supervised step. The run's evaluations
-(``eval/eval.json`` and other ``eval*.json`` below it) are listed beside them.
+(``eval/eval.json`` and other ``eval*.json`` below it) are listed beside them, and the newest policy rollout the run
+saved (``rollouts/latest``, written at each checkpoint; ``rollouts/live`` under ``part2=online``) plays in the scene.
 
 ``python -m viz RUN`` opens it; a ``metrics.csv`` is what makes a folder a run directory."""
 
@@ -10,6 +11,7 @@ from __future__ import annotations
 import csv
 import json
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -75,6 +77,7 @@ class RunView:
                 data, (uplot.Series(label="minutes"), *(uplot.Series(label=c, stroke=k, width=2) for c, k in zip(columns, COLOURS))),
                 title=title, aspect=1.6, scales={"x": uplot.Scale(time=False)}, axes=(uplot.Axis(label="minutes"), uplot.Axis(size=64)))
         self.evals = server.gui.add_markdown("")
+        self.latest = LatestRollout(server, self.run_dir)
         self.refresh()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, daemon=True)
@@ -92,6 +95,7 @@ class RunView:
         lines = [f"- `{name}`: success {e.get('success_rate', float('nan')):.1%} of {e.get('problems')} problems"
                  for name, e in evaluations(self.run_dir) if "success_rate" in e]
         self.evals.content = "**evaluations**\n\n" + ("\n".join(lines) if lines else "none yet")
+        self.latest.refresh()
 
     def _loop(self) -> None:
         while not self._stop.wait(self.refresh_s):
@@ -103,3 +107,56 @@ class RunView:
     def close(self) -> None:
         self._stop.set()
         self._thread.join(timeout=2.0)
+        self.latest.close()
+
+
+class LatestRollout:
+    """The newest rollout file under ``run_dir/rollouts`` (``latest/`` or ``live/``) drawn in ``server``'s scene and
+    played in a loop; :meth:`refresh` switches to a newer one when the run has written it."""
+
+    def __init__(self, server, run_dir: Path):
+        self.server, self.run_dir = server, Path(run_dir)
+        self.text = server.gui.add_markdown("**latest policy rollout**: none yet")
+        self.path, self.rec, self.scene, self.domain, self.sim = None, None, None, None, None
+        self._lock, self._stop = threading.Lock(), threading.Event()
+        self._player = threading.Thread(target=self._play, daemon=True)
+        self._player.start()
+
+    def newest(self) -> Path | None:
+        files = [f for sub in ("latest", "live") for f in (self.run_dir / "rollouts" / sub).glob("rollout_*.npz")]
+        return max(files, key=lambda f: f.stat().st_mtime, default=None)
+
+    def refresh(self) -> None:
+        from viz.labelling import load_rollout, rollout_domain
+        from viz.scenes import make_scene
+
+        path = self.newest()
+        if path is None or path == self.path:
+            return
+        if self.domain is None:
+            self.domain = rollout_domain(path)
+            self.sim = self.domain.make_sim()
+        rec = load_rollout(path, self.domain, self.sim)[0]
+        with self._lock:
+            self.path, self.rec = path, rec
+            if self.scene is None or self.domain.name == "pick2d":  # pick2d colours each problem's targets
+                self.server.scene.reset()
+                self.scene = make_scene(self.server, rec)
+            self.scene.rec = rec
+        self.text.content = (f"**latest policy rollout**: `{path.relative_to(self.run_dir)}`, {'succeeded' if rec.success else 'failed'}, "
+                             f"{rec.n_steps - 1} steps")
+
+    def _play(self) -> None:
+        k = 0
+        while not self._stop.is_set():
+            with self._lock:
+                if self.rec is not None:
+                    self.scene.pose(k % self.rec.n_steps)
+            k += 1
+            time.sleep(self.rec.dt if self.rec is not None else 0.5)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._player.join(timeout=2.0)
+        if self.sim is not None and hasattr(self.sim, "close"):
+            self.sim.close()

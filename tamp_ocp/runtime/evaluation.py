@@ -47,17 +47,12 @@ def one_torch_thread():
 
 
 def save_rollout(path, domain, td, problem, success: bool) -> None:
-    """One episode as ``rollout_<seed>.npz``: ``configurations`` (T + 1, C) the domain's flat state at every step (each
-    rebuilds its problem exactly: ``domain.problem_from_configuration``), ``goal`` (n,), ``success``, and ``meta`` (JSON:
-    domain, n_objects, objects, seed), written atomically."""
-    import json
-
-    from tamp_ocp.io import write_npz
+    """One episode as ``rollout_<seed>.npz`` (:func:`~tamp_ocp.workers.labels.write_rollout_file`): the domain's flat
+    state at every step (each rebuilds its problem exactly: ``domain.problem_from_configuration``)."""
+    from tamp_ocp.workers.labels import write_rollout_file
 
     configurations = torch.cat([td["configuration"], td["next", "configuration"][-1:]]).numpy()
-    meta = {"kind": "policy_rollout", "domain": domain.name, "n_objects": domain.n_objects, "objects": list(getattr(domain, "names", [])),
-            "seed": problem.seed}
-    write_npz(path, configurations=configurations, goal=td["goal"][0].numpy(), success=np.array(success), meta=np.array(json.dumps(meta)))
+    write_rollout_file(path, domain, configurations, td["goal"][0].numpy(), success, problem.seed)
 
 
 def evaluate(domain, policy, problems, max_steps: int = 300, progress: bool = True, record: int = 0, record_dir=None) -> dict:

@@ -1,9 +1,11 @@
 """``runtime=inline``: every worker in one process, round-robin, reproducible for a seed.
 
 One iteration = TaskPlanner.step → MotionPlanner.step → (feedback task/full, every ``rollout_every`` iterations:
-StructuredRollout.step) → each PolicyTrainer takes ``train_steps`` gradient steps → planners and rollouts receive
+StructuredRollout.step) → (``part2=online``: Part2Online.step, the labeller and Algorithm 5) → each PolicyTrainer
+takes ``train_steps`` gradient steps → planners and rollouts receive
 copies of the weights (as Ray would broadcast them).
-Every ``checkpoint_every_s`` the datasets are saved, then ``checkpoint.pt`` is written atomically; a killed
+Every ``checkpoint_every_s`` the datasets are saved, the newest structured rollout goes to ``rollouts/latest`` (for
+``python -m viz RUN``), then ``checkpoint.pt`` is written atomically; a killed
 run resumes from it with ``resume=RUN_DIR`` and loses no dataset row written before that checkpoint.
 Metrics go to ``metrics.csv`` and TensorBoard (``tb/``).
 """
@@ -25,9 +27,21 @@ from tamp_ocp.io import atomic_write_bytes
 from tamp_ocp.policy import PolicySpec, motion_controls, net_from_weights, spec_differences
 from tamp_ocp.runtime.checkpoints import load_checkpoint
 from tamp_ocp.runtime.metrics import MetricsLog
-from tamp_ocp.workers import ROLLOUT_COUNTS, MotionPlanner, PlannerLabeller, PolicyTrainer, PriorityQueue, ProblemSampler, TaskPlanner, labelled_problems
+from tamp_ocp.workers import (
+    ROLLOUT_COUNTS,
+    MotionPlanner,
+    PlannerLabeller,
+    PolicyTrainer,
+    PriorityQueue,
+    ProblemSampler,
+    TaskPlanner,
+    labelled_problems,
+    make_part2,
+)
+from tamp_ocp.workers.part2 import LATEST, episode_rollout, save_rollouts
 
 CHECKPOINT = "checkpoint.pt"
+LATEST_KEPT = 5  # RUN/rollouts/latest keeps the newest structured rollouts of this many checkpoints
 
 
 def make_datasets(train, seed: int = 0) -> tuple[Dataset, Dataset, Dataset]:
@@ -63,7 +77,10 @@ class InlineRuntime:
         self.spec = PolicySpec(**domain.policy_spec())
         self.q_task, self.q_motion = PriorityQueue("Q_task", ties=cfg.train.extensions.q_task_ties), PriorityQueue("Q_motion")
         self.d_task, self.d_motion, self.d_neg = make_datasets(cfg.train, cfg.seed)
-        self.sampler = ProblemSampler(domain, self.q_task, p_new=cfg.train.p_new, seed=cfg.seed, labelled=labelled_problems(domain, cfg.part2))
+        self.q_prob = PriorityQueue("Q_prob") if cfg.part2.online else None
+        self.part2 = make_part2(domain, cfg, self.spec.obs_scale, self.out_dir, self.q_prob, cfg.seed)
+        self.sampler = ProblemSampler(domain, self.q_task, p_new=cfg.train.p_new, seed=cfg.seed, labelled=labelled_problems(domain, cfg.part2),
+                                      q_prob=self.q_prob)
         self.task_planner = TaskPlanner(domain, expert.planner, self.sampler, self.q_motion)
         self.trainers = make_trainers(cfg, self.spec, (self.d_task, self.d_motion, self.d_neg), domain, cfg.seed)
         self.motion_planner = MotionPlanner(domain, expert, self.q_motion, self.q_task, self.d_motion, self.d_task, cfg, cfg.seed)
@@ -76,7 +93,8 @@ class InlineRuntime:
             self._rollout_motion_net = copy.deepcopy(self.trainers["motion"].net)
             motion = motion_controls(self.spec, self._rollout_motion_net)
             env = DomainEnv(domain, max_steps=cfg.rollouts.max_steps, seed=cfg.seed + 7)
-            self.rollouts = StructuredRollout(domain, env, self._rollout_task_net, motion, (self.q_task, self.d_task, self.d_neg), cfg,
+            sinks = (self.q_task, self.d_task, self.d_neg) + ((self.part2.q_roll,) if self.part2 else ())
+            self.rollouts = StructuredRollout(domain, env, self._rollout_task_net, motion, sinks, cfg,
                                               labeller=make_labeller(cfg, domain, expert.planner, env, self.spec), seed=cfg.seed)
         self.iteration, self.elapsed_s = 0, 0.0
         self.snapshot_every_s = cfg.train.snapshot_every_s
@@ -94,12 +112,17 @@ class InlineRuntime:
     def checkpoint(self) -> Path:
         for d in (self.d_task, self.d_motion, self.d_neg):
             d.save(self.out_dir / "datasets")
+        if self.rollouts is not None and self.rollouts.last_episode is not None:  # for the viewer of the run (python -m viz RUN)
+            latest = episode_rollout(self.rollouts.last_episode, self.rollouts.episodes + self.rollouts.free_episodes)
+            save_rollouts(self.out_dir / "rollouts" / LATEST, self.domain, [latest], LATEST_KEPT)
         state = {"iteration": self.iteration, "elapsed_s": self.elapsed_s, "policy": self.policy, "feedback": self.feedback,
                  "spec": asdict(self.spec), "stats": asdict(self.motion_planner.stats),
                  "trainers": {k: t.state() for k, t in self.trainers.items()},
                  "q_task": self.q_task.entries(), "sampler_rng": self.sampler.rng.bit_generator.state}
         if self.rollouts is not None:
             state["rollout_counts"] = self.rollouts.counts()
+        if self.part2 is not None:
+            state["part2"] = self.part2.state()
         buf = io.BytesIO()
         torch.save(state, buf)
         return atomic_write_bytes(self.out_dir / CHECKPOINT, buf.getvalue())
@@ -122,6 +145,8 @@ class InlineRuntime:
         if self.rollouts is not None:  # the counts go on (the labeller's plan cache starts empty; a run without rollouts had none)
             self.rollouts.restore_counts(state.get("rollout_counts", {}))
         self.q_task.restore(state["q_task"])
+        if self.part2 is not None and "part2" in state:
+            self.part2.load_state(state["part2"], run_dir)
         self.sampler.rng.bit_generator.state = state["sampler_rng"]
         self.iteration, self.elapsed_s = state["iteration"], state["elapsed_s"]
         self._broadcast()
@@ -138,6 +163,8 @@ class InlineRuntime:
                "task_plan_cache_hits": getattr(self.task_planner.planner, "cache_hits", 0),
                "task_plan_calls": getattr(self.task_planner.planner, "calls", 0)}
         row.update({f"loss_{k}": t.last_loss for k, t in self.trainers.items()})
+        if self.part2 is not None:
+            row.update(self.part2.counts())
         return row
 
     # -- the loop --------------------------------------------------------------------------------------
@@ -155,6 +182,8 @@ class InlineRuntime:
                 self.motion_planner.step()
                 if self.rollouts is not None and len(self.d_motion) and len(self.d_task) and self.iteration % self.rollout_every == 0:
                     self.rollouts.step()
+                if self.part2 is not None:
+                    self.part2.step()
                 for t in self.trainers.values():
                     t.step(self.train_steps)
                 self._broadcast()

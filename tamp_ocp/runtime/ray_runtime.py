@@ -39,9 +39,10 @@ import torch
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.io import atomic_write_bytes
 from tamp_ocp.runtime.checkpoints import load_checkpoint
-from tamp_ocp.runtime.inline import CHECKPOINT, check_resumable, make_datasets, make_labeller, write_snapshot
+from tamp_ocp.runtime.inline import CHECKPOINT, LATEST_KEPT, check_resumable, make_datasets, make_labeller, write_snapshot
 from tamp_ocp.runtime.metrics import MetricsLog
-from tamp_ocp.workers import count_columns
+from tamp_ocp.workers import count_columns, make_part2
+from tamp_ocp.workers.part2 import LATEST, save_rollouts
 
 QUEUE_CAPACITY = 10_000  # items Q_task and Q_motion hold (a full queue refuses; refusals are counted)
 DATASETS = ("D_motion", "D_task", "D_neg")
@@ -124,6 +125,36 @@ class RemoteQueue:
     def __len__(self):
         return ray.get(self.h.size.remote())
 
+    def entries(self):
+        return ray.get(self.h.entries.remote())
+
+    def restore(self, entries):
+        ray.get(self.h.restore.remote(entries))
+
+
+class RemoteRollouts:
+    """The Q_roll actor seen by one rollout worker as a RolloutQueue (``part2=online``): its episodes are numbered
+    from ``base`` (each worker its own range), and the driver drains them every round, oldest first."""
+
+    def __init__(self, handle, base: int):
+        self.h, self.base, self.count, self.dropped = handle, int(base), 0, 0
+
+    @property
+    def pushed(self) -> int:
+        return self.base + self.count
+
+    def push(self, rollout) -> None:
+        from tamp_ocp.workers import QueueFull
+
+        try:
+            ray.get(self.h.push.remote(rollout, -float(rollout.number)))
+        except QueueFull:
+            self.dropped += 1  # the driver has not drained Q_roll for a long time
+        self.count += 1
+
+
+ROLLOUT_NUMBERS = 1_000_000  # episode numbers per rollout worker (RemoteRollouts.base)
+
 
 class RemoteDataset:
     """A dataset actor's set seen through the Dataset interface. With ``prefetch=k`` a sample of n rows comes from
@@ -168,7 +199,8 @@ class _PlannerActor(_Actor):
         q_task, q_motion = RemoteQueue(queues["Q_task"]), RemoteQueue(queues["Q_motion"])
         if kind == "task":
             plans_ahead = cfg.runtime.plans_ahead * cfg.runtime.motion_workers
-            sampler = ProblemSampler(domain, q_task, cfg.train.p_new, seed, labelled=labelled_problems(domain, cfg.part2))
+            q_prob = RemoteQueue(queues["Q_prob"]) if "Q_prob" in queues else None  # part2=online: the labelled states first
+            sampler = ProblemSampler(domain, q_task, cfg.train.p_new, seed, labelled=labelled_problems(domain, cfg.part2), q_prob=q_prob)
             self.worker = TaskPlanner(domain, expert.planner, sampler, q_motion, plans_ahead)
         else:
             self.worker = MotionPlanner(domain, expert, q_motion, q_task, RemoteDataset(datasets, "D_motion"), RemoteDataset(datasets, "D_task"), cfg, seed)
@@ -199,7 +231,7 @@ class _RolloutActor(_Actor):
     """A StructuredRollout worker (Algorithm 4) inside an actor: its own TorchRL env and copies of both networks,
     pushing to the Q_task actor and writing D_task / D_neg through the dataset actor."""
 
-    def __init__(self, make_expert, spec: dict, queues: dict, datasets, seed: int, cfg):
+    def __init__(self, make_expert, spec: dict, queues: dict, datasets, seed: int, cfg, index: int = 0):
         torch.set_num_threads(1)
         from tamp_ocp.policy import PolicySpec
 
@@ -207,6 +239,8 @@ class _RolloutActor(_Actor):
         self.planner = expert.planner  # labels D_task with its choices with train.extensions.planner_labels (PlannerLabeller)
         self.spec, self.seed, self.cfg = PolicySpec(**spec), seed, cfg
         self.sinks = (RemoteQueue(queues["Q_task"]), RemoteDataset(datasets, "D_task"), RemoteDataset(datasets, "D_neg"))
+        if "Q_roll" in queues:  # part2=online: every episode to Q_roll too
+            self.sinks += (RemoteRollouts(queues["Q_roll"], index * ROLLOUT_NUMBERS),)
         self.worker = None  # built with the first weights
         self.counts = {}  # a resumed run's saved counts, set on the worker once it is built
 
@@ -239,6 +273,13 @@ class _RolloutActor(_Actor):
                 continue
             self.worker.step()
         return self.report()
+
+    def last_rollout(self):
+        """The last episode as a PolicyRollout (None before the first), for the run's ``rollouts/latest``."""
+        from tamp_ocp.workers.part2 import episode_rollout
+
+        w = self.worker
+        return None if w is None or w.last_episode is None else episode_rollout(w.last_episode, w.episodes + w.free_episodes)
 
     def report(self) -> dict:
         """The cumulative counts, the same keys in every round (metrics.csv's header is the first round's)."""
@@ -324,6 +365,8 @@ class RayRuntime:
         faults = {"max_restarts": r.max_restarts, "max_task_retries": -1 if r.max_restarts else 0}
         Q = ray.remote(num_cpus=0, **faults)(_QueueActor)
         self.queues = {"Q_task": Q.remote("Q_task", QUEUE_CAPACITY, cfg.train.extensions.q_task_ties), "Q_motion": Q.remote("Q_motion", QUEUE_CAPACITY)}
+        if cfg.part2.online:  # Q_roll: the rollout workers' episodes, drained by the driver; Q_prob: what Part 2 plans first
+            self.queues.update({"Q_roll": Q.remote("Q_roll", QUEUE_CAPACITY), "Q_prob": Q.remote("Q_prob", QUEUE_CAPACITY)})
         self.datasets = ray.remote(num_cpus=0, **faults)(_DatasetActor).remote(cfg.train, seed, str(self.out_dir / "datasets"), uuid.uuid4().hex)
         P = ray.remote(num_cpus=1, **faults)(_PlannerActor)
         self.task_planners = [P.remote("task", make_expert, self.queues, self.datasets, seed + i, cfg) for i in range(r.task_workers)]
@@ -333,7 +376,9 @@ class RayRuntime:
         self.trainers = {k: T.remote(k, spec, self.datasets, seed, cfg, separate and k == "motion") for k in cfg.policy.kinds()}
         self.use_policy = cfg.use_motion_policy
         R = ray.remote(num_cpus=1, **faults)(_RolloutActor)
-        self.rollout_workers = [R.remote(make_expert, spec, self.queues, self.datasets, seed + 200 + i, cfg) for i in range(rollout_workers)]
+        self.rollout_workers = [R.remote(make_expert, spec, self.queues, self.datasets, seed + 200 + i, cfg, i) for i in range(rollout_workers)]
+        # part2=online: the labeller and Algorithm 5 run in the driver, between rounds
+        self.part2 = make_part2(domain, cfg, spec["obs_scale"], self.out_dir, RemoteQueue(self.queues["Q_prob"]), seed) if cfg.part2.online else None
         self.iteration, self.elapsed_s = 0, 0.0
         self.metrics_log = MetricsLog(self.out_dir, step_key="round")
         # supervision: each actor's process id, what the last checkpoint saved (put back into a restarted actor), the
@@ -414,6 +459,8 @@ class RayRuntime:
                 if self.rollout_workers and all(t["steps"] > 0 for t in results[-len(self.trainers):]):
                     task_ref = ray.put(ray.get(self.trainers["task"].weights.remote()))
                     ray.get([w.set_weights.remote(task_ref, motion_ref) for w in self.rollout_workers])
+            if self.part2 is not None:
+                self._step_part2()
             self.iteration += 1
             self.elapsed_s = time.perf_counter() - start
             self._worker_stats = motion, rollouts
@@ -431,7 +478,8 @@ class RayRuntime:
                      # the task planners' calls answered from the plan cache (since the run or its last resume started)
                      "task_plan_cache_hits": sum(t["plan_cache_hits"] for t in self._task_stats),
                      "task_plan_calls": sum(t["plan_calls"] for t in self._task_stats),
-                     **{f"steps_{k}": v["steps"] for k, v in zip(self.trainers, results[-len(self.trainers):])}, **self.faults}
+                     **{f"steps_{k}": v["steps"] for k, v in zip(self.trainers, results[-len(self.trainers):])}, **self.faults,
+                     **(self.part2.counts() if self.part2 is not None else {})}
             self._last["sizes"] = {k: stats[k] for k in (*DATASETS, *self.queues)}
             self.metrics_log.write(stats)
             if progress:
@@ -446,6 +494,12 @@ class RayRuntime:
         self.metrics_log.close()
         return stats
 
+    def _step_part2(self) -> None:
+        """Drain Q_roll's actor into the driver's Q_roll (oldest first), then one step of the labeller and Algorithm 5."""
+        while (rollout := ray.get(self.queues["Q_roll"].pop.remote())) is not None:
+            self.part2.q_roll.push(rollout)
+        self.part2.step()
+
     def snapshot(self) -> Path:
         return write_snapshot(self.out_dir, self.iteration, self.elapsed_s, self.policy, self.spec,
                               {k: ray.get(t.weights.remote()) for k, t in self.trainers.items()})
@@ -453,10 +507,16 @@ class RayRuntime:
     def checkpoint(self) -> Path:
         self.heal()  # a trainer restarted since the round would otherwise save its fresh weights
         ray.get(self.datasets.save.remote(str(self.out_dir / "datasets")))
+        if self.rollout_workers:  # the first worker's newest episode, for the viewer of the run (python -m viz RUN)
+            latest = ray.get(self.rollout_workers[0].last_rollout.remote())
+            if latest is not None:
+                save_rollouts(self.out_dir / "rollouts" / LATEST, self.domain, [latest], LATEST_KEPT)
         state = {"iteration": self.iteration, "elapsed_s": self.elapsed_s, "policy": self.policy, "feedback": self.feedback,
                  "spec": self.spec, "trainers": {k: ray.get(t.state.remote()) for k, t in self.trainers.items()},
                  "q_task": ray.get(self.queues["Q_task"].entries.remote()), "worker_counts": summed_counts(*self._worker_stats),
                  "faults": dict(self.faults)}
+        if self.part2 is not None:
+            state["part2"] = self.part2.state()
         self._keep(state)
         buf = io.BytesIO()
         torch.save(state, buf)
@@ -493,6 +553,8 @@ class RayRuntime:
         if counts["rollouts"] and self.rollout_workers:
             self._last["reports"][("rollout", 0)] = counts["rollouts"]
         self.faults.update(state.get("faults", {}))
+        if self.part2 is not None and "part2" in state:
+            self.part2.load_state(state["part2"], run_dir)
         # the dataset actor reloads only its own run's save: make this run's folder hold what was resumed
         ray.get(self.datasets.save.remote(str(self.out_dir / "datasets")))
         self._keep(state)

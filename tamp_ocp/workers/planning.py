@@ -34,7 +34,7 @@ _LOG = logging.getLogger(__name__)
 class ProblemItem:
     problem: Any
     facts: frozenset = frozenset()
-    origin: str = "new"  # new | failure | rollout
+    origin: str = "new"  # new | failure | rollout | labelled | classified
     plan: list | None = None
     priority: float = 0.0
     failures: int = 0  # failed refinements of this problem's lineage so far
@@ -45,17 +45,20 @@ MAX_FAILURES = 2  # failed refinements of one problem before it is abandoned (Mo
 
 class ProblemSampler:
     """Next problem (Algorithm 5's order): the human-labelled states first (``labelled``, in order: ``part2=offline``),
-    then a new one from P_prob with probability ``p_new`` (or when Q_task is empty), else Q_task's highest-priority
-    item."""
+    then Q_prob's highest-priority item (``q_prob``: the states a labeller marked, then the classifier's, under
+    ``part2=online`` and ``online_classifier``), then a new one from P_prob with probability ``p_new`` (or when Q_task
+    is empty), else Q_task's highest-priority item."""
 
-    def __init__(self, domain, q_task: PriorityQueue, p_new: float, seed: int = 0, labelled=()):
-        self.domain, self.q_task, self.p_new = domain, q_task, p_new
+    def __init__(self, domain, q_task: PriorityQueue, p_new: float, seed: int = 0, labelled=(), q_prob=None):
+        self.domain, self.q_task, self.p_new, self.q_prob = domain, q_task, p_new, q_prob
         self.rng = np.random.default_rng(seed)
         self.labelled = list(labelled)
 
     def next(self) -> ProblemItem:
         if self.labelled:
             return ProblemItem(self.labelled.pop(0))
+        if self.q_prob is not None and len(self.q_prob):
+            return self.q_prob.pop()
         if len(self.q_task) and self.rng.random() >= self.p_new:
             return self.q_task.pop()
         return ProblemItem(self.domain.sample_problem(int(self.rng.integers(2**31))))

@@ -51,6 +51,7 @@ from torch import nn
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.policy import PolicySpec, choose, culprit_heads
 from tamp_ocp.task import ground_literals
+from tamp_ocp.workers.part2 import episode_rollout
 from tamp_ocp.workers.planner_labels import LABEL_COUNTS, label_counts
 from tamp_ocp.workers.planning import ProblemItem
 from tamp_ocp.workers.queues import QueueFull
@@ -241,7 +242,8 @@ class StructuredRollout:
     """Algorithm 4 as a worker: one episode per :meth:`step`, collected by a TorchRL ``Collector``."""
 
     def __init__(self, domain, env, task_net, motion_policy, sinks: tuple, cfg, labeller=None, seed: int = 0):
-        """``sinks``: (Q_task, D_task, D_neg), what the episodes write to; ``cfg``: the run's
+        """``sinks``: (Q_task, D_task, D_neg), what the episodes write to, and under ``part2=online`` a fourth, Q_roll
+        (a :class:`~tamp_ocp.workers.part2.RolloutQueue`), which gets every episode; ``cfg``: the run's
         :class:`~tamp_ocp.schema.Config` (``cfg.rollouts``, ``cfg.feedback.random`` and the extensions
         ``recovery_pushes``, ``shove_tolerance`` and ``free_rollouts``). ``labeller``: a
         :class:`~tamp_ocp.workers.planner_labels.PlannerLabeller` (``train.extensions.planner_labels``): every episode,
@@ -254,7 +256,7 @@ class StructuredRollout:
         if extensions.free_rollouts > 0 and labeller is None:
             raise ValueError("free rollouts are labelled by the task planner only: give a labeller")
         self.domain, self.env = domain, env
-        self.q_task, self.d_task, self.d_neg = sinks
+        self.q_task, self.d_task, self.d_neg = sinks[:3]
         self.random_feedback = cfg.feedback.random
         self.rng = np.random.default_rng(seed)
         self.policy = StructuredPolicy(domain, env.atoms, task_net, motion_policy, cfg, seed=seed)
@@ -265,7 +267,7 @@ class StructuredRollout:
         self.free_rollouts = extensions.free_rollouts
         self.episodes = self.successes = self.refused_pushes = self.shoves = 0
         self.free_episodes = self.free_successes = 0
-        self.last_episode = None
+        self.last_episode, self.q_roll = None, sinks[3] if len(sinks) > 3 else None
 
     def _push(self, configuration: torch.Tensor, goal: torch.Tensor, priority: float = ROLLOUT_PRIORITY) -> None:
         problem = self.domain.problem_from_configuration(configuration.numpy(), goal.numpy())
@@ -283,6 +285,8 @@ class StructuredRollout:
         done = batch["next", "done"].squeeze(-1)
         end = int(torch.nonzero(done)[0]) + 1 if done.any() else batch.shape[0]
         episode = self.last_episode = batch[:end]  # kept for inspection (tests, the viewer)
+        if self.q_roll is not None:
+            self.q_roll.push(episode_rollout(episode, self.q_roll.pushed))
         goal = episode["goal"][0]
         success = bool(episode["next", "terminated"][-1])
         labels = self.policy.log["labels"][:end]
