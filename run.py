@@ -73,7 +73,8 @@ def main(dict_cfg: DictConfig) -> None:
         final = runtime.run(budget_s=cfg.budget_s, max_iterations=cfg.budget.iterations)
         runtime.shutdown()
         print("trained:", ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in final.items()))
-        print(f"wrote {out_dir / 'checkpoint.pt'}, {out_dir / 'metrics.csv'} and {out_dir / 'datasets'}")
+        datasets = f" and {out_dir / 'datasets'}" if (out_dir / "datasets").exists() else ""  # policy=ppo keeps none
+        print(f"wrote {out_dir / 'checkpoint.pt'}, {out_dir / 'metrics.csv'}{datasets}")
 
     else:
         from tamp_ocp.runtime import evaluate_held_out, policy_from_checkpoint

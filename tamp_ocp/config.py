@@ -134,6 +134,10 @@ def build_runtime(cfg: Config, domain, expert, out_dir):
     checked_shove_tolerance(domain, cfg.train.extensions.shove_tolerance)
     check_run_dir(out_dir)  # unwritable or full: a named error before anything trains
     labelled_problems(domain, cfg.part2)  # part2=offline: a missing or foreign labels file, named before Ray starts
+    if cfg.policy.name == "ppo":
+        from tamp_ocp.runtime.ppo import PPORuntime
+
+        return PPORuntime(domain, out_dir, cfg)
     if cfg.runtime.name == "ray":
         import functools
 

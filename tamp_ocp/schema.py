@@ -31,7 +31,7 @@ MODES = ("plan", "train", "eval")
 FEEDBACK = ("none", "motion", "task", "full")
 PART2 = ("none", "offline", "online", "online_classifier")
 LABELLERS = ("person", "scripted")
-POLICIES = ("hierarchical", "flat")
+POLICIES = ("hierarchical", "flat", "ppo")
 RUNTIMES = ("inline", "ray")
 SOLVERS = ("sqp", "ipopt")
 PLAN_ORDERS = ("planner", "unblocked_legs")
@@ -242,6 +242,40 @@ class Part2Config:
 
 
 @dataclass
+class PPOConfig:
+    """The PPO baseline (``policy=ppo``; report §1.4.3, Stable Baselines' PPO with its defaults), trained by
+    :class:`~tamp_ocp.runtime.ppo.PPORuntime` on the reward of :class:`~tamp_ocp.envs.DomainEnv` (the decrease of the
+    summed object–goal distance). The defaults are Stable Baselines 3's: ``steps`` per environment per update,
+    ``epochs`` passes over each batch in minibatches of ``minibatch``, clipping ``clip``, discount ``gamma``, GAE
+    ``lmbda``, entropy and value coefficients, gradient-norm clip, Adam at ``lr``, 2 × 64 tanh MLPs. ``envs``:
+    environments stepped in parallel (their own processes when more than one: TorchRL's ``ParallelEnv``)."""
+
+    steps: int = 2048
+    epochs: int = 10
+    minibatch: int = 64
+    clip: float = 0.2
+    gamma: float = 0.99
+    lmbda: float = 0.95
+    entropy_coef: float = 0.0
+    value_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    lr: float = 3e-4
+    hidden: list[int] = field(default_factory=lambda: [64, 64])
+    envs: int = 2
+
+    def __post_init__(self):
+        for key in ("steps", "epochs", "minibatch", "envs"):
+            check_positive(f"policy.ppo.{key}", getattr(self, key), integer=True)
+        for key in ("clip", "lr", "max_grad_norm"):
+            check_positive(f"policy.ppo.{key}", getattr(self, key))
+        check_range("policy.ppo.gamma", self.gamma, 0.0, 1.0)
+        check_range("policy.ppo.lmbda", self.lmbda, 0.0, 1.0)
+        check_range("policy.ppo.entropy_coef", self.entropy_coef, 0.0, 10.0)
+        check_range("policy.ppo.value_coef", self.value_coef, 0.0, 10.0)
+        check_hidden("policy.ppo.hidden", self.hidden)
+
+
+@dataclass
 class PolicyConfig:
     """The policy structure and its networks (Appendix A: 2 hidden layers; Adam at 2e-4).
     ``separate_motion_nets``: one stage-2 net per action (true) or one conditioned on the action; null: the domain's
@@ -259,6 +293,7 @@ class PolicyConfig:
     flat_lr: float = 2e-4
     task_members: int = 1
     motion_members: int = 1
+    ppo: PPOConfig = field(default_factory=PPOConfig)
 
     def __post_init__(self):
         check_choice("policy", self.name, POLICIES)
@@ -269,8 +304,9 @@ class PolicyConfig:
             check_positive(f"policy.{kind}_members", getattr(self, f"{kind}_members"), integer=True)
 
     def kinds(self) -> tuple[str, ...]:
-        """The trainers' networks: ('task', 'motion') for the hierarchical policy, ('flat',) for the flat one."""
-        return ("task", "motion") if self.name == "hierarchical" else ("flat",)
+        """The trainers' networks: ('task', 'motion') for the hierarchical policy, ('flat',) for the flat one, ('ppo',)
+        for PPO (its actor; the critic is saved beside it)."""
+        return {"hierarchical": ("task", "motion"), "flat": ("flat",), "ppo": ("ppo",)}[self.name]
 
     def separate(self, domain) -> bool:
         """Whether stage 2 is one net per action: ``separate_motion_nets``, or where null the domain's choice."""
@@ -467,11 +503,14 @@ class Config:
 
     def __post_init__(self):
         check_choice("mode", self.mode, MODES)
-        if self.policy.name == "flat" and self.feedback.name != "none":
+        if self.policy.name in ("flat", "ppo") and self.feedback.name != "none":
             # said, not dropped: a flat run asked for feedback would otherwise train as feedback=none under another name
-            raise ConfigError("feedback", self.feedback.name, "none while policy=flat",
-                              hint="the flat baseline takes no feedback (structured rollouts need π_task, the OCP warm start a "
-                                   "π_motion rollout): use feedback=none with policy=flat, or policy=hierarchical")
+            raise ConfigError("feedback", self.feedback.name, f"none while policy={self.policy.name}",
+                              hint=f"the {self.policy.name} baseline takes no feedback (structured rollouts need π_task, the OCP warm "
+                                   f"start a π_motion rollout): use feedback=none with policy={self.policy.name}, or policy=hierarchical")
+        if self.policy.name == "ppo" and self.runtime.name != "inline":
+            raise ConfigError("runtime", self.runtime.name, "inline while policy=ppo",
+                              hint="PPO runs in one process and steps policy.ppo.envs environments in parallel processes of its own")
         if self.part2.online and not self.feedback.structured_rollouts:
             raise ConfigError("feedback", self.feedback.name, "task or full while part2=" + self.part2.name,
                               hint="the online labeller watches the structured rollouts' episodes: use feedback=full (or task)")

@@ -24,6 +24,10 @@ def policy_from_checkpoint(state: dict, switch_margin: float = 0.0):
     if state["policy"] == "hierarchical":
         return hierarchical_policy(spec, net_from_weights(spec, "task", published_weights(tr["task"])),
                                    net_from_weights(spec, "motion", published_weights(tr["motion"])), switch_margin=switch_margin)
+    if state["policy"] == "ppo":  # the Gaussian's mean (TorchRL's deterministic interaction type, its default)
+        from tamp_ocp.policy.ppo import ppo_actor_from_weights
+
+        return ppo_actor_from_weights(spec, published_weights(tr["ppo"]))
     return flat_policy(net_from_weights(spec, "flat", published_weights(tr["flat"])))
 
 
