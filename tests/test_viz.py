@@ -281,7 +281,7 @@ def test_labelling_keys_in_the_page_append_the_reports_tuples(rollouts, tmp_path
                 page.keyboard.down("ArrowRight")  # held: viser's camera controls turn the view meanwhile
                 time.sleep(0.3)
                 page.keyboard.up("ArrowRight")
-                time.sleep(1.5)
+                time.sleep(3.5)  # the labeller holds the view for 3 s
                 after = [c.camera.position.copy() for c in lab.server.get_clients().values()]
                 assert len(before) == 1 and np.allclose(before, after, atol=1e-3), (before, after)  # the labeller put it back
                 for key in ("Space", "u", "q"):
@@ -341,6 +341,8 @@ def test_the_mistake_targets_follow_the_reports_exponential_and_the_classifier_l
     domain.reset(sim, domain.problem_from_configuration(configurations[24], goal))
     assert np.allclose(obs[0].numpy(), domain.observe_state(domain.read_state(sim)), atol=1e-6)  # the marked state, rebuilt
     assert not np.allclose(obs[0].numpy(), obs[4].numpy())
+    nothing = label_dataset(domain, sim, [dict(LabelFile(labels.path).rows[0], label="uncertain")])  # an online run's first lines
+    assert nothing[0].shape == (0, domain.observation_size) and nothing[1].shape == (0,)
     torch.manual_seed(0)
     model = MistakeClassifier(domain.observation_size, obs_scale=torch.as_tensor(domain.policy_spec()["obs_scale"]))
     assert [m.out_features for m in model.net if isinstance(m, torch.nn.Linear)] == [64, 64, 1]  # the Appendix's 2 × 64

@@ -30,7 +30,7 @@ from tamp_ocp.workers.labels import SEGMENT, LabelFile, LabelsError, SegmentCurs
 from viz.recording import Recording, RecordingError
 
 WAIT_S = 1.0  # online: how often the folder is looked at again while no new rollout has come
-VIEW_RESTORE_S = (0.05, 0.4, 1.0)  # after an arrow key: when each client's camera is put back (s), a short press and a held one
+VIEW_HOLD_S = 3.0  # after an arrow key, each client's camera is put back whenever it moved, for this long (s)
 
 
 def rollout_files(folder: str | Path, follow: bool = False) -> list[Path]:
@@ -139,21 +139,24 @@ class Labeller:
                 self._show_status()
 
     def _keep_views(self) -> None:
-        """viser's camera controls turn the view with the arrow keys too (they listen on the whole page): put every
-        client's camera back where it was when the key came, a few times while the key may still be held."""
+        """viser's camera controls turn the view with the arrow keys too (they listen on the whole page): for
+        ``VIEW_HOLD_S`` after the key, put every client's camera back where it was when the key came, whenever the
+        client reports it moved (viser's setters send nothing while the server's copy still equals the value set, so a
+        reset before the client's report would be lost)."""
         views = {c.client_id: (c.camera.position.copy(), c.camera.look_at.copy(), c.camera.up_direction.copy())
                  for c in self.server.get_clients().values()}
 
-        def restore():
-            start = time.monotonic()
-            for at in VIEW_RESTORE_S:
-                time.sleep(max(0.0, start + at - time.monotonic()))
+        def hold():
+            end = time.monotonic() + VIEW_HOLD_S
+            while time.monotonic() < end and not self.done.is_set():
                 for client in self.server.get_clients().values():
                     if client.client_id in views:
                         position, look_at, up = views[client.client_id]
-                        client.camera.look_at, client.camera.up_direction, client.camera.position = look_at, up, position
+                        if not np.allclose(client.camera.position, position, atol=1e-4):
+                            client.camera.look_at, client.camera.up_direction, client.camera.position = look_at, up, position
+                time.sleep(0.05)
 
-        threading.Thread(target=restore, daemon=True).start()
+        threading.Thread(target=hold, daemon=True).start()
 
     @property
     def start(self) -> int:

@@ -56,7 +56,7 @@ def save_rollout(path, domain, td, problem, success: bool) -> None:
     from tamp_ocp.workers.labels import write_rollout_file
 
     configurations = torch.cat([td["configuration"], td["next", "configuration"][-1:]]).numpy()
-    write_rollout_file(path, domain, configurations, td["goal"][0].numpy(), success, problem.seed)
+    write_rollout_file(path, domain, configurations, td["goal"][0].numpy(), success, problem.seed, actions=td["action"].numpy())
 
 
 def evaluate(domain, policy, problems, max_steps: int = 300, progress: bool = True, record: int = 0, record_dir=None) -> dict:

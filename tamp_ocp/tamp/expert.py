@@ -50,6 +50,8 @@ class ActionRecord:
     guess: np.ndarray | None = None  # (H + 1, nq) the initial guess it started from (a policy rollout τ̂ where one was used)
     scene: np.ndarray | None = None  # (N + 1, k) domain.scene_pose of every state read while it was executed
     iterates: tuple = (None, None)  # with TampExpert.record_iterates: (xs (I, H + 1, nq), (cost, violation, accepted) (I, 3))
+    states: np.ndarray | None = None  # (N + 1, C) domain.configuration of every state read while it was executed
+    commands: np.ndarray | None = None  # (N, c) the controls of its execution (the clean ones where execution noise is on)
 
 
 @dataclass
@@ -76,6 +78,14 @@ class TampResult:
                 rows += list(a.scene[1:])
                 which += [i] * (len(a.scene) - 1)
         return np.array(rows, dtype=float), np.array(which, dtype=int)
+
+    def episode(self) -> tuple[np.ndarray, np.ndarray]:
+        """(states (N + 1, C), commands (N, c)) of the whole execution: ``domain.configuration`` of every state read,
+        the first one included, and the controls between them (infeasible actions executed nothing)."""
+        run = [a for a in self.actions if a.states is not None and len(a.states) > 1]
+        if not run:
+            return np.zeros((0, 0)), np.zeros((0, 0))
+        return (np.concatenate([run[0].states[:1]] + [a.states[1:] for a in run]), np.concatenate([a.commands for a in run]))
 
     def samples(self):
         """(observations, controls, action labels) of the successful actions: the supervision."""
@@ -191,9 +201,13 @@ class TampExpert:
                                         failed=list(error.violations), knots=last.xs if last else None, guess=init, iterates=iterates))
             return False, state, error
         start = time.perf_counter()
-        scene: list[np.ndarray] = []
-        obs, us, qs, post_held = self.domain.execute(sim, sol.xs, record=self.record, action=action, noise=self.noise,
-                                                     on_step=lambda s: scene.append(self.domain.scene_pose(s)))
+        scene, states = [], []
+
+        def on_step(s):
+            scene.append(self.domain.scene_pose(s))
+            states.append(self.domain.configuration(sim, s))
+
+        obs, us, qs, post_held = self.domain.execute(sim, sol.xs, record=self.record, action=action, noise=self.noise, on_step=on_step)
         trajectory.extend(qs[1:])
         new_state = sim.state()
         failed = self.domain.failed_post(action, new_state)
@@ -201,6 +215,7 @@ class TampExpert:
                            obs if not failed else None, us if not failed else None, [str(lit) for lit in failed])
         rec.start_time, rec.post_held = start, post_held
         rec.knots, rec.guess, rec.scene, rec.iterates = sol.xs, init, np.array(scene), iterates
+        rec.states, rec.commands = np.array(states), np.asarray(us)
         records.append(rec)
         return not failed, new_state, None
 

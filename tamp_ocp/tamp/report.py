@@ -38,9 +38,11 @@ def write_run(out_dir: str | Path, result: TampResult, domain, problem) -> dict:
     scene, step_action = result.scene()
     knots, guesses = padded_knots(result)
     iterates, iterate_stats = padded_iterates(result)
+    states, commands = result.episode()
     write_npz(out_dir / "trajectory.npz", configurations=result.trajectory, observations=obs, controls=us,
               actions=np.array(labels, dtype=str), dt=np.array(domain.control_dt), scene=scene, step_action=step_action,
-              knots=knots, guesses=guesses, iterates=iterates, iterate_stats=iterate_stats)
+              knots=knots, guesses=guesses, iterates=iterates, iterate_stats=iterate_stats, states=states, commands=commands,
+              goal=np.asarray(domain.goal(result.final_state) if result.final_state is not None else []))
     return summary
 
 

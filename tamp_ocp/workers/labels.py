@@ -62,16 +62,18 @@ def label_row(domain, seed, rollout: str, t: int, marked_t: int, label: str, con
             "label": label, "configuration": np.asarray(configuration, float).tolist(), "goal": np.asarray(goal).tolist()}
 
 
-def write_rollout_file(path, domain, configurations: np.ndarray, goal: np.ndarray, success: bool, seed) -> Path:
+def write_rollout_file(path, domain, configurations: np.ndarray, goal: np.ndarray, success: bool, seed, actions=None) -> Path:
     """One policy episode as the labelling viewer reads it (``rollout_*.npz``): ``configurations`` (T + 1, C), the
-    domain's flat state at every step, ``goal`` (n,), ``success`` and ``meta`` (JSON: domain, n_objects, objects,
-    seed), written atomically."""
+    domain's flat state at every step, ``goal`` (n,), ``success``, ``meta`` (JSON: domain, n_objects, objects, seed)
+    and, where given, ``actions`` (T, c), the controls between the states (``python -m tamp_ocp.data.export`` needs
+    them); written atomically."""
     from tamp_ocp.io import write_npz
 
     meta = {"kind": "policy_rollout", "domain": domain.name, "n_objects": domain.n_objects, "objects": list(getattr(domain, "names", [])),
             "seed": seed}
+    extra = {} if actions is None else {"actions": np.asarray(actions)}
     return write_npz(path, configurations=np.asarray(configurations), goal=np.asarray(goal), success=np.array(bool(success)),
-                     meta=np.array(json.dumps(meta)))
+                     meta=np.array(json.dumps(meta)), **extra)
 
 
 def read_rollout_file(path) -> tuple[np.ndarray, np.ndarray, bool, dict]:
@@ -135,6 +137,8 @@ def label_dataset(domain, sim, rows: list[dict]) -> tuple[torch.Tensor, torch.Te
     """D_class from label ``rows`` (uncertain ones left out): (observations (N, d) of the rebuilt states, targets (N,)
     of :func:`~tamp_ocp.policy.mistake_targets`)."""
     rows = [r for r in rows if r["label"] != "uncertain"]
+    if not rows:  # only 'uncertain' lines: nothing to learn from yet
+        return torch.zeros(0, domain.observation_size), torch.zeros(0)
     obs = []
     for r in rows:
         domain.reset(sim, domain.problem_from_configuration(np.asarray(r["configuration"], float), np.asarray(r["goal"])))

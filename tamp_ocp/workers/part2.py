@@ -41,13 +41,15 @@ PART2_COUNTS = ("label_lines", "D_class", "labelled_pushes", "classified_pushes"
 class PolicyRollout:
     """One episode of the policy, as Q_roll carries it: ``configurations`` (T + 1, C), the domain's flat state at every
     step (each rebuilds its problem: ``domain.problem_from_configuration``), ``observations`` (T + 1, d), ``goal`` (n,),
-    ``success`` and ``number``, its place among the run's episodes."""
+    ``success``, ``number``, its place among the run's episodes, and ``actions`` (T, c), the controls between the
+    states."""
 
     configurations: np.ndarray
     observations: np.ndarray
     goal: np.ndarray
     success: bool
     number: int
+    actions: np.ndarray | None = None
 
     @property
     def name(self) -> str:
@@ -80,7 +82,8 @@ def episode_rollout(episode, number: int) -> PolicyRollout:
     """A :class:`PolicyRollout` from one episode's TensorDict of a TorchRL rollout (T steps)."""
     configurations = torch.cat([episode["configuration"], episode["next", "configuration"][-1:]]).numpy()
     observations = torch.cat([episode["observation"], episode["next", "observation"][-1:]]).numpy().astype(np.float32)
-    return PolicyRollout(configurations, observations, episode["goal"][0].numpy(), bool(episode["next", "terminated"][-1]), number)
+    return PolicyRollout(configurations, observations, episode["goal"][0].numpy(), bool(episode["next", "terminated"][-1]), number,
+                         episode["action"].numpy())
 
 
 class Labelling:
@@ -126,7 +129,7 @@ def save_rollouts(folder: str | Path, domain, rollouts: list[PolicyRollout], kee
     their numbers), then remove all but the newest ``keep`` files there."""
     folder = Path(folder)
     for r in rollouts:
-        write_rollout_file(folder / r.name, domain, r.configurations, r.goal, r.success, r.number)
+        write_rollout_file(folder / r.name, domain, r.configurations, r.goal, r.success, r.number, actions=r.actions)
     for old in sorted(folder.glob("rollout_*.npz"))[:-keep]:
         old.unlink(missing_ok=True)
 

@@ -99,6 +99,14 @@ def _controller_config():
     return refactor_composite_controller_config(load_part_controller_config(default_controller="JOINT_VELOCITY"), "Sawyer", ["right"])
 
 
+def env_kwargs(names) -> dict:
+    """The keyword arguments of ``robosuite.make("PickPlace", **env_kwargs(names))`` for the objects ``names`` (what
+    :class:`RobosuiteSim` builds, before it turns the robot base's contacts off)."""
+    mode = dict(single_object_mode=2, object_type=names[0]) if len(names) == 1 else dict(single_object_mode=0)
+    return dict(robots="Sawyer", controller_configs=_controller_config(), has_renderer=False, has_offscreen_renderer=False,
+                use_camera_obs=False, hard_reset=False, control_freq=CONTROL_FREQ, ignore_done=True, reward_shaping=False, **mode)
+
+
 class RobosuiteSim:
     """PickPlace (``single_object_mode=2`` for one object, so ``_check_success`` is PickPlace<Object>'s; else
     mode 0 with the inactive objects cleared away), ``hard_reset=False``, no cameras."""
@@ -107,10 +115,7 @@ class RobosuiteSim:
         import robosuite as suite
 
         self.names = tuple(names)
-        mode = dict(single_object_mode=2, object_type=self.names[0]) if len(self.names) == 1 else dict(single_object_mode=0)
-        self.env = suite.make("PickPlace", robots="Sawyer", controller_configs=_controller_config(), has_renderer=False,
-                              has_offscreen_renderer=False, use_camera_obs=False, hard_reset=False, control_freq=CONTROL_FREQ,
-                              ignore_done=True, reward_shaping=False, **mode)
+        self.env = suite.make("PickPlace", **env_kwargs(self.names))
         self.env.reset()
         self._setup()
 
