@@ -75,6 +75,12 @@ def main(dict_cfg: DictConfig) -> None:
         print("trained:", ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in final.items()))
         datasets = f" and {out_dir / 'datasets'}" if (out_dir / "datasets").exists() else ""  # policy=ppo keeps none
         print(f"wrote {out_dir / 'checkpoint.pt'}, {out_dir / 'metrics.csv'}{datasets}")
+        if cfg.eval.after_training:  # a sweep's job: success against training time, for python -m tamp_ocp.report
+            from tamp_ocp.runtime.evaluation import evaluate_snapshots
+
+            progress = evaluate_snapshots(domain, out_dir, cfg.eval.seed_offset, cfg.eval.problems, cfg.eval.max_steps)
+            write_json(out_dir / "progress.json", progress)
+            print("progress: " + ", ".join(f"{p['checkpoint']} {p['success']:.0%}" for p in progress["points"]))
 
     else:
         from tamp_ocp.runtime import evaluate_held_out, policy_from_checkpoint

@@ -1,27 +1,21 @@
 #!/usr/bin/env bash
-# The report's Figure 18 (Part 2) on 2-object pick2d with the scripted labeller (tamp_ocp.workers.labels), as a Hydra
-# multirun: none / offline / online / online_classifier under the same budget, each seed in SEEDS; then every job's
-# snapshots alone on PROBLEMS held-out problems (bench progress), and the figure (python -m tamp_ocp.report).
-#   sweeps/fig18_part2.sh out/fig18                        # 20-minute jobs, seeds 0 and 1
-#   MINUTES=5 SEEDS=0 PROBLEMS=20 sweeps/fig18_part2.sh out/fig18_small   # a reduced version
-# The offline variant plans from labels of a policy trained beforehand without them (PRE_MINUTES of part2=none), as
-# the report's participants labelled videos of such a policy.
+# The report's Figure 18 (Part 2) on 2-object pick2d with the scripted labeller (tamp_ocp.workers.labels):
+# 1. a policy trained without Part 2 (PRE_MINUTES), 40 of its episodes saved and labelled by the scripted person
+#    (the offline variant's labels, as the report's participants labelled videos of such a policy);
+# 2. the Hydra sweep conf/sweep/fig18_part2.yaml (SMALL=1: fig18_part2_small): none / offline / online /
+#    online_classifier under the same budget, each job evaluating its snapshots afterwards (progress.json);
+# 3. the figure: python -m tamp_ocp.report.
+#   sweeps/fig18_part2.sh out/fig18
+#   SMALL=1 PRE_MINUTES=5 sweeps/fig18_part2.sh out/fig18_small
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:?usage: sweeps/fig18_part2.sh OUT_DIR}
-MINUTES=${MINUTES:-20}; PRE_MINUTES=${PRE_MINUTES:-$MINUTES}; SEEDS=${SEEDS:-0,1}; PROBLEMS=${PROBLEMS:-50}
-SNAPSHOT_S=$(( MINUTES * 60 / 4 ))
+SWEEP=fig18_part2${SMALL:+_small}
 if [[ ! -f "$OUT/labels.jsonl" ]]; then
-  python run.py +experiment=pick2d_part2 part2=none budget.minutes="$PRE_MINUTES" seed=100 hydra.run.dir="$OUT/pre"
+  python run.py +experiment=pick2d_part2 part2=none budget.minutes="${PRE_MINUTES:-20}" seed=100 hydra.run.dir="$OUT/pre"
   python run.py mode=eval domain.n_objects=2 checkpoint="$OUT/pre" eval.problems=40 eval.record=40 eval.seed_offset=500000 \
     hydra.run.dir="$OUT/pre/eval"
   python -m tamp_ocp.workers.labels "$OUT/pre/eval/rollouts" --out "$OUT/labels.jsonl"
 fi
-python run.py -m +experiment=pick2d_part2 part2=none,offline,online,online_classifier seed="$SEEDS" \
-  part2.labels="$(realpath "$OUT/labels.jsonl")" budget.minutes="$MINUTES" train.snapshot_every_s="$SNAPSHOT_S" \
-  hydra.sweep.dir="$OUT/sweep"
-for job in "$OUT"/sweep/*/; do
-  [[ -f "$job/progress.json" ]] || python -m tamp_ocp.bench progress --domain pick2d --objects 2 --problems "$PROBLEMS" \
-    --seed-offset 1000000 --checkpoints "$job"/snapshots/*.pt "$job/checkpoint.pt" --out "$job/progress.json"
-done
-python -m tamp_ocp.report "$OUT/sweep" --by part2.name --out "$OUT/fig18"
+python run.py -m +sweep="$SWEEP" part2.labels="$(realpath "$OUT/labels.jsonl")" hydra.sweep.dir="$OUT/sweep"
+python -m tamp_ocp.report "$OUT/sweep" --by part2.name --out "$OUT/fig18" --title "Part 2 on 2-object pick2d ($SWEEP)"

@@ -423,6 +423,9 @@ class EvalConfig:
     # (docs/notes/learning_pick2d.md#holding-the-last-choice-evalswitch_margin)
     switch_margin: float = 0.0
     record: int = 0  # the first this many episodes saved as RUN/rollouts/rollout_<seed>.npz (the viewer's labelling mode)
+    # mode=train: after training, every snapshot and the final checkpoint alone on eval.problems held-out problems,
+    # RUN/progress.json (success against training time; python -m tamp_ocp.report draws a sweep's)
+    after_training: bool = False
 
     def __post_init__(self):
         check_positive("eval.problems", self.problems, integer=True)

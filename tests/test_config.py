@@ -14,7 +14,7 @@ from tamp_ocp.config import BASES, CONF_DIR, load_config
 from tamp_ocp.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
-GROUPS = sorted(p.name for p in CONF_DIR.iterdir() if p.is_dir() and p.name != "experiment")
+GROUPS = sorted(p.name for p in CONF_DIR.iterdir() if p.is_dir() and p.name not in ("experiment", "sweep"))  # named runs, sweeps: no schema of their own
 EXPERIMENTS = sorted(p.stem for p in (CONF_DIR / "experiment").glob("*.yaml"))
 
 
@@ -154,3 +154,29 @@ def test_base_schemas_are_not_offered_as_options():
     with pytest.raises(ConfigError) as e:
         load_config(["runtime=threads"])
     assert "inline" in e.value.choices and not any(c.startswith("base_") for c in e.value.choices)
+
+
+SWEEPS = sorted(p.stem for p in (ROOT / "conf" / "sweep").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("name", SWEEPS)
+def test_every_sweep_names_its_jobs_and_each_job_composes(name, tmp_path):
+    """``python run.py -m +sweep=NAME``: the sweeper's params, as Hydra expands them (a cartesian product of the
+    comma-separated values), each compose into a valid config that evaluates its snapshots after training."""
+    import itertools
+
+    from hydra import compose, initialize_config_dir
+
+    from tamp_ocp.config import CONF_DIR, register_configs
+
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        params = compose("config", overrides=[f"+sweep={name}"], return_hydra_config=True).hydra.sweeper.params
+    choices = [[f"{k}={v.strip()}" for v in str(values).split(",")] for k, values in params.items()]
+    jobs = list(itertools.product(*choices))
+    assert len(jobs) >= 2
+    labels = tmp_path / "labels.jsonl"  # the offline variant's file (sweeps/fig18_part2.sh writes it)
+    labels.write_text("")
+    for job in jobs:
+        cfg = load_config([*job, f"part2.labels={labels}"])
+        assert cfg.mode == "train" and cfg.eval.after_training and cfg.train.snapshot_every_s

@@ -54,3 +54,21 @@ def test_a_run_directory_that_cannot_be_written_or_has_no_room_is_a_named_error_
     with pytest.raises(RunDirError, match="MiB free on its disk; a run needs at least"):
         check_run_dir(tmp_path / "run", min_free_bytes=2**62)  # more than any disk holds
     assert check_run_dir(tmp_path / "run") == tmp_path / "run"
+
+
+def test_a_sweep_job_evaluates_its_snapshots_after_training_as_mode_eval_would(tmp_path):
+    """eval.after_training (every sweep job): RUN/progress.json holds each snapshot and the final checkpoint, in training
+    order, on the same held-out problems; a snapshot's point is what mode=eval gives on it."""
+    import json
+
+    small = ["eval.problems=2", "eval.max_steps=15"]
+    r = run("mode=train", "budget.iterations=2", "train.steps_per_iteration=2", "train.snapshot_every_s=0.001", "eval.after_training=true",
+            *small, f"hydra.run.dir={tmp_path}")
+    assert r.returncode == 0, r.stderr[-2000:]
+    points = json.loads((tmp_path / "progress.json").read_text())["points"]
+    assert [p["checkpoint"] for p in points] == ["snapshots/policy_it000001.pt", "snapshots/policy_it000002.pt", "checkpoint.pt"]
+    assert points[0]["elapsed_s"] < points[1]["elapsed_s"] <= points[2]["elapsed_s"]
+    r = run("mode=eval", f"checkpoint={tmp_path / points[0]['checkpoint']}", *small, f"hydra.run.dir={tmp_path / 'eval'}")
+    assert r.returncode == 0, r.stderr[-2000:]
+    ev = json.loads((tmp_path / "eval" / "eval.json").read_text())
+    assert ev["success_rate"] == points[0]["success"] and ev["mean_object_target_distance"] == pytest.approx(points[0]["mean_object_target_distance"])

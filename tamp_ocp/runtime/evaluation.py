@@ -111,3 +111,19 @@ def evaluate_held_out(domain, policy, seed_offset: int, n_problems: int, max_ste
     result["failed_seeds"] = [seeds[i] for i in result.pop("failed")]
     result["seed_offset"] = int(seed_offset)
     return result
+
+
+def evaluate_snapshots(domain, run_dir, seed_offset: int, n_problems: int, max_steps: int = 300) -> dict:
+    """Each snapshot of the run in ``run_dir`` (``snapshots/*.pt``) and its final ``checkpoint.pt``, in training order,
+    alone on the same held-out problems (:func:`evaluate_held_out`): ``{"points": [{checkpoint, iteration, elapsed_s,
+    success, mean_object_target_distance}, ...]}``, what ``RUN/progress.json`` holds."""
+    from tamp_ocp.runtime.checkpoints import load_checkpoint
+
+    run_dir = Path(run_dir)
+    points = []
+    for path in [*sorted((run_dir / "snapshots").glob("*.pt")), run_dir / "checkpoint.pt"]:
+        state = load_checkpoint(path)
+        result = evaluate_held_out(domain, policy_from_checkpoint(state), seed_offset, n_problems, max_steps=max_steps)
+        points.append({"checkpoint": str(path.relative_to(run_dir)), "iteration": state.get("iteration"), "elapsed_s": state.get("elapsed_s"),
+                       "success": result["success_rate"], "mean_object_target_distance": result["mean_object_target_distance"]})
+    return {"seed_offset": int(seed_offset), "problems": int(n_problems), "points": points}
