@@ -365,3 +365,22 @@ def test_inverse_kinematics_reaches_a_pose_of_another_configuration():
         reached = data.data.oMf[robot.frame_id("grip_site")]
         assert np.linalg.norm(reached.translation - target.translation) < 1e-3 and err < 1e-3
         assert np.linalg.norm(pin.log3(reached.rotation.T @ target.rotation)) < 1e-3
+
+
+def test_the_scripted_labeller_finds_a_knocked_box_on_robosuite_from_recorded_states(cereal):
+    """held_objects and object_travel read recorded configurations back in MuJoCo: a cereal box that slides 5 cm a
+    step from row 21 on, unheld, is the mistake the scripted labeller marks, at the step a hand computation gives."""
+    from tamp_ocp.workers.labels import ScriptedLabeller
+
+    domain, sim = cereal
+    state = domain.reset(sim, domain.sample_problem(3))
+    c = np.repeat(domain.configuration(sim, state)[None], 31, axis=0)
+    addr = sim.env.sim.model.get_joint_qpos_addr(sim.objects["cereal"].joints[0])[0]  # the box's free joint: x first
+    c[20:, addr] += 0.05 * np.arange(11)
+    assert not domain.held_objects(c).any()
+    travel = domain.object_travel(c)[:, 0]
+    assert np.allclose(travel[:20], 0.0, atol=1e-9) and np.allclose(travel[20:], 0.05, atol=1e-9)
+    labeller = ScriptedLabeller(domain, threshold=0.12)
+    assert labeller.first_mistake(c) == 23  # 0.15 m by row 23: the first sum past 0.12 m
+    assert labeller.keys(c) == ["right", "right", "space"]  # the segment of steps 12-23 holds it
+    assert ScriptedLabeller(domain, threshold=0.12).first_mistake(c[:20]) is None

@@ -176,7 +176,7 @@ class ScriptedLabeller:
 
     def __init__(self, domain, threshold: float = 0.3, noise: float = 0.0, delay: int = 0, segment: int = 12, seed: int = 0):
         if not hasattr(domain, "held_objects"):
-            raise ConfigError("scripted labeller domain", domain.name, "pick2d", hint="robosuite has no held_objects check yet")
+            raise ConfigError("scripted labeller domain", domain.name, "pick2d or robosuite", hint="the domain needs held_objects and object_travel")
         self.domain, self.threshold, self.noise, self.delay, self.segment = domain, threshold, noise, delay, segment
         self.rng = np.random.default_rng(seed)
 
@@ -184,7 +184,7 @@ class ScriptedLabeller:
         """The step (index into ``configurations`` (T + 1, C)) at which the unheld travel passes ``threshold``."""
         c = np.asarray(configurations, float)
         held = self.domain.held_objects(c)
-        travel = (self.domain._object_travel(c) * (~held[:-1] & ~held[1:])).sum(axis=1)
+        travel = (self.domain.object_travel(c) * (~held[:-1] & ~held[1:])).sum(axis=1)
         past = np.flatnonzero(np.cumsum(travel) > self.threshold)
         return int(past[0]) + 1 if len(past) else None
 

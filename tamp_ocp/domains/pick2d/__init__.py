@@ -208,13 +208,13 @@ class Pick2DDomain(Pick2DConfig):
         has the fingers closed on it; a step counts as open when the opening exceeds 80 % of ``gripper_open``."""
         c = np.asarray(configurations, float)
         is_open = c[:, self.gripper_dof] > 0.8 * self.layout.robot.gripper_open
-        return float(self._object_travel(c)[is_open[:-1] & is_open[1:]].sum())
+        return float(self.object_travel(c)[is_open[:-1] & is_open[1:]].sum())
 
     def _object_positions(self, c: np.ndarray) -> np.ndarray:
         """(T, n, 2) object positions (m) of :meth:`configuration` rows (T, 4 + 2n)."""
         return c[:, self.robot.nq:].reshape(len(c), -1, 2)
 
-    def _object_travel(self, c: np.ndarray) -> np.ndarray:
+    def object_travel(self, c: np.ndarray) -> np.ndarray:
         """(T − 1, n) distance (m) each object moved from one :meth:`configuration` row to the next."""
         return np.linalg.norm(np.diff(self._object_positions(c), axis=0), axis=2)
 
@@ -235,7 +235,7 @@ class Pick2DDomain(Pick2DConfig):
         with closed fingers (a transfer that drags the other object along)."""
         c = np.asarray(configurations, float)
         held = self.held_objects(c)
-        return float(self._object_travel(c)[~held[:-1] & ~held[1:]].sum())
+        return float(self.object_travel(c)[~held[:-1] & ~held[1:]].sum())
 
     def state_summary(self, state: Pick2DState) -> dict:
         """What result.json reports of the final state."""

@@ -40,6 +40,7 @@ class RobosuiteDomain(RobosuiteConfig):
         self.robot = build_sawyer_robot()
         self.symbolic = make_domain(self.ready_yaw)
         self._scene: PlanningScene | None = None
+        self._replay_sim: RobosuiteSim | None = None  # held_objects and object_travel read recorded states in it
 
     @property
     def observation_size(self) -> int:
@@ -186,6 +187,22 @@ class RobosuiteDomain(RobosuiteConfig):
         """(7n + 2,) what a viewer needs beside the robot's configuration to draw ``state``: each active object's
         position (m) and quaternion (w, x, y, z), then the two finger slide positions (m)."""
         return np.r_[np.ravel(state.objects), state.fingers].astype(float)
+
+    def replay(self, configurations: np.ndarray) -> list[RobosuiteState]:
+        """The state of each :meth:`configuration` row (T, C), set in a simulator kept for replays (no reset between
+        rows: reading recorded states, not starting episodes)."""
+        if self._replay_sim is None:
+            self._replay_sim = self.make_sim()
+        return [self._replay_sim.set_full_state(np.asarray(c, float)) for c in np.atleast_2d(configurations)]
+
+    def object_travel(self, configurations: np.ndarray) -> np.ndarray:
+        """(T − 1, n) distance (m) each object's centre moved from one :meth:`configuration` row to the next."""
+        centres = np.array([s.objects[:, :3] for s in self.replay(configurations)])
+        return np.linalg.norm(np.diff(centres, axis=0), axis=2)
+
+    def held_objects(self, configurations: np.ndarray) -> np.ndarray:
+        """(T, n) bool: object i held at row t of :meth:`configuration` rows (T, C), the ``holding`` predicate."""
+        return np.array([[holding(s, o) for o in self.names] for s in self.replay(configurations)], dtype=bool)
 
     def success(self, state: RobosuiteState) -> bool:
         """robosuite's ``_check_success()`` (1 or 4 objects), else every active object in its bin."""

@@ -193,6 +193,11 @@ class RobosuiteSim:
     def reset_to(self, full_state: np.ndarray) -> RobosuiteState:
         """Reset, then put the simulator in ``full_state`` (from :meth:`full_state`)."""
         self.env.reset()
+        return self.set_full_state(full_state)
+
+    def set_full_state(self, full_state: np.ndarray) -> RobosuiteState:
+        """Put the simulator in ``full_state`` without resetting the environment first: the state read back, for
+        replaying recorded states (:meth:`reset_to` starts an episode from one)."""
         d, nq = self.env.sim.data, self.env.sim.model.nq
         d.qpos[:] = full_state[:nq]
         d.qvel[:] = full_state[nq:-1]
