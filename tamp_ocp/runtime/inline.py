@@ -188,6 +188,7 @@ class InlineRuntime:
                     t.step(self.train_steps)
                 self._broadcast()
                 self.iteration += 1
+                self.elapsed_s = time.perf_counter() - start  # what a snapshot or checkpoint of this iteration records
                 row = self.metrics()
                 self.metrics_log.write(row)
                 bar.update(task, completed=self.elapsed_s if budget_s else self.iteration,
