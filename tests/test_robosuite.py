@@ -8,6 +8,7 @@ import pytest
 from tamp_ocp.domains import make_domain
 from tamp_ocp.domains.robosuite import RobosuiteOcpParams
 from tamp_ocp.domains.robosuite.observation import observation_slices
+from tamp_ocp.domains.robosuite.probes import straight_grasp
 from tamp_ocp.domains.robosuite.symbolic import finger_misalignment, ready
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.ocp import SqpOptions, solve
@@ -111,54 +112,15 @@ def test_grasp_pose_is_reached_in_mujoco(cereal):
         make_domain("robosuite", n_objects=1, ready_yaw=2.0)
 
 
-def _straight_grasp(domain, sim, problem, o: str, wrist_offset: float, side_offset: float = 0.0) -> bool:
-    """Hand placed by IK 8 cm above o's top, its wrist turned ``wrist_offset`` (rad) about the vertical from the
-    expert's grasp rotation and ``side_offset`` (m, world x) off o's axis; then a resolved-rate descent to the
-    expert's grasp point (orientation held), 15 steps closing, a 15 cm lift. Whether o is held and lifted after."""
-    from tamp_ocp.domains.robosuite.actions import ARM, grasp_point, grasp_rotations
-    from tamp_ocp.domains.robosuite.symbolic import holding, lifted, top
-    from tamp_ocp.robot.kinematics import inverse_kinematics
-
-    robot = domain.robot
-    data, frame = robot.model.createData(), robot.frame_id("grip_site")
-    state = domain.reset(sim, problem)
-    c, s = np.cos(wrist_offset), np.sin(wrist_offset)
-    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ grasp_rotations(state, o, robot)[0]
-    shift = np.array([side_offset, 0.0, 0.0])
-    above = np.r_[state.object_centre(state.names.index(o))[:2], top(state, o) + 0.08] + shift
-    q, _ = inverse_kinematics(robot, robot.create_data(), "grip_site", pin.SE3(R, above), state.robot, dofs=ARM)
-    state = sim.reset(q[:7], problem.positions, problem.yaws)
-    target = grasp_point(state, o, domain.ocp) + shift
-
-    def step(p, close):
-        q = np.r_[sim.state().robot[:7], 0.0]
-        pin.framesForwardKinematics(robot.model, data, q)
-        pin.computeJointJacobians(robot.model, data, q)
-        M = data.oMf[frame]
-        e = np.r_[p - M.translation, pin.log3(R @ M.rotation.T)]
-        J = pin.getFrameJacobian(robot.model, data, frame, pin.LOCAL_WORLD_ALIGNED)[:, :7]
-        qd = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), 4.0 * e)
-        sim.step(np.r_[np.clip(qd / sim.velocity_scale, -1, 1), 1.0 if close else -1.0])
-
-    start = state.grip_pos.copy()
-    for t in range(1, 31):
-        step(start + t / 30 * (target - start), False)
-    for _ in range(15):
-        step(target, True)
-    for t in range(1, 31):
-        step(target + np.array([0.0, 0.0, 0.005 * t]), True)
-    return holding(sim.state(), o) and lifted(sim.state(), o)
-
-
 def test_a_straight_grasp_holds_the_milk_far_off_its_narrow_side_and_misses_it_off_its_axis():
     """What domain.ready_yaw rests on (docs/notes/learning_robosuite.md#two-objects-where-the-policy-stops): MuJoCo's
     fingers close on the milk carton and lift it with the wrist 0.6 rad off its narrow side, four times the default
-    READY_YAW; the same descent 6 cm off the carton's axis holds nothing."""
+    READY_YAW; the same descent 6 cm off the carton's axis (along the fingers' closing axis) holds nothing."""
     domain = make_domain("robosuite", objects=["milk"])
     sim = domain.make_sim()
     problem = domain.sample_problem(1000)
-    assert _straight_grasp(domain, sim, problem, "milk", 0.6)
-    assert not _straight_grasp(domain, sim, problem, "milk", 0.0, side_offset=0.06)
+    assert straight_grasp(domain, sim, problem, "milk", yaw=0.6)
+    assert not straight_grasp(domain, sim, problem, "milk", offset=(0.06, 0.0))
 
 
 def test_execution_noise_perturbs_what_runs_and_the_labels_stay_the_clean_feedback_commands(cereal):

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import importlib
 import pickle
+import time
 import zipfile
 from pathlib import Path
 
@@ -73,3 +74,21 @@ def load_checkpoint(path: str | Path) -> dict:
         raise CheckpointError(f"{path} holds a {type(state).__name__} without a policy spec and trainers, not a tamp_ocp checkpoint",
                               hint=f"pass {WRITTEN_BY}")
     return state
+
+
+class PeriodicSaves:
+    """When a training loop saves: :meth:`after_step` (after each iteration or round) writes ``runtime.snapshot()``
+    once ``snapshot_every_s`` has passed since the last one (None or 0: never) and ``runtime.checkpoint()`` once
+    ``checkpoint_every_s`` has (0: every time); the clocks start at construction."""
+
+    def __init__(self, checkpoint_every_s: float, snapshot_every_s: float | None):
+        self.checkpoint_every_s, self.snapshot_every_s = checkpoint_every_s, snapshot_every_s
+        self.last_checkpoint = self.last_snapshot = time.perf_counter()
+
+    def after_step(self, runtime) -> None:
+        if self.snapshot_every_s and time.perf_counter() - self.last_snapshot >= self.snapshot_every_s:
+            runtime.snapshot()
+            self.last_snapshot = time.perf_counter()
+        if time.perf_counter() - self.last_checkpoint >= self.checkpoint_every_s:
+            runtime.checkpoint()
+            self.last_checkpoint = time.perf_counter()

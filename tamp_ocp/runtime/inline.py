@@ -25,7 +25,7 @@ from tamp_ocp.data import Dataset
 from tamp_ocp.errors import CheckpointMismatch
 from tamp_ocp.io import atomic_write_bytes
 from tamp_ocp.policy import PolicySpec, motion_controls, net_from_weights, spec_differences
-from tamp_ocp.runtime.checkpoints import load_checkpoint
+from tamp_ocp.runtime.checkpoints import PeriodicSaves, load_checkpoint
 from tamp_ocp.runtime.metrics import MetricsLog
 from tamp_ocp.workers import (
     ROLLOUT_COUNTS,
@@ -169,8 +169,7 @@ class InlineRuntime:
 
     # -- the loop --------------------------------------------------------------------------------------
     def run(self, budget_s: float | None = None, max_iterations: int | None = None, progress: bool = True) -> dict:
-        start, last_ckpt = time.perf_counter() - self.elapsed_s, time.perf_counter()
-        last_snapshot = last_ckpt
+        start, saves = time.perf_counter() - self.elapsed_s, PeriodicSaves(self.checkpoint_every_s, self.snapshot_every_s)
         cols = [TextColumn("[bold]train"), BarColumn(), TextColumn("{task.description}"), TimeElapsedColumn()]
         with Progress(*cols, disable=not progress) as bar:
             task = bar.add_task("", total=budget_s or max_iterations)
@@ -194,12 +193,7 @@ class InlineRuntime:
                 bar.update(task, completed=self.elapsed_s if budget_s else self.iteration,
                            description=f"it {self.iteration} D_motion {row['D_motion']} D_task {row['D_task']} "
                                        f"refine {row['refine_s_per_step'] * 1000:.0f} ms/step")
-                if self.snapshot_every_s and time.perf_counter() - last_snapshot >= self.snapshot_every_s:
-                    self.snapshot()
-                    last_snapshot = time.perf_counter()
-                if time.perf_counter() - last_ckpt >= self.checkpoint_every_s:
-                    self.checkpoint()
-                    last_ckpt = time.perf_counter()
+                saves.after_step(self)
         self.checkpoint()
         self.metrics_log.close()
         if self.rollouts is not None:

@@ -26,7 +26,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from tamp_ocp.io import atomic_write_bytes
 from tamp_ocp.policy import PolicySpec
 from tamp_ocp.policy.ppo import ppo_actor, ppo_critic
-from tamp_ocp.runtime.checkpoints import load_checkpoint
+from tamp_ocp.runtime.checkpoints import PeriodicSaves, load_checkpoint
 from tamp_ocp.runtime.inline import CHECKPOINT, check_resumable, write_snapshot
 from tamp_ocp.runtime.metrics import MetricsLog
 
@@ -120,8 +120,7 @@ class PPORuntime:
         return {"iteration": self.iteration, "elapsed_s": round(self.elapsed_s, 2), **self.counts, **self.last}
 
     def run(self, budget_s: float | None = None, max_iterations: int | None = None, progress: bool = True) -> dict:
-        start, last_ckpt = time.perf_counter() - self.elapsed_s, time.perf_counter()
-        last_snapshot = last_ckpt
+        start, saves = time.perf_counter() - self.elapsed_s, PeriodicSaves(self.checkpoint_every_s, self.snapshot_every_s)
         cols = [TextColumn("[bold]ppo"), BarColumn(), TextColumn("{task.description}"), TimeElapsedColumn()]
         with Progress(*cols, disable=not progress) as bar:
             task = bar.add_task("", total=budget_s or max_iterations)
@@ -133,12 +132,7 @@ class PPORuntime:
                 bar.update(task, completed=self.elapsed_s if budget_s else self.iteration,
                            description=f"it {self.iteration} frames {row['frames']} episodes {row['episodes']} "
                                        f"succeeded {row['episode_successes']}")
-                if self.snapshot_every_s and time.perf_counter() - last_snapshot >= self.snapshot_every_s:
-                    self.snapshot()
-                    last_snapshot = time.perf_counter()
-                if time.perf_counter() - last_ckpt >= self.checkpoint_every_s:
-                    self.checkpoint()
-                    last_ckpt = time.perf_counter()
+                saves.after_step(self)
         self.checkpoint()
         self.metrics_log.close()
         return self.metrics()

@@ -38,7 +38,7 @@ import torch
 
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.io import atomic_write_bytes
-from tamp_ocp.runtime.checkpoints import load_checkpoint
+from tamp_ocp.runtime.checkpoints import PeriodicSaves, load_checkpoint
 from tamp_ocp.runtime.inline import CHECKPOINT, LATEST_KEPT, check_resumable, make_datasets, make_labeller, write_snapshot
 from tamp_ocp.runtime.metrics import MetricsLog
 from tamp_ocp.workers import count_columns, make_part2
@@ -427,8 +427,7 @@ class RayRuntime:
         ``max_iterations`` rounds."""
         if budget_s is None and max_iterations is None:
             raise ValueError("give a wall budget (budget.minutes) or a number of rounds (budget.iterations)")
-        start, last_ckpt = time.perf_counter() - self.elapsed_s, time.perf_counter()
-        last_snapshot = last_ckpt
+        start, saves = time.perf_counter() - self.elapsed_s, PeriodicSaves(self.checkpoint_every_s, self.snapshot_every_s)
         stats = {}
         while (budget_s is None or time.perf_counter() - start < budget_s) and (max_iterations is None or self.iteration < max_iterations):
             r = self.round_s if budget_s is None else min(self.round_s, budget_s - (time.perf_counter() - start))
@@ -484,12 +483,7 @@ class RayRuntime:
             self.metrics_log.write(stats)
             if progress:
                 print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in stats.items()), flush=True)
-            if self.snapshot_every_s and time.perf_counter() - last_snapshot >= self.snapshot_every_s:
-                self.snapshot()
-                last_snapshot = time.perf_counter()
-            if time.perf_counter() - last_ckpt >= self.checkpoint_every_s:
-                self.checkpoint()
-                last_ckpt = time.perf_counter()
+            saves.after_step(self)
         self.checkpoint()
         self.metrics_log.close()
         return stats
