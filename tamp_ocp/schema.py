@@ -293,10 +293,12 @@ class PolicyConfig:
     flat_lr: float = 2e-4
     task_members: int = 1
     motion_members: int = 1
-    ppo: PPOConfig = field(default_factory=PPOConfig)
+    ppo: Optional[PPOConfig] = None  # policy=ppo only (conf/policy/ppo.yaml sets it): the others do not show it
 
     def __post_init__(self):
         check_choice("policy", self.name, POLICIES)
+        if self.name == "ppo" and self.ppo is None:
+            self.ppo = PPOConfig()
         for kind in ("task", "motion", "flat"):
             check_hidden(f"policy.{kind}_hidden", getattr(self, f"{kind}_hidden"))
             check_positive(f"policy.{kind}_lr", getattr(self, f"{kind}_lr"))

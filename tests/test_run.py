@@ -39,9 +39,11 @@ def test_bad_config_values_name_the_valid_choices(override, expected, tmp_path):
 
 
 def test_cfg_job_prints_a_short_config():
+    """93 lines today (part2's online settings among them); a policy's own settings show only with that policy."""
     r = run("--cfg", "job")
     assert r.returncode == 0, r.stderr[-2000:]
-    assert 40 < len(r.stdout.splitlines()) <= 90, len(r.stdout.splitlines())
+    assert 40 < len(r.stdout.splitlines()) <= 100, len(r.stdout.splitlines())
+    assert "ppo: null" in r.stdout and "ppo:\n    steps: 2048" in run("--cfg", "job", "policy=ppo").stdout
 
 
 def test_a_run_directory_that_cannot_be_written_or_has_no_room_is_a_named_error_before_training(tmp_path):

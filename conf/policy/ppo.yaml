@@ -3,3 +3,4 @@
 defaults:
   - base_policy
 name: ppo
+ppo: {}
