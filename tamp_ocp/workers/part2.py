@@ -93,7 +93,6 @@ class Labelling:
 
     def __init__(self, domain, q_roll: RolloutQueue, labels: LabelFile, labeller: ScriptedLabeller):
         self.domain, self.q_roll, self.labels, self.labeller = domain, q_roll, labels, labeller
-        self.rollouts_labelled = 0
 
     def step(self) -> int:
         """Label every episode waiting in Q_roll; returns the number of label lines written."""
@@ -104,7 +103,6 @@ class Labelling:
             if rows:
                 self.labels.append(rows)
             written += len(rows)
-            self.rollouts_labelled += 1
         return written
 
 
@@ -173,10 +171,13 @@ class MistakeSampling:
             self.refused_pushes += 1  # counted in the metrics, never silent
 
     # -- the classifier ---------------------------------------------------------------------------------
+    def _make_classifier(self) -> None:
+        self.classifier = MistakeClassifier(self.obs.shape[1], self._obs_scale)
+        self.optimizer = torch.optim.Adam(self.classifier.parameters(), lr=self.part2.classifier_lr)
+
     def _train(self) -> None:
         if self.classifier is None:
-            self.classifier = MistakeClassifier(self.obs.shape[1], self._obs_scale)
-            self.optimizer = torch.optim.Adam(self.classifier.parameters(), lr=self.part2.classifier_lr)
+            self._make_classifier()
         for _ in range(self.part2.classifier_steps):
             idx = torch.randint(len(self.obs), (min(128, len(self.obs)),), generator=self.generator)
             loss = classifier_loss(self.classifier, self.obs[idx], self.targets[idx])
@@ -231,9 +232,8 @@ class MistakeSampling:
         self.refused_pushes = state["counts"].get("refused_part2_pushes", 0)
         self.classifier_steps = state.get("classifier_steps", 0)
         if state.get("classifier") is not None:
-            self.classifier = MistakeClassifier(self.obs.shape[1], self._obs_scale)
+            self._make_classifier()
             self.classifier.load_state_dict(state["classifier"])
-            self.optimizer = torch.optim.Adam(self.classifier.parameters(), lr=self.part2.classifier_lr)
             self.optimizer.load_state_dict(state["optimizer"])
         self.q_prob.restore(state["q_prob"])
 
