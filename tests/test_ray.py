@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from tamp_ocp.config import load_config
@@ -48,6 +49,7 @@ def test_ray_rounds_supervise_roll_out_train_checkpoint_and_resume(tmp_path):
     counts = state["worker_counts"]  # the cumulative counts of round 2's metrics row, which a resumed run continues
     assert counts["motion"]["supervised_steps"] == int(rows[1]["supervised_steps"]) and counts["rollouts"]["rollouts"] == int(rows[1]["rollouts"])
     assert int(rows[0]["labelled_rows"]) == 0 < counts["rollouts"]["labelled_rows"] == int(rows[1]["labelled_rows"])  # every step of every episode
+    assert int(rows[1]["q_roll_refused"]) == 0 == counts["rollouts"]["q_roll_refused"]  # the driver drains Q_roll every round
     lines = (tmp_path / "labels.jsonl").read_text().splitlines()  # the scripted person: a mark or an 'uncertain' per episode
     assert len(lines) == int(rows[1]["label_lines"]) >= int(rows[1]["rollouts"]) > 0 and state["part2"]["label_lines"] == len(lines)
 
@@ -86,12 +88,13 @@ def test_the_dataset_actor_samples_the_rollout_labels_of_d_task_as_the_inline_ru
     assert abs(share - 0.5) < 0.05  # the default mix weighs planner and rollout labels 1 : 1
 
 
-def test_prefetched_batches_are_drawn_from_every_source():
+def test_prefetched_batches_are_drawn_from_every_source_and_a_full_q_roll_actor_counts_what_it_refuses():
     # a trainer's k batches come from one draw of k·n rows, which the dataset returns ordered by source
     import ray
     from tensordict import TensorDict
 
-    from tamp_ocp.runtime.ray_runtime import RemoteDataset, _DatasetActor
+    from tamp_ocp.runtime.ray_runtime import RemoteDataset, RemoteRollouts, _DatasetActor, _QueueActor
+    from tamp_ocp.workers.part2 import PolicyRollout
 
     ray.init(address="local", num_cpus=1, include_dashboard=False, log_to_driver=False)
     try:
@@ -101,6 +104,12 @@ def test_prefetched_batches_are_drawn_from_every_source():
         d = RemoteDataset(actor, "D_task", prefetch=8)
         shares = [(d.sample(64)["label"] == 1).float().mean().item() for _ in range(8)]
         assert all(0.25 < s < 0.75 for s in shares), shares
+        # Q_roll's actor full (the driver has not drained it): the push is refused and counted, the queue keeps its own
+        q_roll = RemoteRollouts(ray.remote(num_cpus=0)(_QueueActor).remote("Q_roll", 2), base=5)
+        for _ in range(3):
+            q_roll.push(PolicyRollout(np.zeros((2, 3)), np.zeros((2, 1), np.float32), np.zeros(1), False, q_roll.pushed))
+        assert q_roll.dropped == 1 and q_roll.pushed == 8 and ray.get(q_roll.h.size.remote()) == 2
+        assert ray.get(q_roll.h.pop.remote()).number == 5  # oldest first
     finally:
         ray.shutdown()
 

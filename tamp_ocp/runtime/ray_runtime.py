@@ -154,6 +154,7 @@ class RemoteRollouts:
 
 
 ROLLOUT_NUMBERS = 1_000_000  # episode numbers per rollout worker (RemoteRollouts.base)
+Q_ROLL_REFUSED = "q_roll_refused"  # metrics column: episodes a rollout worker could not push to the full Q_roll actor
 
 
 class RemoteDataset:
@@ -246,6 +247,8 @@ class _RolloutActor(_Actor):
 
     def restore_counts(self, counts: dict) -> None:
         self.counts = dict(counts)
+        if len(self.sinks) > 3:
+            self.sinks[3].dropped = int(self.counts.get(Q_ROLL_REFUSED, 0))
         if self.worker is not None:
             self.worker.restore_counts(self.counts)
 
@@ -285,8 +288,12 @@ class _RolloutActor(_Actor):
         """The cumulative counts, the same keys in every round (metrics.csv's header is the first round's)."""
         if self.worker is None:  # no weights yet (this run's first round, or a resumed run's)
             extensions = self.cfg.train.extensions
-            return {k: self.counts.get(k, 0) for k in count_columns(extensions.planner_labels, extensions.free_rollouts > 0)}
-        return self.worker.counts()
+            counts = {k: self.counts.get(k, 0) for k in count_columns(extensions.planner_labels, extensions.free_rollouts > 0)}
+        else:
+            counts = self.worker.counts()
+        if len(self.sinks) > 3:  # episodes the full Q_roll actor refused (counted here, where the push failed)
+            counts[Q_ROLL_REFUSED] = self.sinks[3].dropped
+        return counts
 
 
 class _TrainerActor(_Actor):
