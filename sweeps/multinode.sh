@@ -19,6 +19,8 @@ TMP=$(mktemp -d /tmp/ray_multinode.XXXX)
 stop_cluster() { pkill -9 -f "$TMP" || true; }
 trap stop_cluster EXIT
 export RAY_worker_niceness=0
+# the GCS's task-event store at the Ray runtime's own bound (GCS_TASK_EVENTS in tamp_ocp/runtime/ray_runtime.py)
+export RAY_task_events_max_num_task_in_gcs=${RAY_task_events_max_num_task_in_gcs:-1000}
 ray start --head --port="$PORT" --num-cpus="$CPUS" --temp-dir="$TMP" --include-dashboard=false --disable-usage-stats >/dev/null
 before=$(pgrep -f "raylet/raylet.*$TMP" | tr '\n' ' ')
 ray start --address="127.0.0.1:$PORT" --num-cpus="$CPUS" --temp-dir="$TMP" --disable-usage-stats >/dev/null

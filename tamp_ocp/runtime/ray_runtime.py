@@ -154,6 +154,10 @@ class RemoteRollouts:
 
 
 ROLLOUT_NUMBERS = 1_000_000  # episode numbers per rollout worker (RemoteRollouts.base)
+# Every queue and dataset call is an actor task, and Ray's GCS keeps each task attempt's events (about 3 KB) for its
+# state API up to a bound (100k by default): the GCS grew 123 MiB an hour in a 2-hour soak, and 3 KB a call in
+# sweeps/gcs_task_events.py, flat with this bound (docs/reliability.md#long-runs). Nothing here reads task events.
+GCS_TASK_EVENTS = 1_000
 Q_ROLL_REFUSED = "q_roll_refused"  # metrics column: episodes a rollout worker could not push to the full Q_roll actor
 
 
@@ -351,8 +355,10 @@ class RayRuntime:
             # Ray starts its workers at niceness 15: on a machine that also runs anything else the actors, which
             # are the whole job here, would starve (a worker import took 180 s instead of 16 s beside 5 busy jobs)
             os.environ.setdefault("RAY_worker_niceness", "0")
-            # address null: a new local cluster ("local"), never one a stale /tmp/ray/ray_current_cluster names
-            ray.init(address=r.address or "local", num_cpus=r.num_cpus, include_dashboard=False, log_to_driver=False)
+            # address null: a new local cluster ("local"), never one a stale /tmp/ray/ray_current_cluster names; its
+            # GCS keeps the events of GCS_TASK_EVENTS task attempts (a cluster joined keeps its own setting)
+            local = {} if r.address else {"_system_config": {"task_events_max_num_task_in_gcs": GCS_TASK_EVENTS}}
+            ray.init(address=r.address or "local", num_cpus=r.num_cpus, include_dashboard=False, log_to_driver=False, **local)
         # every planner and rollout actor holds one CPU: more actors than CPUs would wait for one for ever
         rollout_workers = r.rollout_workers if cfg.structured_rollouts else 0
         needed, available = r.task_workers + r.motion_workers + rollout_workers, ray.cluster_resources().get("CPU", 0)
