@@ -112,16 +112,16 @@ def test_grasp_pose_is_reached_in_mujoco(cereal):
         make_domain("robosuite", n_objects=1, ready_yaw=2.0)
 
 
-def test_a_pregrasp_yaw_tolerance_ends_moveto_turned_less_and_grasp_still_holds():
+def test_a_pregrasp_yaw_tolerance_ends_moveto_turned_less_and_grasp_still_holds(cereal):
     """domain.ocp.pregrasp_yaw: moveto may stop with the fingers up to that far from the grasp's yaw (less wrist
     motion), still pointing down (Pinocchio's frame, not the OCP's residual); grasp's descent turns the rest."""
     from dataclasses import replace
 
-    plain = make_domain("robosuite", n_objects=1, ocp=SMALL, ready_yaw=0.785)
-    turned = make_domain("robosuite", n_objects=1, ocp=replace(SMALL, pregrasp_yaw=0.4), ready_yaw=0.785)
+    plain, plain_sim = cereal
+    turned = make_domain("robosuite", n_objects=1, ocp=replace(SMALL, pregrasp_yaw=0.4))
     options, wrist = SqpOptions(**plain.solver_defaults), {}
     for domain in (plain, turned):
-        sim = domain.make_sim()
+        sim = plain_sim if domain is plain else domain.make_sim()
         state = domain.reset(sim, domain.sample_problem(3))
         moveto, grasp = FastDownwardPlanner(timeout_s=20).plan(domain.task_problem(state))[:2]
         prob, init = domain.build_ocp(moveto, state)
@@ -139,7 +139,7 @@ def test_a_pregrasp_yaw_tolerance_ends_moveto_turned_less_and_grasp_still_holds(
             assert yaw < 1e-3
         domain.execute(sim, sol.xs, record=False)
         state = sim.state()
-        assert ready(state, "cereal", yaw_tolerance=0.785) and (domain is plain or not ready(state, "cereal"))
+        assert ready(state, "cereal", yaw_tolerance=0.785) and (domain is plain) == ready(state, "cereal")  # the default 0.15 rad
         prob, init = domain.build_ocp(grasp, state)
         domain.execute(sim, solve(prob, init=init, options=options).xs, record=False)
         assert domain.failed_post(grasp, sim.state()) == []  # held and lifted
