@@ -112,40 +112,6 @@ def test_grasp_pose_is_reached_in_mujoco(cereal):
         make_domain("robosuite", n_objects=1, ready_yaw=2.0)
 
 
-def test_a_pregrasp_yaw_tolerance_ends_moveto_turned_less_and_grasp_still_holds(cereal):
-    """domain.ocp.pregrasp_yaw: moveto may stop with the fingers up to that far from the grasp's yaw (less wrist
-    motion), still pointing down (Pinocchio's frame, not the OCP's residual); grasp's descent turns the rest."""
-    from dataclasses import replace
-
-    plain, plain_sim = cereal
-    turned = make_domain("robosuite", n_objects=1, ocp=replace(SMALL, pregrasp_yaw=0.4))
-    options, wrist = SqpOptions(**plain.solver_defaults), {}
-    for domain in (plain, turned):
-        sim = plain_sim if domain is plain else domain.make_sim()
-        state = domain.reset(sim, domain.sample_problem(3))
-        moveto, grasp = FastDownwardPlanner(timeout_s=20).plan(domain.task_problem(state))[:2]
-        prob, init = domain.build_ocp(moveto, state)
-        sol = solve(prob, init=init, options=options)
-        assert max(prob.violations(sol.xs).values()) <= 1e-3
-        wrist[domain is turned] = abs(sol.xs[-1][6] - sol.xs[0][6])
-        data = domain.robot.model.createData()
-        pin.framesForwardKinematics(domain.robot.model, data, np.asarray(sol.xs[-1]))
-        R, R_grasp = data.oMf[domain.robot.frame_id("grip_site")].rotation, prob.constraints["gripper_down"].target
-        yaw = np.linalg.norm(pin.log3(R_grasp.T @ R))
-        assert R[2, 2] < -np.cos(0.01)  # pointing down
-        if domain is turned:
-            assert 0.3 < yaw <= 0.4 + 1e-3  # the tolerance used: the wrist stopped short of the grasp's yaw
-        else:
-            assert yaw < 1e-3
-        domain.execute(sim, sol.xs, record=False)
-        state = sim.state()
-        assert ready(state, "cereal", yaw_tolerance=0.785) and (domain is plain) == ready(state, "cereal")  # the default 0.15 rad
-        prob, init = domain.build_ocp(grasp, state)
-        domain.execute(sim, solve(prob, init=init, options=options).xs, record=False)
-        assert domain.failed_post(grasp, sim.state()) == []  # held and lifted
-    assert wrist[True] < wrist[False] - 0.1
-
-
 def test_a_straight_grasp_holds_the_milk_far_off_its_narrow_side_and_misses_it_off_its_axis():
     """What domain.ready_yaw rests on (docs/notes/learning_robosuite.md#two-objects-where-the-policy-stops): MuJoCo's
     fingers close on the milk carton and lift it with the wrist 0.6 rad off its narrow side, four times the default

@@ -57,9 +57,6 @@ class RobosuiteOcpParams:
     max_move_knots: int = 30
     gripper_smoothness: float = 0.01
     tilt_tolerance: float = 0.15  # rad: the gripper stays this close to pointing down while it carries
-    # rad: moveto may end with the fingers' closing axis this far (about the vertical) from the grasp's, which grasp's
-    # descent then turns away; 0: exactly the grasp's (docs/notes/learning_robosuite.md#the-expert-pregrasp-yaw)
-    pregrasp_yaw: float = 0.0
     line_tolerance: float = 0.008  # m: straight vertical descents and lifts
     activation: float = 0.05  # m beyond d_safe within which a pair enters the linearisation (the bins are close everywhere)
 
@@ -225,12 +222,7 @@ def build_ocp(action: GroundAction, state: RobosuiteState, robot: RobotModel, sc
         T = n + prm.hold_knots
         prob = _base(robot, q0, T, dt, prm, str(action))
         prob.add_constraint("pregrasp", constraints.FramePosition("grip_site", pre, knots=[n]))
-        if prm.pregrasp_yaw > 0:  # pointing down exactly; the yaw about the site's axis (down) within the tolerance
-            prob.add_constraint("gripper_down", constraints.FrameOrientation("grip_site", R, knots=[n], axes=(0, 1)))
-            prob.add_constraint("pregrasp_yaw", constraints.FrameOrientation("grip_site", R, knots=[n], axes=(2,),
-                                                                             tolerance=float(np.sin(prm.pregrasp_yaw))))
-        else:
-            prob.add_constraint("gripper_down", constraints.FrameOrientation("grip_site", R, knots=[n]))
+        prob.add_constraint("gripper_down", constraints.FrameOrientation("grip_site", R, knots=[n]))
         prob.add_constraint("hold_still", constraints.VelocityLimits(0.0, dofs=ARM, intervals=list(range(n, T))))
         _gripper(prob, "gripper_open", -1.0, list(range(1, T + 1)))
         prob.add_constraint("clear", constraints.Collision(scene.scene(state), d_safe=prm.d_safe, activation=prm.activation, knots=list(range(1, T + 1))))
