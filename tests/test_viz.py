@@ -281,9 +281,16 @@ def test_labelling_keys_in_the_page_append_the_reports_tuples(rollouts, tmp_path
                 page.keyboard.down("ArrowRight")  # held: viser's camera controls turn the view meanwhile
                 time.sleep(0.3)
                 page.keyboard.up("ArrowRight")
-                time.sleep(3.5)  # the labeller holds the view for 3 s
+                moved, start = False, time.monotonic()
+                while time.monotonic() < start + 15.0:  # the controls ease the view after the key; the labeller puts it back
+                    time.sleep(0.1)
+                    after = [c.camera.position.copy() for c in lab.server.get_clients().values()]
+                    moved |= not np.allclose(before, after, atol=1e-3)
+                    if np.allclose(before, after, atol=1e-3) and (moved or time.monotonic() > start + 4.0):
+                        break
+                time.sleep(1.0)
                 after = [c.camera.position.copy() for c in lab.server.get_clients().values()]
-                assert len(before) == 1 and np.allclose(before, after, atol=1e-3), (before, after)  # the labeller put it back
+                assert len(before) == 1 and np.allclose(before, after, atol=1e-3), (before, after)  # put back, and it stays
                 for key in ("Space", "u", "q"):
                     page.keyboard.press(key)
                     time.sleep(0.5)  # one key at a time, as a person presses them

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +31,7 @@ from tamp_ocp.workers.labels import SEGMENT, LabelFile, LabelsError, SegmentCurs
 from viz.recording import Recording, RecordingError
 
 WAIT_S = 1.0  # online: how often the folder is looked at again while no new rollout has come
-VIEW_HOLD_S = 3.0  # after an arrow key, each client's camera is put back whenever it moved, for this long (s)
+VIEW_HOLD_S = 3.0  # after an arrow key, and again after each correction, each client's camera is put back whenever it moved (s)
 
 
 def rollout_files(folder: str | Path, follow: bool = False) -> list[Path]:
@@ -106,12 +107,13 @@ class Labeller:
         self._make_scene = make_scene
         self.done = threading.Event()
         self._lock = threading.Lock()
+        self._keys = ThreadPoolExecutor(max_workers=1)  # the page's keys, one at a time in the order they came
         gui = self.server.gui
         self.status = gui.add_markdown("")
         for label, key, hotkey in (("← earlier", "left", "arrowleft"), ("later →", "right", "arrowright"),
                                    ("mistake in this segment (space)", "space", "space"), ("uncertain (u)", "u", "u"), ("quit (q)", "q", "q")):
             gui.add_button(label).on_click(lambda _, k=key: self.press(k))
-            gui.add_command(label, hotkey=hotkey).on_trigger(lambda _, k=key: self.press(k))
+            gui.add_command(label, hotkey=hotkey).on_trigger(self._hotkey(key))
         self.index, self.cursor, self.scene = -1, None, None
         self._next_rollout()
         self._player = threading.Thread(target=self._play, daemon=True)
@@ -125,8 +127,6 @@ class Labeller:
             if key == "q":
                 self._finish("quit")
                 return
-            if key in ("right", "left"):
-                self._keep_views()
             if self.cursor is None:  # online, waiting for the run's next rollout
                 return
             marked, next_rollout = self.cursor.press(key)
@@ -138,11 +138,25 @@ class Labeller:
             else:
                 self._show_status()
 
+    def _hotkey(self, key: str):
+        """The page's key ``key``. viser runs an ``async`` callback on its event loop, in the order of the client's
+        messages, so the views the arrow keys keep are those from before the key (a thread-pool callback can run after
+        the camera moves it started have been applied). :meth:`press` takes the lock the player holds, so it runs on
+        the key thread."""
+
+        async def trigger(_) -> None:
+            if key in ("right", "left"):
+                self._keep_views()
+            self._keys.submit(self.press, key)
+
+        return trigger
+
     def _keep_views(self) -> None:
-        """viser's camera controls turn the view with the arrow keys too (they listen on the whole page): for
-        ``VIEW_HOLD_S`` after the key, put every client's camera back where it was when the key came, whenever the
-        client reports it moved (viser's setters send nothing while the server's copy still equals the value set, so a
-        reset before the client's report would be lost)."""
+        """viser's camera controls turn the view with the arrow keys too (they listen on the whole page): put every
+        client's camera back where it was when the key came, whenever the client reports it moved, until
+        ``VIEW_HOLD_S`` have passed since the key and since the last correction (the controls ease the view for a while
+        after the key is let go). viser's setters send nothing while the server's copy still equals the value set, so a
+        reset before the client's report would be lost: the hold watches the reports."""
         views = {c.client_id: (c.camera.position.copy(), c.camera.look_at.copy(), c.camera.up_direction.copy())
                  for c in self.server.get_clients().values()}
 
@@ -154,6 +168,7 @@ class Labeller:
                         position, look_at, up = views[client.client_id]
                         if not np.allclose(client.camera.position, position, atol=1e-4):
                             client.camera.look_at, client.camera.up_direction, client.camera.position = look_at, up, position
+                            end = time.monotonic() + VIEW_HOLD_S
                 time.sleep(0.05)
 
         threading.Thread(target=hold, daemon=True).start()
@@ -217,6 +232,7 @@ class Labeller:
     def close(self) -> None:
         self.done.set()
         self._player.join(timeout=2.0)
+        self._keys.shutdown(wait=True, cancel_futures=True)
         self.server.stop()
         if hasattr(self.sim, "close"):
             self.sim.close()
