@@ -1,10 +1,22 @@
-"""Which yaws of ``ready`` a robosuite run's task data covers, and which inputs keep the task net from grasping
-where the policy hovers (docs/notes/learning_robosuite.md#the-expert-pregrasp-yaw).
+"""Which yaws of ``ready`` a robosuite run's data covers, what the policy does where it hovers, and which inputs keep
+the task net from grasping there (docs/notes/learning_robosuite.md#the-expert-pregrasp-yaw and
+#q_task-order-the-planners-answer-the-first-minutes).
 
 Coverage: the D_task and D_neg rows at which the open gripper points down over an object (within READY_XY of its
 axis, READY_HEIGHT above its top, tilted at most 0.25 rad), counted by the fingers' yaw off the object's narrow side
-(``finger_misalignment``), by source and label. Each row's grip-site rotation comes from Pinocchio's kinematics at
-its joint angles, the object's from the observation's axes.
+(``finger_misalignment``), by source and label; and the D_motion rows of ``moveto(o)`` and ``grasp(o)`` there, by yaw,
+with the median rate at which their labelled command turns the fingers toward (−) or away from (+) the narrow side.
+Each row's grip-site rotation comes from Pinocchio's kinematics at its joint angles, the object's from the
+observation's axes.
+
+Trace (``--trace CHECKPOINT --seeds S,...``): the policy alone on those problems, step by step: the task choice,
+``ready(o)``, the fingers' yaw off o's narrow side, the yaw rate its motion command gives (rad per unit of command,
+through Pinocchio), the hand's tilt and its offset from o's axis; per problem the choices run-length coded and the
+final ``moveto(o)`` every 25 steps.
+
+Queue (``--queue CHECKPOINT``): the Q_task a checkpoint saved, by origin and priority, with the range of the
+arrival numbers still waiting: served oldest first, a rollout state pushed after the smallest of them was never
+planned.
 
 Hover inputs (``--hover CHECKPOINT --seeds S,...``): the policy alone on those problems; at every step where the
 other objects are in their bins, ``ready(o)`` holds and the task net still picks ``moveto(o)``, each observation
@@ -13,11 +25,13 @@ translation and axes), and the task net's grasp − moveto margin is recomputed 
 
     python sweeps/ready_coverage.py RUN/datasets --objects 2 --out ready_coverage.json
     python sweeps/ready_coverage.py RUN/datasets --objects 2 --hover RUN/checkpoint.pt --seeds 1000006,1000008 --object cereal
+    python sweeps/ready_coverage.py RUN/datasets --objects 2 --trace RUN/checkpoint.pt --seeds 1000000,1000017 --queue RUN/checkpoint.pt
 """
 
 import argparse
+import itertools
 import json
-from collections import Counter
+from collections import Counter, defaultdict
 
 import numpy as np
 import pinocchio as pin
@@ -55,6 +69,24 @@ class ReadyGeometry:
         self.model, self.site = domain.robot.model, domain.robot.frame_id("grip_site")
         self.data = self.model.createData()
 
+    def rotation(self, q: np.ndarray) -> np.ndarray:
+        """The grip site's world rotation (3, 3) at the arm's joint angles q (7,)."""
+        pin.framesForwardKinematics(self.model, self.data, np.r_[q, 0.0].astype(float))
+        return self.data.oMf[self.site].rotation.copy()
+
+    def yaw(self, o: np.ndarray, i: int, q: np.ndarray | None = None) -> float:
+        """The fingers' yaw off object i's narrow side (rad), whatever the gripper's state; at joint angles q instead of
+        the observation's, the object where the observation has it."""
+        R_grip = self.rotation(o[self.sl["q"]])
+        R_obj = R_grip @ o[self.sl["obj_axes"]].reshape(-1, 3, 3)[i].T
+        return yaw_off_narrow_side(R_grip if q is None else self.rotation(q), R_obj, self.shapes[i])
+
+    def yaw_rate(self, o: np.ndarray, u: np.ndarray, i: int, eps: float = 1e-3) -> float:
+        """d(yaw off object i's narrow side)/d(command) along the motion command u (8,): negative turns the fingers
+        toward the narrow side (a forward difference, the object held still)."""
+        q = o[self.sl["q"]].astype(float)
+        return (self.yaw(o, i, q + eps * np.asarray(u, float)[:7]) - self.yaw(o, i)) / eps
+
     def __call__(self, o: np.ndarray) -> list[tuple[bool, float]]:
         sl = self.sl
         pin.framesForwardKinematics(self.model, self.data, np.r_[o[sl["q"]], 0.0].astype(float))
@@ -88,30 +120,98 @@ def coverage(domain, datasets: str) -> dict:
     return out
 
 
-def hover_inputs(domain, datasets: str, checkpoint: str, seeds: list[int], o: str) -> dict:
-    from tamp_ocp.envs import DomainEnv
-    from tamp_ocp.policy import PolicySpec, net_from_weights
-    from tamp_ocp.runtime import load_checkpoint, policy_from_checkpoint
-    from tamp_ocp.workers import published_weights
+def motion_coverage(domain, datasets: str, o: str) -> dict:
+    """The D_motion rows of moveto(o) and grasp(o) over o, by the fingers' yaw: count and median label yaw rate."""
+    geometry, i = ReadyGeometry(domain), domain.names.index(o)
+    rows, out = rows_of(Dataset("D_motion").load(datasets))["optimal"], {}
+    for name in ("moveto", "grasp"):
+        bands = defaultdict(list)
+        mask = (rows["action"].numpy() == domain.ACTIONS.index(name)) & (rows["object"].numpy() == i)
+        for obs, u in zip(rows["observation"].numpy()[mask], rows["control"].numpy()[mask]):
+            over, yaw = geometry(obs)[i]
+            if over:
+                band = int(np.searchsorted(BANDS, yaw, side="right")) - 1
+                bands[f"yaw {BANDS[band]:.2f}-{BANDS[band + 1]:.2f}"].append(geometry.yaw_rate(obs, u, i))
+        out[f"D_motion {name}({o})"] = {b: {"rows": len(v), "median_yaw_rate": float(np.median(v))} for b, v in sorted(bands.items())}
+    return out
 
-    state = load_checkpoint(checkpoint)
-    task = net_from_weights(PolicySpec.from_saved(state["spec"]), "task", published_weights(state["trainers"]["task"]))
-    policy, i, moveto, grasp = policy_from_checkpoint(state), domain.names.index(o), domain.ACTIONS.index("moveto"), domain.ACTIONS.index("grasp")
-    others = [x for x in domain.names if x != o]
-    hovers, current = [], {}
+
+def policy_steps(domain, checkpoint: str, seeds: list[int], visit) -> None:
+    """The checkpoint's policy alone on each seed's problem (``domain_max_steps``); ``visit(seed, t, state,
+    observation (d,), out)`` at every step, ``out`` the policy's TensorDict (``action``, ``("plan", "action")``, ...)."""
+    from tamp_ocp.envs import DomainEnv
+    from tamp_ocp.runtime import load_checkpoint, policy_from_checkpoint
+
+    policy, current = policy_from_checkpoint(load_checkpoint(checkpoint)), {}
 
     def watch(td):  # one argument: TorchRL's rollout reads a callable's signature
         out = policy(td)
-        s = current["env"].state
-        if (all(symbolic.inbin(s, x) for x in others) and symbolic.ready(s, o, domain.ready_yaw or symbolic.READY_YAW)
-                and int(out["plan", "action"]) == moveto and int(out["plan", "object"]) == i):
-            hovers.append(td["observation"].view(-1).numpy().copy())
+        visit(current["seed"], current["t"], current["env"].state, td["observation"].view(-1).numpy().copy(), out)
+        current["t"] += 1
         return out
 
     for seed in seeds:
         env = current["env"] = DomainEnv(domain, max_steps=domain_max_steps(domain), problems=[domain.sample_problem(seed)])
+        current.update(seed=seed, t=0)
         with torch.no_grad():
             env.rollout(env.max_steps, watch, break_when_any_done=True)
+
+
+def trace(domain, checkpoint: str, seeds: list[int], o: str) -> dict:
+    i, sl, yaw_tol = domain.names.index(o), observation_slices(domain.n_objects), domain.ready_yaw or symbolic.READY_YAW
+    geometry, steps = ReadyGeometry(domain), []
+
+    def visit(seed, t, s, obs, out):
+        R_grip = geometry.rotation(obs[sl["q"]])
+        to = obs[sl["grip_to_obj"]].reshape(-1, 3)[i]
+        steps.append({"seed": seed, "t": t, "action": domain.ACTIONS[int(out["plan", "action"])],
+                      "object": domain.names[int(out["plan", "object"])], "ready": bool(symbolic.ready(s, o, yaw_tol)),
+                      "others_in_bins": all(symbolic.inbin(s, x) for x in domain.names if x != o),
+                      "yaw": geometry.yaw(obs, i), "yaw_rate": geometry.yaw_rate(obs, out["action"].view(-1).numpy(), i),
+                      "tilt": float(np.arccos(np.clip(-R_grip[2, 2], -1.0, 1.0))), "xy": float(np.linalg.norm(to[:2])),
+                      "z": float(-to[2])})
+
+    policy_steps(domain, checkpoint, seeds, visit)
+    for seed, group in itertools.groupby(steps, key=lambda r: r["seed"]):
+        runs = [(k, list(g)) for k, g in itertools.groupby(group, key=lambda r: (r["action"], r["object"]))]
+        print(seed, " ".join(f"{a}({b})x{len(g)}" for (a, b), g in runs))
+        final = [g for (a, b), g in runs if a == "moveto" and b == o and g[-1]["others_in_bins"]]
+        for r in (final[-1][::25] if final else []):
+            print(f"   t={r['t']:3d} ready={int(r['ready'])} yaw={r['yaw']:.2f} rate={r['yaw_rate']:+.3f} "
+                  f"tilt={r['tilt']:.2f} xy={100 * r['xy']:.1f} cm z={100 * r['z']:.1f} cm")
+    return {"steps": steps}
+
+
+def queue_arrivals(checkpoint: str) -> dict:
+    from tamp_ocp.runtime import load_checkpoint
+
+    entries, groups = load_checkpoint(checkpoint)["q_task"], defaultdict(list)
+    for neg_priority, arrival, item in entries:
+        groups[f"{item.origin} at priority {-neg_priority:g}"].append(abs(arrival))
+    out = {"waiting": len(entries), "pushed": max((abs(a) for _, a, _ in entries), default=-1) + 1,
+           **{k: {"waiting": len(v), "arrival_min": min(v), "arrival_median": int(np.median(v)), "arrival_max": max(v)}
+              for k, v in sorted(groups.items())}}
+    print(json.dumps(out, indent=1))
+    return out
+
+
+def hover_inputs(domain, datasets: str, checkpoint: str, seeds: list[int], o: str) -> dict:
+    from tamp_ocp.policy import PolicySpec, net_from_weights
+    from tamp_ocp.runtime import load_checkpoint
+    from tamp_ocp.workers import published_weights
+
+    state = load_checkpoint(checkpoint)
+    task = net_from_weights(PolicySpec.from_saved(state["spec"]), "task", published_weights(state["trainers"]["task"]))
+    i, moveto, grasp = domain.names.index(o), domain.ACTIONS.index("moveto"), domain.ACTIONS.index("grasp")
+    others = [x for x in domain.names if x != o]
+    hovers = []
+
+    def visit(seed, t, s, obs, out):
+        if (all(symbolic.inbin(s, x) for x in others) and symbolic.ready(s, o, domain.ready_yaw or symbolic.READY_YAW)
+                and int(out["plan", "action"]) == moveto and int(out["plan", "object"]) == i):
+            hovers.append(obs)
+
+    policy_steps(domain, checkpoint, seeds, visit)
     if not hovers:
         return {"hover_steps": 0}
     geometry, ready_grasps = ReadyGeometry(domain), []
@@ -158,18 +258,25 @@ def main() -> None:
     parser.add_argument("--ready-yaw", type=float, default=0.785, help="domain.ready_yaw of the run")
     parser.add_argument("--hover", metavar="CHECKPOINT", help="also the hover inputs of this checkpoint's policy")
     parser.add_argument("--seeds", default="", help="problems for --hover, comma-separated")
+    parser.add_argument("--trace", metavar="CHECKPOINT", help="also this checkpoint's policy alone on --seeds, step by step")
+    parser.add_argument("--queue", metavar="CHECKPOINT", help="also the arrivals still waiting in this checkpoint's Q_task")
     parser.add_argument("--object", default="cereal", help="the object whose pre-grasp the policy hovers at")
     parser.add_argument("--out", default="ready_coverage.json")
     args = parser.parse_args()
     domain = make_domain("robosuite", n_objects=args.objects, ready_yaw=args.ready_yaw)
-    result = {"coverage": coverage(domain, args.datasets)}
+    seeds = [int(s) for s in args.seeds.split(",") if s]
+    result = {"coverage": {**coverage(domain, args.datasets), **motion_coverage(domain, args.datasets, args.object)}}
     for key, counts in result["coverage"].items():
         print(key)
         for row, n in counts.items():
             print(f"  {row}: {n}")
     if args.hover:
-        result["hover"] = hover_inputs(domain, args.datasets, args.hover, [int(s) for s in args.seeds.split(",") if s], args.object)
+        result["hover"] = hover_inputs(domain, args.datasets, args.hover, seeds, args.object)
         print(json.dumps(result["hover"], indent=1))
+    if args.trace:
+        result["trace"] = trace(domain, args.trace, seeds, args.object)
+    if args.queue:
+        result["queue"] = queue_arrivals(args.queue)
     with open(args.out, "w") as f:
         json.dump(result, f, indent=1)
 

@@ -43,6 +43,32 @@ def test_pinocchio_grip_site_equals_mujoco(cereal):
     assert worst < 1e-9
 
 
+def test_an_episode_is_a_function_of_its_problem_and_a_restored_step_repeats_exactly(cereal):
+    domain, sim = cereal
+    problem, commands = domain.sample_problem(5), np.random.default_rng(0).uniform(-1, 1, (12, 8))
+    saved, runs = np.random.get_state(), []
+    try:
+        for seed in (0, 1):  # robosuite's env.reset() draws its placements from numpy's global generator
+            np.random.seed(seed)
+            domain.reset(sim, problem)
+            for u in commands:
+                sim.step(u)
+            runs.append(sim.env.sim.data.qpos.copy())
+    finally:
+        np.random.set_state(saved)
+    assert np.array_equal(runs[0], runs[1])  # bit for bit: no trace of the random placement is left
+    domain.reset(sim, problem)
+    for u in commands[:6]:
+        sim.step(u)
+    snap = sim.snapshot()
+    for u in commands[6:]:
+        sim.step(u)
+    sim.restore(snap)
+    for u in commands[6:]:
+        sim.step(u)
+    assert np.array_equal(sim.env.sim.data.qpos, runs[0])
+
+
 def test_every_joint_moves_under_joint_velocity_control(cereal):
     domain, sim = cereal
     problem = domain.sample_problem(0)

@@ -11,6 +11,7 @@ Inactive objects are moved out of the scene as robosuite's ``clear_objects`` doe
 
 from __future__ import annotations
 
+import copy
 import os
 from dataclasses import dataclass
 
@@ -107,9 +108,26 @@ def env_kwargs(names) -> dict:
                 use_camera_obs=False, hard_reset=False, control_freq=CONTROL_FREQ, ignore_done=True, reward_shaping=False, **mode)
 
 
+def controller_state(controller) -> dict:
+    """What a robosuite part controller carries from one control step to the next, copied: its arrays (the PID's
+    integral and last error, the set-point, the state it last read), its ring buffers (the derivative filter) and
+    its flags (anti-windup)."""
+    from robosuite.utils.buffers import RingBuffer
+
+    return {k: copy.deepcopy(v) for k, v in vars(controller).items() if isinstance(v, (np.ndarray, RingBuffer, bool, float))}
+
+
 class RobosuiteSim:
     """PickPlace (``single_object_mode=2`` for one object, so ``_check_success`` is PickPlace<Object>'s; else
-    mode 0 with the inactive objects cleared away), ``hard_reset=False``, no cameras."""
+    mode 0 with the inactive objects cleared away), ``hard_reset=False``, no cameras.
+
+    An episode is a function of its problem alone. ``env.reset()`` places the robot and the objects at random (numpy's
+    global generator) before :meth:`reset` overwrites them, and MuJoCo's constraint solver starts every step from the
+    previous accelerations (``qacc_warmstart``): left as the random placement's, they made the same problem and the
+    same commands diverge after about 50 steps, from 1e-11 at the start (the policy alone on one problem succeeded in
+    one process and failed in another). :meth:`reset` and :meth:`set_full_state` zero them. :meth:`snapshot` keeps
+    them with the memory of the controllers (which ``env.reset()`` rebuilds) and of the gripper model, so a restored
+    step repeats exactly."""
 
     def __init__(self, names: tuple[str, ...]):
         import robosuite as suite
@@ -131,13 +149,17 @@ class RobosuiteSim:
         self.finger_q = np.asarray(robot._ref_gripper_joint_pos_indexes["right"])
         self.finger_v = np.asarray(robot._ref_gripper_joint_vel_indexes["right"])
         self.grip_site = m.site_name2id("gripper0_right_grip_site")
-        self.controller = robot.part_controllers["right"]
         self.objects = {o.name.lower(): o for o in env.objects}
         self.body = {n: env.obj_body_id[self.objects[n].name] for n in OBJECTS}
         self.shapes = tuple(self._shape(n) for n in self.names)
         self.gripper_command = -1.0
         self.dt = 1.0 / CONTROL_FREQ
         self.velocity_scale = float(self.controller.output_max[0]) if np.ndim(self.controller.output_max) else float(self.controller.output_max)
+
+    @property
+    def controller(self):
+        """The arm's joint-velocity controller: robosuite builds a new one at every ``env.reset()``."""
+        return self.env.robots[0].part_controllers["right"]
 
     def _shape(self, name: str) -> ObjectShape:
         m = self.env.sim.model
@@ -181,6 +203,7 @@ class RobosuiteSim:
             z = BIN_FLOOR_TOP + shape.half_height(Rz) - (Rz @ shape.pos_in_body)[2] + 0.002
             sim.data.set_joint_qpos(self.objects[n].joints[0], np.r_[positions[i][:2], z, quat])
             sim.data.set_joint_qvel(self.objects[n].joints[0], np.zeros(6))
+        sim.data.qacc_warmstart[:] = 0.0  # else the solver starts from env.reset()'s random placement: see the class
         sim.forward()
         self.gripper_command = -1.0
         return self.state()
@@ -201,6 +224,7 @@ class RobosuiteSim:
         d, nq = self.env.sim.data, self.env.sim.model.nq
         d.qpos[:] = full_state[:nq]
         d.qvel[:] = full_state[nq:-1]
+        d.qacc_warmstart[:] = 0.0
         self.gripper_command = float(full_state[-1])
         self.env.sim.forward()
         return self.state()
@@ -230,19 +254,27 @@ class RobosuiteSim:
             raise SimulationUnstable(f"robosuite: MuJoCo warned {', '.join(diverged)} at t={self.env.sim.data.time:.2f} s and reset the state")
 
     def snapshot(self):
-        sim, c = self.env.sim, self.controller
-        return (sim.data.qpos.copy(), sim.data.qvel.copy(), sim.data.time, self.gripper_command,
-                {k: np.copy(getattr(c, k)) for k in ("summed_err", "last_err", "goal_vel") if getattr(c, k, None) is not None})
+        """Everything the next step reads: MuJoCo's state and solver warm start, the gripper command, each part
+        controller's memory (:func:`controller_state`) and the gripper model's finger command."""
+        sim = self.env.sim
+        return (sim.data.qpos.copy(), sim.data.qvel.copy(), sim.data.qacc_warmstart.copy(), sim.data.time, self.gripper_command,
+                {name: controller_state(c) for name, c in self.env.robots[0].part_controllers.items()},
+                {arm: np.copy(g.current_action) for arm, g in self.env.robots[0].gripper.items() if hasattr(g, "current_action")})
 
     def restore(self, snap) -> None:
+        """Back to a :meth:`snapshot`: the same commands then give the same states, bit for bit."""
         sim = self.env.sim
-        qpos, qvel, t, self.gripper_command, ctrl = snap
+        qpos, qvel, warmstart, t, self.gripper_command, ctrl, fingers = snap
         sim.data.qpos[:] = qpos
         sim.data.qvel[:] = qvel
         sim.data.time = t
-        for k, v in ctrl.items():
-            setattr(self.controller, k, np.copy(v))
+        for name, c in self.env.robots[0].part_controllers.items():
+            for k, v in ctrl[name].items():
+                setattr(c, k, copy.deepcopy(v))
+        for arm, action in fingers.items():  # the gripper model's rate-limited finger command
+            self.env.robots[0].gripper[arm].current_action = np.copy(action)
         sim.forward()
+        sim.data.qacc_warmstart[:] = warmstart  # after forward(), which overwrites it
 
     def close(self) -> None:
         self.env.close()
