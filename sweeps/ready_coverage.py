@@ -89,8 +89,7 @@ class ReadyGeometry:
 
     def __call__(self, o: np.ndarray) -> list[tuple[bool, float]]:
         sl = self.sl
-        pin.framesForwardKinematics(self.model, self.data, np.r_[o[sl["q"]], 0.0].astype(float))
-        R_grip = self.data.oMf[self.site].rotation
+        R_grip = self.rotation(o[sl["q"]])
         if o[sl["gripper"]][0] >= 0 or R_grip[2, 2] > -np.cos(0.25):
             return [(False, 0.0)] * self.n
         to_obj, axes, out = o[sl["grip_to_obj"]].reshape(-1, 3), o[sl["obj_axes"]].reshape(-1, 3, 3), []
