@@ -290,7 +290,8 @@ def test_labelling_keys_in_the_page_append_the_reports_tuples(rollouts, tmp_path
                         break
                 time.sleep(1.0)
                 after = [c.camera.position.copy() for c in lab.server.get_clients().values()]
-                assert len(before) == 1 and np.allclose(before, after, atol=1e-3), (before, after)  # put back, and it stays
+                views = {i: (v.current, v.target, v.rested) for i, v in lab._views.items()}  # to read a failure by
+                assert len(before) == 1 and np.allclose(before, after, atol=1e-3), (before, after, views)  # put back, and it stays
                 for key in ("Space", "u", "q"):
                     page.keyboard.press(key)
                     time.sleep(0.5)  # one key at a time, as a person presses them

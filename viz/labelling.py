@@ -31,7 +31,9 @@ from tamp_ocp.workers.labels import SEGMENT, LabelFile, LabelsError, SegmentCurs
 from viz.recording import Recording, RecordingError
 
 WAIT_S = 1.0  # online: how often the folder is looked at again while no new rollout has come
-VIEW_HOLD_S = 3.0  # after an arrow key, and again after each correction, each client's camera is put back whenever it moved (s)
+VIEW_HOLD_S = 3.0  # after an arrow key, and after each camera report since, a client's camera is put back whenever it moved (s)
+KEY_REPORT_S = 10.0  # how long after an arrow key the hold waits for the client's first camera report (a busy page is slow) (s)
+REST_S = 0.5  # a view a client reported and kept this long is where its camera rests: what an arrow key puts back (s)
 
 
 def rollout_files(folder: str | Path, follow: bool = False) -> list[Path]:
@@ -84,6 +86,30 @@ def load_rollout(path: Path, domain, sim) -> tuple[Recording, np.ndarray, np.nda
     return rec, configurations, goal
 
 
+def _pose(camera) -> np.ndarray:
+    """(9,) a viser camera's position, look-at point and up direction."""
+    return np.concatenate([camera.position, camera.look_at, camera.up_direction])
+
+
+class _View:
+    """One client's camera as its reports came: ``current`` (9,) since ``since`` (monotonic s), the last view it
+    kept for ``REST_S`` before that, and the view ``target`` held until ``hold_until``."""
+
+    def __init__(self, pose: np.ndarray, now: float):
+        self.current, self.since, self.rested = pose, now, pose
+        self.target, self.hold_until = pose, -np.inf
+
+    def report(self, pose: np.ndarray, now: float) -> None:
+        if np.allclose(pose, self.current, atol=1e-6):
+            return
+        if now - self.since >= REST_S:
+            self.rested = self.current
+        self.current, self.since = pose, now
+
+    def resting(self, now: float) -> np.ndarray:
+        return self.current if now - self.since >= REST_S else self.rested
+
+
 class Labeller:
     """The labelling server over the rollouts in ``folder``, appending to ``labels``. ``press(key)`` is what each key
     and button does ('right', 'left', 'space', 'u', 'q'); ``done`` is set after q or, offline, after the last
@@ -108,6 +134,8 @@ class Labeller:
         self.done = threading.Event()
         self._lock = threading.Lock()
         self._keys = ThreadPoolExecutor(max_workers=1)  # the page's keys, one at a time in the order they came
+        self._views: dict[int, _View] = {}  # each client's camera, as it reports it
+        self.server.on_client_connect(self._client_connected)
         gui = self.server.gui
         self.status = gui.add_markdown("")
         for label, key, hotkey in (("← earlier", "left", "arrowleft"), ("later →", "right", "arrowright"),
@@ -139,39 +167,45 @@ class Labeller:
                 self._show_status()
 
     def _hotkey(self, key: str):
-        """The page's key ``key``. viser runs an ``async`` callback on its event loop, in the order of the client's
-        messages, so the views the arrow keys keep are those from before the key (a thread-pool callback can run after
-        the camera moves it started have been applied). :meth:`press` takes the lock the player holds, so it runs on
-        the key thread."""
+        """The page's key ``key``. :meth:`press` takes the lock the player holds, so it runs on the key thread."""
 
         async def trigger(_) -> None:
             if key in ("right", "left"):
-                self._keep_views()
+                self._hold_views()
             self._keys.submit(self.press, key)
 
         return trigger
 
-    def _keep_views(self) -> None:
-        """viser's camera controls turn the view with the arrow keys too (they listen on the whole page): put every
-        client's camera back where it was when the key came, whenever the client reports it moved, until
-        ``VIEW_HOLD_S`` have passed since the key and since the last correction (the controls ease the view for a while
-        after the key is let go). viser's setters send nothing while the server's copy still equals the value set, so a
-        reset before the client's report would be lost: the hold watches the reports."""
-        views = {c.client_id: (c.camera.position.copy(), c.camera.look_at.copy(), c.camera.up_direction.copy())
-                 for c in self.server.get_clients().values()}
+    # -- the camera under the arrow keys -----------------------------------------------------------------
+    # viser's camera controls turn the view with the arrow keys too (they listen on the whole page). The labeller
+    # puts each client's camera back where it rested before the key. Nothing orders the key's message before the
+    # camera reports of the turn the key starts (CI saw the view kept turned), so the view to put back is not the one
+    # at the key's callback but the last one the client kept for REST_S, judged by when its reports came; corrections
+    # are made as the reports come, not by a poll. Everything below runs on viser's event loop (async callbacks).
+    async def _client_connected(self, client) -> None:
+        self._views[client.client_id] = _View(_pose(client.camera), time.monotonic())
+        client.camera.on_update(self._camera_reported)
 
-        def hold():
-            end = time.monotonic() + VIEW_HOLD_S
-            while time.monotonic() < end and not self.done.is_set():
-                for client in self.server.get_clients().values():
-                    if client.client_id in views:
-                        position, look_at, up = views[client.client_id]
-                        if not np.allclose(client.camera.position, position, atol=1e-4):
-                            client.camera.look_at, client.camera.up_direction, client.camera.position = look_at, up, position
-                            end = time.monotonic() + VIEW_HOLD_S
-                time.sleep(0.05)
+    def _hold_views(self) -> None:
+        now = time.monotonic()
+        for client in self.server.get_clients().values():
+            view = self._views.get(client.client_id)
+            if view is None:
+                continue
+            if view.hold_until < now:  # not already held: from the view it rested at before the key
+                view.target = view.resting(now)
+            view.hold_until = now + KEY_REPORT_S
 
-        threading.Thread(target=hold, daemon=True).start()
+    async def _camera_reported(self, camera) -> None:
+        view, now = self._views.get(camera.client.client_id), time.monotonic()
+        if view is None:
+            return
+        view.report(_pose(camera), now)
+        if now <= view.hold_until:
+            view.hold_until = now + VIEW_HOLD_S  # until the reports stop: the controls ease the view after the key is let go
+            if not np.allclose(view.current, view.target, atol=1e-4):
+                # viser sends nothing for a value equal to its copy, which is the client's report: this one is sent
+                camera.look_at, camera.up_direction, camera.position = view.target[3:6], view.target[6:], view.target[:3]
 
     @property
     def start(self) -> int:
