@@ -135,7 +135,9 @@ def test_a_trainer_actor_runs_at_its_niceness_and_trains_on_the_dataset_actors_r
             RemoteDataset(actor, name).extend(rows(n, action), source)
         trainer = ray.remote(num_cpus=0)(_TrainerActor).remote("task", spec, actor, 0, cfg, False)
         niceness = [ray.get(a.__ray_call__.remote(lambda self: os.nice(0))) for a in (trainer, actor)]
-        assert niceness[0] == niceness[1] + 3  # runtime.trainer_niceness, on top of the niceness Ray starts its workers at
+        # runtime.trainer_niceness, on top of the niceness Ray starts its workers at (itself above the caller's: a CI run
+        # under `nice` starts them near the top, and the kernel caps niceness at 19)
+        assert niceness[0] == min(niceness[1] + 3, 19), niceness
         assert ray.get(trainer.run_for.remote(0.5, 4))["steps"] > 0
     finally:
         ray.shutdown()
