@@ -321,12 +321,12 @@ def bench_refit(args) -> dict:
     state = load_checkpoint(run / CHECKPOINT)
     if state["policy"] != "hierarchical":
         raise SystemExit(f"error: {run} trained a {state['policy']} policy; refit needs a hierarchical one (a task and a motion net)")
-    torch.set_num_threads(1)
     domain = build_domain(cfg)
     try:  # the kept net must read what the domain builds now (--set may not change its inputs)
         check_resumable(run, state["spec"], domain.policy_spec())
     except CheckpointMismatch as e:
         raise SystemExit(f"error: {e}") from None
+    torch.set_num_threads(1)
     spec_dict = state["spec"]
     spec = PolicySpec.from_saved(spec_dict)
     d_task, d_motion, d_neg = make_datasets(cfg.train)

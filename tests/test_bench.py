@@ -5,6 +5,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+from tamp_ocp.bench import main as bench_main
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -88,17 +92,15 @@ def test_bench_refit_trains_a_fresh_net_on_the_runs_datasets(tmp_path):
     independent = json.loads((tmp_path / "eval_motion" / "eval.json").read_text())
     for key in ("success_rate", "mean_object_target_distance", "mean_steps", "failed_seeds"):
         assert fit["eval"][key] == independent[key], key
-    r = subprocess.run([sys.executable, "-m", "tamp_ocp.bench", "refit", "--run", str(run_dir), "--set", "domain.n_objects=2"], cwd=ROOT,
-                       capture_output=True, text=True, timeout=120)
-    assert r.returncode != 0 and "another policy spec" in r.stderr and "obs_dim" in r.stderr
-    # a key that changes what the kept net's policy reads is refused for either net
-    for net in ("task", "motion"):
-        r = subprocess.run([sys.executable, "-m", "tamp_ocp.bench", "refit", "--run", str(run_dir), "--net", net, "--set", "domain.binary_gripper=false"],
-                           cwd=ROOT, capture_output=True, text=True, timeout=120)
-        assert r.returncode != 0 and "binary_controls" in r.stderr, net
-    r = subprocess.run([sys.executable, "-m", "tamp_ocp.bench", "refit", "--run", str(tmp_path)], cwd=ROOT, capture_output=True, text=True,
-                       timeout=120)
-    assert r.returncode != 0 and "is not a run directory" in r.stderr
+    # refused before any fit (in this process: bench's main as the command line calls it)
+    with pytest.raises(SystemExit, match="another policy spec") as e:
+        bench_main(["refit", "--run", str(run_dir), "--set", "domain.n_objects=2"])
+    assert "obs_dim" in str(e.value)
+    for net in ("task", "motion"):  # a key that changes what the kept net's policy reads is refused for either net
+        with pytest.raises(SystemExit, match="binary_controls"):
+            bench_main(["refit", "--run", str(run_dir), "--net", net, "--set", "domain.binary_gripper=false"])
+    with pytest.raises(SystemExit, match="is not a run directory"):
+        bench_main(["refit", "--run", str(tmp_path)])
 
 
 def test_the_soak_samples_a_process_tree_and_fits_growth_per_hour(tmp_path):

@@ -10,7 +10,7 @@ import pytest
 from omegaconf import OmegaConf
 
 from tamp_ocp import schema
-from tamp_ocp.config import BASES, CONF_DIR, load_config
+from tamp_ocp.config import BASES, CONF_DIR, build_expert, load_config
 from tamp_ocp.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -143,10 +143,21 @@ def test_no_runtime_or_worker_constructor_takes_more_than_eight_parameters():
     (["runtime=ray", "runtime.trainer_niceness=30"], "runtime.trainer_niceness", "[0, 19]"),
     (["runtime=ray", "runtime.max_restarts=-1"], "runtime.max_restarts", "[0, inf]"),
     (["+experiment=pick2d_2obj", "runtime=inline"], "runtime.num_cpus", "torch_threads"),  # a key the experiment sets: Ray's
+    (["policy.task_lr=-1e-3"], "policy.task_lr", "policy.task_lr=-0.001 is not valid; valid: a number > 0"),
+    (["policy.task_members=0"], "policy.task_members", "valid: an integer ≥ 1"),
+    (["train.extensions.ema_decay=1.0"], "train.extensions.ema_decay", "valid: a number in [0, 1)"),
+    (["train.extensions.planner_label_ties=equal"], "train.extensions.planner_label_ties", "valid: followed, planner"),
+    (["eval.switch_margin=-1"], "eval.switch_margin", "valid: a number in [0, inf)"),
+    # checked where the config is built into a domain, a planner and a solver (run.py's second step)
+    (["domain.n_objects=7"], "domain.n_objects", "1, 2, 3, 4, 5"),
+    (["+planner.options.search=bfs"], "planner.options.search", "lama-first"),
+    (["+ocp.options.trust=2"], "ocp.options.trust", "trust_radius"),  # an unknown solver option: its fields
+    (["+domain.ocp.dsafe=0.2"], "domain.ocp.dsafe", "d_safe"),  # an unknown OCP parameter: its fields
 ])
 def test_bad_input_is_a_named_error_with_the_valid_choices(overrides, key, shown):
+    """What run.py composes and builds (python run.py OVERRIDES exits 2 with this message: tests/test_run.py)."""
     with pytest.raises(ConfigError) as e:
-        load_config(overrides)
+        build_expert(load_config(overrides))
     assert e.value.key == key and shown in str(e.value), str(e.value)
 
 

@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 import torch
 
 from tamp_ocp.config import load_config
@@ -67,13 +68,19 @@ def test_ray_rounds_supervise_roll_out_train_checkpoint_and_resume(tmp_path):
 
 
 def test_more_actors_than_cpus_is_refused_with_the_fix(tmp_path):
-    r = subprocess.run([sys.executable, "run.py", "mode=train", "runtime=ray", "runtime.num_cpus=2", "feedback=full",
-                        "runtime.motion_workers=2", f"hydra.run.dir={tmp_path}"], cwd=ROOT, capture_output=True, text=True, timeout=120)
-    assert r.returncode == 2
-    assert "runtime.num_cpus=4" in r.stderr and "for 4 actors" in r.stderr
-    r = subprocess.run([sys.executable, "run.py", "mode=train", "runtime=ray", "runtime.trainer_niceness=25", f"hydra.run.dir={tmp_path}"],
-                       cwd=ROOT, capture_output=True, text=True, timeout=120)
-    assert r.returncode == 2 and "runtime.trainer_niceness" in r.stderr and "[0, 19]" in r.stderr
+    import ray
+
+    from tamp_ocp.config import build_expert, build_runtime
+    from tamp_ocp.errors import ConfigError
+
+    cfg = load_config(["mode=train", "runtime=ray", "runtime.num_cpus=2", "feedback=full", "runtime.motion_workers=2"])
+    domain, expert = build_expert(cfg)
+    try:
+        with pytest.raises(ConfigError) as e:  # run.py prints it and exits 2, as every ConfigError (tests/test_run.py)
+            build_runtime(cfg, domain, expert, tmp_path)
+    finally:
+        ray.shutdown()
+    assert "runtime.num_cpus=4" in str(e.value) and "for 4 actors" in str(e.value)  # (a niceness out of range: tests/test_config.py)
 
 
 def test_the_dataset_actor_samples_the_rollout_labels_of_d_task_as_the_inline_runtime():

@@ -13,23 +13,10 @@ def run(*args):
     return subprocess.run([sys.executable, "run.py", *args], cwd=ROOT, capture_output=True, text=True, timeout=120)
 
 
-@pytest.mark.parametrize("override,expected", [
-    ("domain.n_objects=7", "1, 2, 3, 4, 5"),  # checked by the domain
-    ("mode=fly", "plan"),
-    ("domain=pick3d", "pick2d, robosuite"),  # an unknown group option
-    ("+experiment=nope", "pick2d_2obj"),  # an unknown experiment
-    ("train.batchsize=3", "batch_size"),  # an unknown key: the section's keys
-    ("train.batch_size=abc", "could not be converted"),  # a wrong type
-    ("train.batch_size=-3", "train.batch_size=-3 is not valid; valid: an integer ≥ 1"),  # out of range
-    ("+planner.options.search=bfs", "lama-first"),  # checked by the planner
-    ("+ocp.options.trust=2", "trust_radius"),  # an unknown solver option: its fields
-    ("+domain.ocp.dsafe=0.2", "d_safe"),  # an unknown OCP parameter: its fields
-    ("policy.task_lr=-1e-3", "policy.task_lr=-0.001 is not valid; valid: a number > 0"),
-    ("train.extensions.ema_decay=1.0", "train.extensions.ema_decay=1.0 is not valid; valid: a number in [0, 1)"),
-    ("train.extensions.planner_label_ties=equal", "valid: followed, planner"),
-    ("policy=flat feedback=full", "valid: none while policy=flat"),
-    ("eval.switch_margin=-1", "valid: a number in [0, inf)"),
-    ("policy.task_members=0", "valid: an integer ≥ 1"),
+@pytest.mark.parametrize("override,expected", [  # one of each kind; every message is checked in-process (test_config.py)
+    ("train.batchsize=3", "batch_size"),  # Hydra's composition error: an unknown key, the section's keys
+    ("train.batch_size=-3", "train.batch_size=-3 is not valid; valid: an integer ≥ 1"),  # the schema's check
+    ("domain.n_objects=7", "1, 2, 3, 4, 5"),  # the domain's check, when run.py builds it
 ])
 def test_bad_config_values_name_the_valid_choices(override, expected, tmp_path):
     r = run(*override.split(), f"hydra.run.dir={tmp_path}")

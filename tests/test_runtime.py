@@ -49,7 +49,7 @@ def test_resume_after_sigkill_loses_no_checkpointed_rows(tmp_path):
 
 
 def test_the_same_seed_gives_the_same_metrics_and_weights(tmp_path):
-    """runtime=inline is reproducible for a seed: two runs in fresh processes write the same metrics.csv (but for
+    """runtime=inline is reproducible for a seed: two runs side by side in fresh processes write the same metrics.csv (but for
     its wall-clock columns) and the same weights. The time limits (a solve's, a QP's, the task planner's) are lifted:
     they are what the code does by the clock, and with them two runs at nice 19 beside two training runs parted.
     (In one process a second run differs by ~1e-7: qpOASES hot-starts from the first run's last QPs.)"""
@@ -58,15 +58,14 @@ def test_the_same_seed_gives_the_same_metrics_and_weights(tmp_path):
     import torch
 
     clock = {"elapsed_s", "refine_s_per_step"}
+    unlimited = ["++ocp.options.max_time_s=1e6", "++ocp.options.qp_max_time_s=1e6", "++planner.options.timeout_s=1e6"]
+    procs = [subprocess.Popen(train(tmp_path / f"run{k}", "seed=3", "feedback=full", "budget.iterations=3", "budget.minutes=null", *unlimited),
+                              cwd=ROOT, stdout=subprocess.DEVNULL, stderr=open(tmp_path / f"run{k}.err", "w")) for k in range(2)]  # side by side
     runs = []
-    for k in range(2):
-        run_dir = tmp_path / f"run{k}"
-        unlimited = ["++ocp.options.max_time_s=1e6", "++ocp.options.qp_max_time_s=1e6", "++planner.options.timeout_s=1e6"]
-        r = subprocess.run(train(run_dir, "seed=3", "feedback=full", "budget.iterations=3", "budget.minutes=null", *unlimited), cwd=ROOT,
-                           capture_output=True, text=True, timeout=600)
-        assert r.returncode == 0, r.stderr[-2000:]
-        rows = [{k: v for k, v in row.items() if k not in clock} for row in csv.DictReader(open(run_dir / "metrics.csv"))]
-        runs.append((rows, load_checkpoint(run_dir / "checkpoint.pt")["trainers"]))
+    for k, proc in enumerate(procs):
+        assert proc.wait(timeout=600) == 0, (tmp_path / f"run{k}.err").read_text()[-2000:]
+        rows = [{c: v for c, v in row.items() if c not in clock} for row in csv.DictReader(open(tmp_path / f"run{k}" / "metrics.csv"))]
+        runs.append((rows, load_checkpoint(tmp_path / f"run{k}" / "checkpoint.pt")["trainers"]))
     (rows0, nets0), (rows1, nets1) = runs
     assert len(rows0) == 3
     for a, b in zip(rows0, rows1):
