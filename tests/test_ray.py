@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def ray_train(run_dir, *extra):
-    return subprocess.run([sys.executable, "run.py", "mode=train", "runtime=ray", "runtime.num_cpus=3", "runtime.round_s=12",
+    return subprocess.run([sys.executable, "run.py", "mode=train", "runtime=ray", "runtime.num_cpus=3", "runtime.round_s=8",
                            "budget.minutes=null", "feedback=full", f"hydra.run.dir={run_dir}", *extra],
                           cwd=ROOT, capture_output=True, text=True, timeout=300)
 
