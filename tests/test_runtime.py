@@ -59,11 +59,14 @@ def test_the_same_seed_gives_the_same_metrics_and_weights(tmp_path):
 
     clock = {"elapsed_s", "refine_s_per_step"}
     unlimited = ["++ocp.options.max_time_s=1e6", "++ocp.options.qp_max_time_s=1e6", "++planner.options.timeout_s=1e6"]
+    errs = [open(tmp_path / f"run{k}.err", "w") for k in range(2)]
     procs = [subprocess.Popen(train(tmp_path / f"run{k}", "seed=3", "feedback=full", "budget.iterations=3", "budget.minutes=null", *unlimited),
-                              cwd=ROOT, stdout=subprocess.DEVNULL, stderr=open(tmp_path / f"run{k}.err", "w")) for k in range(2)]  # side by side
+                              cwd=ROOT, stdout=subprocess.DEVNULL, stderr=err) for k, err in enumerate(errs)]  # side by side
     runs = []
-    for k, proc in enumerate(procs):
-        assert proc.wait(timeout=600) == 0, (tmp_path / f"run{k}.err").read_text()[-2000:]
+    for k, (proc, err) in enumerate(zip(procs, errs)):
+        code = proc.wait(timeout=600)
+        err.close()
+        assert code == 0, (tmp_path / f"run{k}.err").read_text()[-2000:]
         rows = [{c: v for c, v in row.items() if c not in clock} for row in csv.DictReader(open(tmp_path / f"run{k}" / "metrics.csv"))]
         runs.append((rows, load_checkpoint(tmp_path / f"run{k}" / "checkpoint.pt")["trainers"]))
     (rows0, nets0), (rows1, nets1) = runs
