@@ -214,7 +214,8 @@ def bench_accel(args) -> dict:
                     solve_s = sum(a.solve_time_s for a in r.actions)
                     row[label] = {"success": r.success, "refine_time_s": solve_s + timer["init"], "solve_time_s": solve_s,
                                   "policy_rollout_s": timer["init"], "supervised_steps": steps,
-                                  "iterations": sum(a.iterations for a in r.actions)}
+                                  "iterations": sum(a.iterations for a in r.actions),
+                                  "cold_fallbacks": sum(a.cold_fallback for a in r.actions)}  # policy starts that failed
                 rows.append(row)
 
             def per_step(label, key="refine_time_s"):
@@ -226,6 +227,7 @@ def bench_accel(args) -> dict:
                 point[f"{label}_s_per_step"] = per_step(label)
                 point[f"{label}_success"] = float(np.mean([r[label]["success"] for r in rows]))
                 point[f"median_{label}_iterations"] = statistics.median([r[label]["iterations"] for r in rows])
+                point[f"{label}_cold_fallbacks"] = sum(r[label]["cold_fallbacks"] for r in rows)
                 if label != "cold":
                     point[f"ratio_cold_over_{label}"] = per_step("cold") / per_step(label) if per_step(label) > 0 else None
                     point[f"{label}_solve_only_s_per_step"] = per_step(label, "solve_time_s")  # without the rollout's own time

@@ -73,6 +73,33 @@ def test_orientation_residual_is_zero_at_target_and_the_rotation_error_for_small
     assert term.value(prob, Q)[0] == pytest.approx(1e-3, rel=1e-5)
 
 
+@pytest.mark.parametrize("axes", [(0, 1, 2), (0, 1), (2,)])
+def test_orientation_constraint_holds_only_at_the_target_not_at_half_turns(axes):
+    """The Sawyer's grip site at a configuration q, the target R(q)·Rot(a, θ)ᵀ: the constraint holds at θ = 0 and is
+    violated at half-turns θ = π (about z, for the planar robot's yaw), where ½·vee(E − Eᵀ) is zero as well; for the
+    tilt only, a half-turn about z (the fingers swapped) holds and one about an axis 7° off z (a 14° tilt) does not."""
+    from tamp_ocp.robot.sawyer import build_sawyer_robot
+
+    robot = build_sawyer_robot() if axes != (2,) else ROBOT
+    prob = TrajectoryProblem(robot, 1, 0.1)
+    Q = np.tile(np.r_[0.1, -0.5, 0.2, 1.2, 0.3, 0.8, 0.4, 0.0] if axes != (2,) else np.array([0.0, 0.0, 0.4, 0.3]), (2, 1))
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, Q[-1])
+    R = data.oMf[robot.frame_id("grip_site")].rotation
+    tilted = np.array([np.sin(0.12), 0.0, np.cos(0.12)])
+    cases = {(0, 1, 2): [(np.zeros(3), True), (np.pi * tilted, False), (np.array([0.0, np.pi, 0.0]), False)],
+             (0, 1): [(np.zeros(3), True), (np.array([0.0, 0.0, np.pi]), True), (np.pi * tilted, False)],
+             (2,): [(np.zeros(3), True), (np.array([0.0, 0.0, np.pi]), False)]}[axes]
+    for w, holds in cases:
+        target = R @ pin.exp3(w).T
+        E = target.T @ R
+        assert np.abs(0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])[list(axes)]).max() < 1e-9  # sin θ · axis
+        term = constraints.FrameOrientation("grip_site", target, knots=[-1], axes=axes, tolerance=1e-6)
+        _, lb, ub = term.residual(prob)
+        r = term.value(prob, Q)
+        assert bool(np.all((lb - 1e-9 <= r) & (r <= ub + 1e-9))) == holds, (w, r)
+
+
 def test_policy_deviation_ignores_a_constant_offset_but_not_a_velocity_change():
     prob = TrajectoryProblem(ROBOT, 8, 0.1)
     ref = random_Q(prob, 1)

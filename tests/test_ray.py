@@ -61,7 +61,8 @@ def test_ray_rounds_supervise_roll_out_train_checkpoint_and_resume(tmp_path):
     assert after["iteration"] == 3 and after["trainers"]["motion"]["steps"] > steps
     last = list(csv.DictReader(open(tmp_path / "metrics.csv")))[-1]
     assert int(last["round"]) == 3 and int(last["label_lines"]) >= len(lines)  # the labels file goes on
-    for kind, key in (("motion", "supervised_steps"), ("motion", "plans_done"), ("rollouts", "rollouts"), ("rollouts", "labelled_rows")):
+    for kind, key in (("motion", "supervised_steps"), ("motion", "plans_done"), ("motion", "plans_from_new"), ("rollouts", "rollouts"),
+                      ("rollouts", "labelled_rows")):
         assert after["worker_counts"][kind][key] == int(last[key]) >= counts[kind][key]
     for name, n in saved.items():
         assert len(Dataset(name).load(tmp_path / "datasets")) >= n

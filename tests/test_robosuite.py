@@ -151,7 +151,8 @@ def test_a_straight_grasp_holds_the_milk_far_off_its_narrow_side_and_misses_it_o
 
 def test_execution_noise_perturbs_what_runs_and_the_labels_stay_the_clean_feedback_commands(cereal):
     """train.extensions.execution_noise: each recorded control is the tracking law's command at the measured joints
-    (recomputed here from the executed configurations), while the joints move off the noiseless execution."""
+    (recomputed here from the executed configurations), while the joints move off the noiseless execution; the last
+    knot interval runs the clean commands (the simulator's own inputs, recorded)."""
     from tamp_ocp.domains.tracking import ExecutionNoise
 
     domain, sim = cereal
@@ -162,8 +163,15 @@ def test_execution_noise_perturbs_what_runs_and_the_labels_stay_the_clean_feedba
     sol = solve(prob, init=init, options=SqpOptions(**domain.solver_defaults))
     _, _, clean_qs, _ = domain.execute(sim, sol.xs, action=action)
     domain.reset(sim, problem)
-    _, us, qs, _ = domain.execute(sim, sol.xs, action=action, noise=ExecutionNoise(0.3, 8, fixed=(7,), seed=0))
+    executed, step = [], sim.step
+    sim.step = lambda u: (executed.append(np.array(u)), step(u))[1]
+    try:
+        _, us, qs, _ = domain.execute(sim, sol.xs, action=action, noise=ExecutionNoise(0.3, 8, fixed=(7,), seed=0))
+    finally:
+        del sim.step
     ks = SMALL.knot_steps
+    executed = np.array(executed)
+    assert np.array_equal(executed[-ks:], us[-ks:]) and (np.abs(executed[:-ks, :7] - us[:-ks, :7]).max(axis=1) > 0).all()
     for t in range(len(us)):
         k, step = divmod(t, ks)
         target = sol.xs[k, :7] + (step + 1) / ks * (sol.xs[k + 1, :7] - sol.xs[k, :7])

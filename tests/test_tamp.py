@@ -57,6 +57,34 @@ def test_failed_refinements_replan_then_give_up_with_a_status(domain):
     assert "gave up" in result.message
 
 
+def test_a_refinement_whose_initializer_guess_fails_is_solved_from_the_cold_guess(domain):
+    """An initializer whose guess the SQP cannot solve from (the transfer's knots 400 rad and m off, clipped to the
+    joint bounds) no longer fails the action: it is solved from the cold guess, executed and marked."""
+    from tamp_ocp.errors import OcpInfeasible
+    from tamp_ocp.ocp import SqpOptions, solve
+
+    options = SqpOptions(max_iterations=5)
+
+    def far(action, state, prob, cold):
+        guess = cold.copy()
+        guess[1:, :3] += 400.0
+        return guess
+
+    sim = domain.make_sim()
+    state = domain.reset(sim, near_problem())
+    plan = FastDownwardPlanner(timeout_s=20).plan(domain.task_problem(state))
+    cold_expert = TampExpert(domain, FastDownwardPlanner(timeout_s=20), solver_options=options, max_init_retries=0)
+    ok, state, _, _ = cold_expert.refine_plan(sim, state, plan[:1], [], [])
+    assert ok
+    prob, cold = domain.build_ocp(plan[1], state)
+    with pytest.raises(OcpInfeasible):  # the guess alone fails
+        solve(prob, init=far(plan[1], state, prob, cold), options=options)
+    records = []
+    expert = TampExpert(domain, FastDownwardPlanner(timeout_s=20), solver_options=options, max_init_retries=0, initializer=far)
+    ok, state, failed, _ = expert.refine_plan(sim, state, plan[1:2], records, [])
+    assert ok and failed is None and records[0].status == "executed" and records[0].cold_fallback
+
+
 def _parse(text: str):
     from tamp_ocp.task import GroundAction
 

@@ -11,7 +11,7 @@ from tamp_ocp.domains.pick2d import Pick2DProblem
 from tamp_ocp.runtime import InlineRuntime, load_checkpoint
 from tamp_ocp.tamp import TampExpert
 from tamp_ocp.task import FastDownwardPlanner
-from tamp_ocp.workers import PriorityQueue, QueueFull, policy_rollout
+from tamp_ocp.workers import ORIGINS, PriorityQueue, QueueFull, policy_rollout
 
 HORIZONS = {"moveto_and_grasp": 10, "transfer": 10, "place_and_retreat": 7}
 
@@ -85,6 +85,8 @@ def test_one_inline_iteration_writes_datasets_and_trains(feedback, tmp_path):
     before = {k: [p.detach().clone() for p in t.net.parameters()] for k, t in rt.trainers.items()}
     metrics = rt.run(max_iterations=2, progress=False)
     assert metrics["plans_done"] == 2 and metrics["D_motion"] > 0 and metrics["D_task"] >= metrics["D_motion"]
+    refined = metrics["plans_done"] + metrics["plans_failed"] + metrics["unstable_problems"]  # each counted under its origin
+    assert sum(metrics[f"plans_from_{o}"] for o in ORIGINS) == refined and metrics["plans_from_new"] >= 1
     assert rt.motion_planner.use_policy == (feedback in ("motion", "full"))
     if feedback != "none":  # the planner got the trainer's weights for its rollouts
         assert rt.motion_planner.motion_policy is not None
@@ -144,7 +146,8 @@ def test_steps_after_the_post_conditions_hold_are_labelled_with_the_next_action(
 
 def test_a_problem_the_expert_cannot_refine_is_abandoned_after_two_failures():
     """An object pressed against the right wall cannot be grasped (a finger tip would enter the wall). The first
-    failure goes back to Q_task (top priority, with its facts); the second abandons it, counted."""
+    failure goes back to Q_task (top priority, with its facts); the second abandons it, counted. Each failure is
+    counted under its problem's origin."""
     from tamp_ocp.ocp import SqpOptions
     from tamp_ocp.workers import MotionPlanner, ProblemItem, ProblemSampler, TaskPlanner
 
@@ -158,11 +161,13 @@ def test_a_problem_the_expert_cannot_refine_is_abandoned_after_two_failures():
     q_task.push(ProblemItem(problem), 0.0)
     assert planner.step() and not motion.step()
     assert len(q_task) == 1 and motion.stats.plans_failed == 1 and motion.stats.problems_abandoned == 0
+    assert (motion.stats.plans_from_new, motion.stats.failed_from_new, motion.stats.plans_from_failure) == (1, 1, 0)
     retry = q_task.pop()
     assert retry.origin == "failure" and retry.failures == 1 and retry.priority == 1.0
     q_task.push(retry, retry.priority)
     assert planner.step() and not motion.step()
     assert len(q_task) == 0 and motion.stats.plans_failed == 2 and motion.stats.problems_abandoned == 1
+    assert (motion.stats.plans_from_failure, motion.stats.failed_from_failure, motion.stats.plans_from_new) == (1, 1, 1)
 
 
 def test_the_task_planner_waits_while_plans_ahead_plans_wait_in_q_motion():

@@ -37,8 +37,11 @@ def track(domain, sim, xs: np.ndarray, control: Callable, read_state: Callable, 
     (N, nu), executed configurations (N + 1, nq), post_held (N,) bool: whether ``action``'s post-conditions
     already held when each observation was taken; all False without ``action``), N = T · steps_per_knot.
 
-    ``noise`` (:class:`ExecutionNoise`) perturbs what is executed, clipped to the domain's control limits; the
-    controls returned are the clean commands, the labels of the rows. ``on_step(state)``, if given, sees the
+    ``noise`` (:class:`ExecutionNoise`) perturbs what is executed but in the last knot interval, clipped to the domain's
+    control limits; the controls returned are the clean commands, the labels of the rows. The last interval runs clean
+    so that the feedback law brings the state back to the plan's end and the post-conditions judge the plan, not the
+    perturbation (robosuite, 2 objects, scale 0.3: moveto ended 1.6–2.2 cm off the object, past ``ready``'s 1.5 cm, in 5
+    of 24 plans perturbed to the end, in none of 24 with the last interval clean: docs/results.md#robosuite-learning). ``on_step(state)``, if given, sees the
     state read before the first step and after every step (N + 1 calls, as the configurations returned)."""
     state = read_state(record)  # one read per step: robosuite's state() runs its success check
     if on_step is not None:
@@ -51,7 +54,7 @@ def track(domain, sim, xs: np.ndarray, control: Callable, read_state: Callable, 
                 obs.append(domain.observe_state(state))
                 held.append(action is not None and not domain.failed_post(action, state))
             us.append(u)
-            if noise is not None:
+            if noise is not None and k < len(xs) - 2:
                 lim = domain.control_limits()
                 sim.step(np.clip(noise(u, k), -lim, lim))
             else:

@@ -116,10 +116,29 @@ class FramePosition:
         return np.array(out)
 
 
+# The rotation-error rows of each supported ``axes`` of FrameOrientation, from E = R_targetᵀ R (3, 3), and its half-space row
+# (value, lower bound, upper bound) that rules out the residual's other zeros, at the half-turns. The upper bounds lie above
+# the largest value (3, 1): a bound met at the target would cut the QP's steps towards it, where the row is at its maximum.
+_ORIENTATION_ROWS = {
+    (0, 1, 2): (lambda E: [0.5 * (E[2, 1] - E[1, 2]), 0.5 * (E[0, 2] - E[2, 0]), 0.5 * (E[1, 0] - E[0, 1])],
+                lambda E: (E[0, 0] + E[1, 1] + E[2, 2], 1.0, 4.0)),  # 1 + 2 cos θ ≥ 1: the error is under a quarter-turn
+    (0, 1): (lambda E: [-E[1, 2], E[0, 2]], lambda E: (E[2, 2], 0.0, 2.0)),  # the frame's z axis, in the target's frame
+    (2,): (lambda E: [E[1, 0]], lambda E: (E[0, 0], 0.0, 2.0)),  # the frame's x axis, in the target's frame
+}
+
+
 @dataclass
 class FrameOrientation:
-    """R_frame(q_k) = target (3, 3) at ``knots``: residual ½·vee(R_tᵀR − RᵀR_t) (≈ the rotation error in rad
-    for small errors; zero exactly at the target). ``axes`` selects components (e.g. (2,) for yaw only)."""
+    """R_frame(q_k) = target (3, 3) at ``knots``, within ``tolerance`` (rad, per component). With E = R_targetᵀR:
+
+    - ``axes=(0, 1, 2)``: the whole rotation; rows ½·vee(E − Eᵀ) = sin θ · axis, and 1 + 2 cos θ ≥ 1;
+    - ``axes=(0, 1)``: the tilt only (the rotation about the target's z axis is free): rows (−E₁₂, E₀₂), the frame's z
+      axis seen from the target's x and y, and E₂₂ ≥ 0;
+    - ``axes=(2,)``: the rotation about z only (planar robots): row E₁₀, and E₀₀ ≥ 0.
+
+    Each row is the rotation error's component (rad) for small errors. ½·vee(E − Eᵀ) alone is zero at every half-turn
+    as well (θ = π about any axis): the SQP started from a robosuite policy's rollout with its wrist turned half a
+    turn ended on one with the gripper tilted 15–25°. The last row of each knot rules those out."""
 
     frame: str
     target: np.ndarray
@@ -127,16 +146,25 @@ class FrameOrientation:
     axes: tuple[int, ...] = (0, 1, 2)
     tolerance: float = 0.0
 
+    def __post_init__(self):
+        self.axes = tuple(self.axes)
+        if self.axes not in _ORIENTATION_ROWS:
+            raise ValueError(f"FrameOrientation axes={self.axes}: one of {', '.join(map(str, _ORIENTATION_ROWS))}")
+
+    def _rows(self, E) -> tuple[list, list, list]:
+        error, half_space = _ORIENTATION_ROWS[self.axes]
+        value, lo, hi = half_space(E)
+        rows = error(E)
+        return rows + [value], [-self.tolerance] * len(rows) + [lo], [self.tolerance] * len(rows) + [hi]
+
     def residual(self, problem):
         Rt = ca.DM(np.asarray(self.target, float))
-        rows = []
+        rows, lb, ub = [], [], []
         for k in problem.knots(self.knots):
             _, R = problem.kinematics.frame_function(self.frame)(problem.Q[k, :].T)
-            E = Rt.T @ R - R.T @ Rt
-            vee = 0.5 * ca.vertcat(E[2, 1], E[0, 2], E[1, 0])
-            rows += [vee[a] for a in self.axes]
-        n = len(rows)
-        return ca.vertcat(*rows), -self.tolerance * np.ones(n), self.tolerance * np.ones(n)
+            r, lo, hi = self._rows(Rt.T @ R)
+            rows, lb, ub = rows + r, lb + lo, ub + hi
+        return ca.vertcat(*rows), np.array(lb), np.array(ub)
 
     def value(self, problem, Q):
         data = problem.robot.model.createData()
@@ -145,11 +173,8 @@ class FrameOrientation:
         out = []
         for k in problem.knots(self.knots):
             pin.framesForwardKinematics(problem.robot.model, data, np.asarray(Q)[k])
-            w = pin.log3(Rt.T @ data.oMf[fid].rotation)  # exact rotation vector; residual is sin-scaled
-            theta = np.linalg.norm(w)
-            vee = w if theta < 1e-12 else w / theta * np.sin(theta)
-            out += [vee[a] for a in self.axes]
-        return np.array(out)
+            out += self._rows(Rt.T @ data.oMf[fid].rotation)[0]
+        return np.array(out, dtype=float)
 
 
 @dataclass

@@ -28,6 +28,7 @@ from tamp_ocp.policy import PolicySpec, motion_controls, net_from_weights, spec_
 from tamp_ocp.runtime.checkpoints import PeriodicSaves, load_checkpoint
 from tamp_ocp.runtime.metrics import MetricsLog
 from tamp_ocp.workers import (
+    ORIGIN_COUNTS,
     ROLLOUT_COUNTS,
     MotionPlanner,
     PlannerLabeller,
@@ -156,7 +157,8 @@ class InlineRuntime:
         s = self.motion_planner.stats
         row = {"iteration": self.iteration, "elapsed_s": round(self.elapsed_s, 2), "D_task": len(self.d_task),
                "D_motion": len(self.d_motion), "D_neg": len(self.d_neg), "plans_done": s.plans_done, "plans_failed": s.plans_failed,
-               "problems_abandoned": s.problems_abandoned, "unstable_problems": s.unstable_problems,
+               "problems_abandoned": s.problems_abandoned, "unstable_problems": s.unstable_problems, "cold_fallbacks": s.cold_fallbacks,
+               **{k: getattr(s, k) for k in ORIGIN_COUNTS},
                "refine_s_per_step": s.time_per_supervised_step, "Q_task": len(self.q_task),
                **(self.rollouts.counts() if self.rollouts else dict.fromkeys(ROLLOUT_COUNTS, 0)),
                # the planner's calls (the task planner's, the labeller's, the replans': one planner) answered from its cache

@@ -41,7 +41,7 @@ from tamp_ocp.io import atomic_write_bytes
 from tamp_ocp.runtime.checkpoints import PeriodicSaves, load_checkpoint
 from tamp_ocp.runtime.inline import CHECKPOINT, LATEST_KEPT, check_resumable, make_datasets, make_labeller, write_snapshot
 from tamp_ocp.runtime.metrics import MetricsLog
-from tamp_ocp.workers import count_columns, make_part2
+from tamp_ocp.workers import ORIGIN_COUNTS, count_columns, make_part2
 from tamp_ocp.workers.part2 import LATEST, save_rollouts
 
 QUEUE_CAPACITY = 10_000  # items Q_task and Q_motion hold (a full queue refuses; refusals are counted)
@@ -483,7 +483,9 @@ class RayRuntime:
             stats = {"round": self.iteration, "elapsed_s": round(self.elapsed_s, 2), "supervised_steps": steps,
                      "supervision_steps_per_s": steps / self.elapsed_s, "plans_done": motion.get("plans_done", 0),
                      "refine_s_per_step": motion.get("refinement_time_s", 0.0) / max(steps, 1),
+                     "plans_failed": motion.get("plans_failed", 0), "cold_fallbacks": motion.get("cold_fallbacks", 0),
                      "problems_abandoned": motion.get("problems_abandoned", 0), "unstable_problems": motion.get("unstable_problems", 0),
+                     **{k: motion.get(k, 0) for k in ORIGIN_COUNTS},
                      **{name: ray.get(self.datasets.size.remote(name)) for name in ("D_motion", "D_task", "D_neg")},
                      **{name: ray.get(q.size.remote()) for name, q in self.queues.items()},
                      **totals["rollouts"],

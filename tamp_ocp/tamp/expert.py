@@ -7,7 +7,8 @@ simulator state → continue; on failure add the discovered facts and replan fro
 
 Supervision is what the simulator did: the (observation, control) samples of an action are kept only if its
 post-conditions hold after execution. ``initializer(action, state, problem, cold_init)`` can replace the cold
-initial guess (the learning loop passes a motion-policy rollout there).
+initial guess (the learning loop passes a motion-policy rollout there); a solve from it that fails is tried again
+from the cold guess.
 """
 
 from __future__ import annotations
@@ -52,6 +53,7 @@ class ActionRecord:
     iterates: tuple = (None, None)  # with TampExpert.record_iterates: (xs (I, H + 1, nq), (cost, violation, accepted) (I, 3))
     states: np.ndarray | None = None  # (N + 1, C) domain.configuration of every state read while it was executed
     commands: np.ndarray | None = None  # (N, c) the controls of its execution (the clean ones where execution noise is on)
+    cold_fallback: bool = False  # the initializer's guess failed, and the cold guess (or a further one) was tried
 
 
 @dataclass
@@ -173,32 +175,37 @@ class TampExpert:
                 return False, state, action, error
         return True, state, None, None
 
-    def _solve(self, action: GroundAction, state, prob, init, callbacks=()):
-        """Solve from ``init``; on failure retry from the domain's further guesses. Returns (solution or
-        None, last OcpInfeasible or None, wall time of all attempts). ``callbacks`` see every attempt's iterates."""
-        guesses, error, spent = [init], None, 0.0
+    def _solve(self, action: GroundAction, state, prob, init, callbacks=(), cold=None):
+        """Solve from ``init``; on failure retry from ``cold`` (the cold guess, where ``init`` is an initializer's), then
+        from the domain's further guesses. Returns (solution or None, last OcpInfeasible or None, wall time of all
+        attempts, attempts made). ``callbacks`` see every attempt's iterates."""
+        guesses, error, spent, attempts = [init] + ([cold] if cold is not None else []), None, 0.0, 0
         while guesses:
+            attempts += 1
             try:
                 sol = solve(prob, init=guesses.pop(0), solver=self.solver, options=self.solver_options, callbacks=callbacks)
-                return sol, None, spent + sol.time
+                return sol, None, spent + sol.time, attempts
             except OcpInfeasible as err:
                 spent += err.solution.time if err.solution is not None else 0.0
                 if error is None and hasattr(self.domain, "retry_inits"):
                     guesses += list(self.domain.retry_inits(action, state, prob, init, err))[: self.max_init_retries]
                 error = err
-        return None, error, spent
+        return None, error, spent, attempts
 
     def _refine_and_execute(self, sim, action: GroundAction, state, records, trajectory):
-        prob, init = self.domain.build_ocp(action, state)
-        if self.initializer is not None:
-            init = self.initializer(action, state, prob, init)
+        prob, cold = self.domain.build_ocp(action, state)
+        init = cold if self.initializer is None else self.initializer(action, state, prob, cold)
+        # a policy rollout that ends where the OCP cannot get from (e.g. the wrist half a turn off the grasp's yaw) is not
+        # a reason to fail the action: the cold guess is tried next
+        fallback = cold if init is not cold else None
         recorder = RecordIterates() if self.record_iterates else None
-        sol, error, spent = self._solve(action, state, prob, init, callbacks=[recorder] if recorder else ())
+        sol, error, spent, attempts = self._solve(action, state, prob, init, callbacks=[recorder] if recorder else (), cold=fallback)
         iterates = iterate_arrays(recorder.iterates) if recorder else (None, None)
         if sol is None:
             last = error.solution
             records.append(ActionRecord(str(action), spent, last.iterations if last else 0, prob.horizon, False, "infeasible",
-                                        failed=list(error.violations), knots=last.xs if last else None, guess=init, iterates=iterates))
+                                        failed=list(error.violations), knots=last.xs if last else None, guess=init, iterates=iterates,
+                                        cold_fallback=fallback is not None))
             return False, state, error
         start = time.perf_counter()
         scene, states = [], []
@@ -216,6 +223,7 @@ class TampExpert:
         rec.start_time, rec.post_held = start, post_held
         rec.knots, rec.guess, rec.scene, rec.iterates = sol.xs, init, np.array(scene), iterates
         rec.states, rec.commands = np.array(states), np.asarray(us)
+        rec.cold_fallback = fallback is not None and attempts > 1
         records.append(rec)
         return not failed, new_state, None
 

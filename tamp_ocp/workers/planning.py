@@ -34,12 +34,14 @@ _LOG = logging.getLogger(__name__)
 class ProblemItem:
     problem: Any
     facts: frozenset = frozenset()
-    origin: str = "new"  # new | failure | rollout | labelled | classified
+    origin: str = "new"  # one of ORIGINS
     plan: list | None = None
     priority: float = 0.0
     failures: int = 0  # failed refinements of this problem's lineage so far
 
 
+ORIGINS = ("new", "failure", "rollout", "labelled", "classified")  # how a problem reached the planners (ProblemItem.origin)
+ORIGIN_COUNTS = tuple(f"{kind}_from_{origin}" for kind in ("plans", "failed") for origin in ORIGINS)  # MotionStats fields, metrics.csv columns
 MAX_FAILURES = 2  # failed refinements of one problem before it is abandoned (MotionPlanner)
 
 
@@ -56,7 +58,7 @@ class ProblemSampler:
 
     def next(self) -> ProblemItem:
         if self.labelled:
-            return ProblemItem(self.labelled.pop(0))
+            return ProblemItem(self.labelled.pop(0), origin="labelled")
         if self.q_prob is not None and len(self.q_prob):
             return self.q_prob.pop()
         if len(self.q_task) and self.rng.random() >= self.p_new:
@@ -100,6 +102,9 @@ def state_as_problem(domain, sim, state):
 
 @dataclass
 class MotionStats:
+    """The motion planner's cumulative counts. ``plans_from_<origin>`` / ``failed_from_<origin>`` split the plans
+    refined and the refinements that failed by the problem's :data:`ORIGINS` (where the planners' failures come from)."""
+
     supervised_steps: int = 0
     refinement_time_s: float = 0.0
     plans_done: int = 0
@@ -107,6 +112,23 @@ class MotionStats:
     actions_refined: int = 0
     problems_abandoned: int = 0  # dropped after max_failures failed refinements (counted, never silent)
     unstable_problems: int = 0  # dropped because the simulator diverged while the plan was executed (SimulationUnstable)
+    cold_fallbacks: int = 0  # actions whose OCP failed from the policy's rollout and was tried again from the cold guess
+    plans_from_new: int = 0
+    plans_from_failure: int = 0
+    plans_from_rollout: int = 0
+    plans_from_labelled: int = 0
+    plans_from_classified: int = 0
+    failed_from_new: int = 0
+    failed_from_failure: int = 0
+    failed_from_rollout: int = 0
+    failed_from_labelled: int = 0
+    failed_from_classified: int = 0
+
+    def count(self, origin: str, failed: bool) -> None:
+        """One refinement of a problem of ``origin`` (one of :data:`ORIGINS`), failed or not."""
+        setattr(self, f"plans_from_{origin}", getattr(self, f"plans_from_{origin}") + 1)
+        if failed:
+            setattr(self, f"failed_from_{origin}", getattr(self, f"failed_from_{origin}") + 1)
 
     @property
     def time_per_supervised_step(self) -> float:
@@ -154,16 +176,20 @@ class MotionPlanner:
         except SimulationUnstable as e:  # the state after it is MuJoCo's reset: nothing of this plan is kept
             self.stats.refinement_time_s += time.perf_counter() - t0
             self.stats.unstable_problems += 1
-            _LOG.warning("problem abandoned: %s", e)
+            self.stats.count(item.origin, failed=True)
+            _LOG.warning("problem abandoned (%s): %s", item.origin, e)
             return False
         self.stats.refinement_time_s += time.perf_counter() - t0
         self.stats.actions_refined += len(records)
+        self.stats.cold_fallbacks += sum(rec.cold_fallback for rec in records)
         for rec in records:
             if rec.success:
                 self.d_motion.extend(motion_rows(self.domain, rec))
                 self.stats.supervised_steps += len(rec.observations)
+        self.stats.count(item.origin, failed=not ok)
         if not ok:
             self.stats.plans_failed += 1
+            _LOG.info("refinement failed (%s problem): %s %s: %s", item.origin, failed_action, records[-1].status, records[-1].failed)
             if item.failures + 1 >= self.max_failures:
                 self.stats.problems_abandoned += 1
                 return False
