@@ -40,8 +40,9 @@ def track(domain, sim, xs: np.ndarray, control: Callable, read_state: Callable, 
     ``noise`` (:class:`ExecutionNoise`) perturbs what is executed but in the last knot interval, clipped to the domain's
     control limits; the controls returned are the clean commands, the labels of the rows. The last interval runs clean
     so that the feedback law brings the state back to the plan's end and the post-conditions judge the plan, not the
-    perturbation (robosuite, 2 objects, scale 0.3: moveto ended 1.6–2.2 cm off the object, past ``ready``'s 1.5 cm, in 5
-    of 24 plans perturbed to the end, in none of 24 with the last interval clean: docs/results.md#robosuite-learning). ``on_step(state)``, if given, sees the
+    perturbation (robosuite, 2 objects, scale 0.3: 7 of 25 plans perturbed to the end failed, 6 of them a moveto that
+    ended 1.6–2.2 cm off the object's axis, past ``ready``'s 1.5 cm; none of 25 with the last interval clean:
+    docs/results.md#robosuite-learning). ``on_step(state)``, if given, sees the
     state read before the first step and after every step (N + 1 calls, as the configurations returned)."""
     state = read_state(record)  # one read per step: robosuite's state() runs its success check
     if on_step is not None:

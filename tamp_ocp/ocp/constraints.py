@@ -137,8 +137,9 @@ class FrameOrientation:
     - ``axes=(2,)``: the rotation about z only (planar robots): row E₁₀, and E₀₀ ≥ 0.
 
     Each row is the rotation error's component (rad) for small errors. ½·vee(E − Eᵀ) alone is zero at every half-turn
-    as well (θ = π about any axis): the SQP started from a robosuite policy's rollout with its wrist turned half a
-    turn ended on one with the gripper tilted 15–25°. The last row of each knot rules those out."""
+    as well (θ = π about any axis): the SQP started from robosuite policy rollouts that ended with the hand turned
+    1.6–2.7 rad from the target's yaw converged to such a half-turn, the gripper tilted 15–25°. The last row of each
+    knot rules those out."""
 
     frame: str
     target: np.ndarray

@@ -37,5 +37,6 @@ __all__ = ["LabelFile", "LabelsError", "ScriptedLabeller", "SegmentCursor", "lab
            "write_rollout_file", "PART2_COUNTS", "Labelling", "LiveRollouts", "MistakeSampling", "Part2Online", "PolicyRollout", "RolloutQueue",
            "make_part2",
            "published_weights", "LABEL_COUNTS", "PlannerLabeller", "label_counts", "ROLLOUT_COUNTS", "count_columns", "Decision", "StructuredPolicy",
-           "StructuredRollout", "structured_step", "PriorityQueue", "QueueFull", "ProblemItem", "ORIGINS", "ORIGIN_COUNTS", "ProblemSampler", "TaskPlanner", "MotionPlanner", "MotionStats",
+           "StructuredRollout", "structured_step", "PriorityQueue", "QueueFull", "ProblemItem", "ORIGINS", "ORIGIN_COUNTS",
+           "ProblemSampler", "TaskPlanner", "MotionPlanner", "MotionStats",
            "PolicyTrainer", "initialize_from_policy", "policy_initializer", "motion_rows", "task_rows", "policy_rollout", "state_as_problem"]
