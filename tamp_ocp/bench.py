@@ -171,6 +171,7 @@ def bench_accel(args) -> dict:
     import torch
 
     from tamp_ocp.runtime import load_checkpoint, motion_policy_from_checkpoint
+    from tamp_ocp.runtime.evaluation import check_checkpoint_domain
     from tamp_ocp.workers import initialize_from_policy
 
     torch.set_num_threads(1)  # as the motion planners do: on two threads an ensemble's batch-1 rollout cost 13 ms a step
@@ -180,6 +181,7 @@ def bench_accel(args) -> dict:
         motion_policy = motion_policy_from_checkpoint(state)
         for n in args.objects:
             domain = make_domain(args.domain, n_objects=n)
+            check_checkpoint_domain(state, domain)
             sim = domain.make_sim()
             planner = make_planner("fast_downward", timeout_s=args.planner_timeout)
             timer = {"init": 0.0}
@@ -246,6 +248,7 @@ def bench_progress(args) -> dict:
 
     from tamp_ocp.envs import DomainEnv
     from tamp_ocp.runtime import load_checkpoint, policy_from_checkpoint
+    from tamp_ocp.runtime.evaluation import check_checkpoint_domain
 
     torch.set_num_threads(1)
     points = []
@@ -254,6 +257,7 @@ def bench_progress(args) -> dict:
         policy = policy_from_checkpoint(state)
         for n in args.objects:
             domain = make_domain(args.domain, n_objects=n)
+            check_checkpoint_domain(state, domain)
             problems = [domain.sample_problem(args.seed_offset + i) for i in range(args.problems)]
             env = DomainEnv(domain, max_steps=args.max_steps, problems=problems)
             episodes = []

@@ -55,9 +55,10 @@ class RunDirError(TampOcpError):
 
 
 class CheckpointMismatch(TampOcpError):
-    """A run to resume was trained with another policy spec than the code builds now (its weights do not fit)."""
+    """A checkpoint was trained with another policy spec than the code builds now for this domain (its weights do not
+    fit, or would read other inputs): a run to resume, or a policy to evaluate or start the planners from."""
 
-    hint = "resume it with the code it was trained with, or start a new run"
+    hint = "use the code and the configuration it was trained with (a model's card names both), or train a new one"
 
 
 class PlanningFailed(TampOcpError):

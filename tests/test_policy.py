@@ -534,10 +534,10 @@ def test_spec_differences_name_what_a_checkpoint_was_trained_without():
     old = {k: v for k, v in dataclasses.asdict(SPEC).items() if k != "obs_fine_scale"}
     assert spec_differences(current, current) == [] and spec_differences(dataclasses.asdict(SPEC), current) == []
     assert spec_differences(old, current) == ["obs_fine_scale"]
-    with pytest.raises(CheckpointMismatch, match="obs_fine_scale differ.*fix: resume it with the code it was trained with"):
+    with pytest.raises(CheckpointMismatch, match="obs_fine_scale differ.*fix: use the code and the configuration it was trained with"):
         check_resumable("RUN", old, current)
     assert PolicySpec.from_saved(current) == SPEC
-    with pytest.raises(CheckpointMismatch, match="fields this code does not know: obs_tests.*fix: resume it with the code"):
+    with pytest.raises(CheckpointMismatch, match="fields this code does not know: obs_tests.*fix: use the code and the configuration"):
         PolicySpec.from_saved({**current, "obs_tests": ()})
 
 

@@ -198,20 +198,31 @@ def test_policy_spec_selects_the_gripper_to_object_and_to_bin_translations():
     assert str(domain.ground_action({"action": 1, "object": 0})) == "grasp(milk)"
 
 
-def test_the_object_rotation_input_is_continuous_across_the_half_turn():
+def test_the_object_rotation_input_is_continuous_and_sees_the_object_only_up_to_its_symmetries():
     """Gripper pointing down over an upright object: the relative rotation is a half-turn, where axis-angle flips
-    under 1 mrad of tilt (the report's input; STACK.md gotcha 11) and the object's axes in the grip frame do not."""
-    from tamp_ocp.domains.robosuite.observation import object_axes
+    under 1 mrad of tilt (the report's input; STACK.md gotcha 11) and the lines do not. A box turned half a turn
+    about any of its axes, or a cylinder turned about its axis, gives the same input; a box turned a quarter turn
+    does not. The entries are the products of the axes' components in the grip frame (computed here from Pinocchio's
+    rotations)."""
+    from tamp_ocp.domains.robosuite.observation import object_lines
 
     grip_down = pin.rpy.rpyToMatrix(np.pi, 0.0, 0.3)  # z down, fingers turned 0.3 rad
     before, after = pin.rpy.rpyToMatrix(1e-3, 0.0, 0.0), pin.rpy.rpyToMatrix(-1e-3, 0.0, 0.0)  # the object tilted ±1 mrad
     log_jump = np.abs(pin.log3(grip_down.T @ before) - pin.log3(grip_down.T @ after)).max()
-    axes_jump = np.abs(object_axes(grip_down, before) - object_axes(grip_down, after)).max()
-    assert log_jump > 3.0 and axes_jump < 3e-3
-    # the entries are R_gripᵀ R_obj column by column: x, y and z axes of the object in the grip frame
+    lines_jump = np.abs(object_lines(grip_down, before, "box") - object_lines(grip_down, after, "box")).max()
+    assert log_jump > 3.0 and lines_jump < 3e-3
     R = pin.rpy.rpyToMatrix(0.2, -0.4, 1.1)
-    for k in range(3):
-        assert np.allclose(object_axes(grip_down, R)[3 * k:3 * k + 3], grip_down.T @ R[:, k])
+    half_turns = [pin.exp3(np.pi * e) for e in np.eye(3)]
+    for H in half_turns:
+        assert np.abs(object_lines(grip_down, R @ H, "box") - object_lines(grip_down, R, "box")).max() < 1e-12
+    quarter = pin.exp3(np.array([0.0, 0.0, np.pi / 2]))
+    assert np.abs(object_lines(grip_down, R @ quarter, "box") - object_lines(grip_down, R, "box")).max() > 0.1
+    for turn in (pin.exp3(np.array([0.0, 0.0, 0.7])), half_turns[0]):
+        assert np.abs(object_lines(grip_down, R @ turn, "cylinder") - object_lines(grip_down, R, "cylinder")).max() < 1e-12
+    x, z = (grip_down.T @ R)[:, 0], (grip_down.T @ R)[:, 2]
+    upper = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)]
+    assert np.allclose(object_lines(grip_down, R, "box"), [x[i] * x[j] for i, j in upper] + [z[i] * z[j] for i, j in upper])
+    assert np.allclose(object_lines(grip_down, R, "cylinder")[:6], 0.0)
 
 
 def test_the_observation_reads_the_state_and_stage_2_does_not_see_the_last_gripper_command(cereal):
@@ -226,12 +237,14 @@ def test_the_observation_reads_the_state_and_stage_2_does_not_see_the_last_gripp
     domain, sim = cereal
     state = domain.reset(sim, domain.sample_problem(3))
     obs, sl = observation(state), observation_slices(1)
-    assert obs.shape == (domain.observation_size,) == (7 + 3 + 3 + 9 + 3 + 4,) and obs[sl["gripper"]][0] == state.robot[7]
+    assert obs.shape == (domain.observation_size,) == (7 + 3 + 3 + 12 + 3 + 4,) and obs[sl["gripper"]][0] == state.robot[7]
     assert np.allclose(obs[sl["q"]], state.robot[:7]) and obs[sl["finger_gap"]][0] == pytest.approx(state.fingers[0] - state.fingers[1])
     v = sim.env.sim.data.qvel[sim.finger_v]
     assert obs[sl["finger_gap_rate"]][0] == pytest.approx(v[0] - v[1], abs=1e-7)
     assert np.allclose(obs[sl["grip_to_obj"]], state.object_centre(0) - state.grip_pos, atol=1e-6)
-    assert np.allclose(obs[sl["obj_axes"]].reshape(3, 3).T, state.grip_rot.T @ state.object_rot(0), atol=1e-6)
+    R = state.grip_rot.T @ state.object_rot(0) @ state.shapes[0].rot_in_body  # the cereal box's axes in the grip frame
+    lines = obs[sl["obj_lines"]]
+    assert np.allclose([lines[0], lines[3], lines[5]], R[:, 0] ** 2, atol=1e-6) and np.allclose([lines[6], lines[9], lines[11]], R[:, 2] ** 2, atol=1e-6)
     spec = PolicySpec(**domain.policy_spec())
     torch.manual_seed(0)
     motion, task = MotionPolicyNet(spec, separate=True), TaskPolicyNet(spec)

@@ -44,7 +44,10 @@ def policy_recording(path: str | Path, seed: int = 1000000, max_steps: int | Non
         raise RecordingError(str(e)) from e
     cfg = load_config(policy_overrides(state, path))
     domain = build_domain(cfg)
-    policy = policy_from_checkpoint(state, switch_margin=cfg.eval.switch_margin)
+    try:
+        policy = policy_from_checkpoint(state, switch_margin=cfg.eval.switch_margin, domain=domain)
+    except TampOcpError as e:
+        raise RecordingError(str(e)) from e
     with tempfile.TemporaryDirectory() as tmp:
         evaluate(domain, policy, [domain.sample_problem(int(seed))], max_steps=max_steps or cfg.eval.max_steps, progress=False, record=1,
                  record_dir=tmp)

@@ -12,13 +12,27 @@ from torchrl.envs import TransformedEnv
 from torchrl.modules.utils import get_primers_from_module
 
 from tamp_ocp.envs import DomainEnv
-from tamp_ocp.policy import PolicySpec, flat_policy, hierarchical_policy, motion_controls, net_from_weights
+from tamp_ocp.errors import CheckpointMismatch
+from tamp_ocp.policy import PolicySpec, flat_policy, hierarchical_policy, motion_controls, net_from_weights, spec_differences
 from tamp_ocp.workers import published_weights
 
 
-def policy_from_checkpoint(state: dict, switch_margin: float = 0.0):
+def check_checkpoint_domain(state: dict, domain) -> None:
+    """Raise :class:`~tamp_ocp.errors.CheckpointMismatch` naming the fields where the checkpoint's policy spec is not the
+    one ``domain`` builds: its networks would read other inputs (another object count, or an observation layout of
+    older code)."""
+    differ = spec_differences(state["spec"], domain.policy_spec())
+    if differ:
+        raise CheckpointMismatch(f"the checkpoint's policy was trained on other inputs than this domain gives ({', '.join(differ)} differ): "
+                                 "another domain or object count, or the observation of older code")
+
+
+def policy_from_checkpoint(state: dict, switch_margin: float = 0.0, domain=None):
     """The checkpoint's published policy; ``switch_margin`` (nats) gives a hierarchical one the hysteresis of
-    :class:`~tamp_ocp.policy.CommittedChoose` (the flat policy has no choice to hold)."""
+    :class:`~tamp_ocp.policy.CommittedChoose` (the flat policy has no choice to hold). With ``domain``, first
+    :func:`check_checkpoint_domain`."""
+    if domain is not None:
+        check_checkpoint_domain(state, domain)
     spec = PolicySpec.from_saved(state["spec"])
     tr = state["trainers"]
     if state["policy"] == "hierarchical":
@@ -31,8 +45,11 @@ def policy_from_checkpoint(state: dict, switch_margin: float = 0.0):
     return flat_policy(net_from_weights(spec, "flat", published_weights(tr["flat"])))
 
 
-def motion_policy_from_checkpoint(state: dict):
-    """Callable (obs (B, d), labels) → controls, for the motion planner's policy rollouts."""
+def motion_policy_from_checkpoint(state: dict, domain=None):
+    """Callable (obs (B, d), labels) → controls, for the motion planner's policy rollouts (with ``domain``, first
+    :func:`check_checkpoint_domain`)."""
+    if domain is not None:
+        check_checkpoint_domain(state, domain)
     spec = PolicySpec.from_saved(state["spec"])
     return motion_controls(spec, net_from_weights(spec, "motion", published_weights(state["trainers"]["motion"])))
 
@@ -123,7 +140,7 @@ def evaluate_snapshots(domain, run_dir, seed_offset: int, n_problems: int, max_s
     points = []
     for path in [*sorted((run_dir / "snapshots").glob("*.pt")), run_dir / "checkpoint.pt"]:
         state = load_checkpoint(path)
-        result = evaluate_held_out(domain, policy_from_checkpoint(state), seed_offset, n_problems, max_steps=max_steps)
+        result = evaluate_held_out(domain, policy_from_checkpoint(state, domain=domain), seed_offset, n_problems, max_steps=max_steps)
         points.append({"checkpoint": str(path.relative_to(run_dir)), "iteration": state.get("iteration"), "elapsed_s": state.get("elapsed_s"),
                        "success": result["success_rate"], "mean_object_target_distance": result["mean_object_target_distance"]})
     return {"seed_offset": int(seed_offset), "problems": int(n_problems), "points": points}
