@@ -7,7 +7,7 @@ axis, READY_HEIGHT above its top, tilted at most 0.25 rad), counted by the finge
 (``finger_misalignment``), by source and label; and the D_motion rows of ``moveto(o)`` and ``grasp(o)`` there, by yaw,
 with the median rate at which their labelled command turns the fingers toward (−) or away from (+) the narrow side.
 Each row's grip-site rotation comes from Pinocchio's kinematics at its joint angles, the object's from the
-observation's axes.
+observation's lines (``primitive_axes``: up to the box's symmetries, which neither clause sees).
 
 Trace (``--trace CHECKPOINT --seeds S,...``): the policy alone on those problems, step by step: the task choice,
 ``ready(o)``, the fingers' yaw off o's narrow side, the yaw rate its motion command gives (rad per unit of command,
@@ -21,7 +21,7 @@ planned.
 Hover inputs (``--hover CHECKPOINT --seeds S,...``): the policy alone on those problems; at every step where the
 other objects are in their bins, ``ready(o)`` holds and the task net still picks ``moveto(o)``, each observation
 slice in turn is replaced by that of the nearest D_task row labelled ``grasp(o)`` at a ready state (nearest by o's
-translation and axes), and the task net's grasp − moveto margin is recomputed (median over up to 40 such steps).
+translation and lines), and the task net's grasp − moveto margin is recomputed (median over up to 40 such steps).
 
     python sweeps/ready_coverage.py RUN/datasets --objects 2 --out ready_coverage.json
     python sweeps/ready_coverage.py RUN/datasets --objects 2 --hover RUN/checkpoint.pt --seeds 1000006,1000008 --object cereal
@@ -40,7 +40,7 @@ import torch
 from tamp_ocp.data.datasets import Dataset
 from tamp_ocp.domains import make_domain
 from tamp_ocp.domains.robosuite import symbolic
-from tamp_ocp.domains.robosuite.observation import observation_slices
+from tamp_ocp.domains.robosuite.observation import observation_slices, primitive_axes
 from tamp_ocp.domains.robosuite.symbolic import READY_HEIGHT, READY_XY
 
 BANDS = (0.0, 0.1, 0.25, 0.45, 0.8, np.pi / 2 + 1e-9)  # rad
@@ -78,8 +78,12 @@ class ReadyGeometry:
         """The fingers' yaw off object i's narrow side (rad), whatever the gripper's state; at joint angles q instead of
         the observation's, the object where the observation has it."""
         R_grip = self.rotation(o[self.sl["q"]])
-        R_obj = R_grip @ o[self.sl["obj_axes"]].reshape(-1, 3, 3)[i].T
+        R_obj = self.object_rotation(R_grip, o[self.sl["obj_lines"]].reshape(-1, 12)[i], i)
         return yaw_off_narrow_side(R_grip if q is None else self.rotation(q), R_obj, self.shapes[i])
+
+    def object_rotation(self, R_grip: np.ndarray, lines: np.ndarray, i: int) -> np.ndarray:
+        """A world rotation of object i's body (3, 3) that its observation ``lines`` (12,) cannot tell from its own."""
+        return R_grip @ primitive_axes(lines, self.shapes[i].kind) @ self.shapes[i].rot_in_body.T
 
     def yaw_rate(self, o: np.ndarray, u: np.ndarray, i: int, eps: float = 1e-3) -> float:
         """d(yaw off object i's narrow side)/d(command) along the motion command u (8,): negative turns the fingers
@@ -92,9 +96,9 @@ class ReadyGeometry:
         R_grip = self.rotation(o[sl["q"]])
         if o[sl["gripper"]][0] >= 0 or R_grip[2, 2] > -np.cos(0.25):
             return [(False, 0.0)] * self.n
-        to_obj, axes, out = o[sl["grip_to_obj"]].reshape(-1, 3), o[sl["obj_axes"]].reshape(-1, 3, 3), []
+        to_obj, lines, out = o[sl["grip_to_obj"]].reshape(-1, 3), o[sl["obj_lines"]].reshape(-1, 12), []
         for i in range(self.n):
-            R_obj = R_grip @ axes[i].T  # the observation holds R_gripᵀ R_obj's columns one after another
+            R_obj = self.object_rotation(R_grip, lines[i], i)
             above = -to_obj[i, 2] - self.shapes[i].half_height(R_obj)
             over = np.linalg.norm(to_obj[i, :2]) <= READY_XY and READY_HEIGHT[0] <= above <= READY_HEIGHT[1]
             out.append((bool(over), yaw_off_narrow_side(R_grip, R_obj, self.shapes[i])))
@@ -221,8 +225,8 @@ def hover_inputs(domain, datasets: str, checkpoint: str, seeds: list[int], o: st
             if over and yaw <= (domain.ready_yaw or symbolic.READY_YAW):
                 ready_grasps.append(obs[r])
     R, sl = np.stack(ready_grasps), observation_slices(domain.n_objects)
-    entries = {n: np.arange(sl[n].start, sl[n].stop) for n in ("grip_to_obj", "obj_axes")}
-    key = np.r_[entries["grip_to_obj"].reshape(-1, 3)[i], entries["obj_axes"].reshape(-1, 9)[i]]
+    entries = {n: np.arange(sl[n].start, sl[n].stop) for n in ("grip_to_obj", "obj_lines")}
+    key = np.r_[entries["grip_to_obj"].reshape(-1, 3)[i], entries["obj_lines"].reshape(-1, 12)[i]]
     weight = np.r_[[1 / 0.3] * 3, [1.0] * 9]
 
     def margin(x):

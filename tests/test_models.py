@@ -35,3 +35,15 @@ def test_a_shipped_model_loads_safely_and_drives_its_domain(path):
     assert td.shape[0] == 5 and torch.isfinite(td["action"]).all()
     q = td["observation"][:, :7]  # the joints (the observation starts with them) move under the policy's commands
     assert (td["next", "observation"][-1, :7] - q[0]).abs().max() > 1e-3
+
+
+def test_a_model_is_refused_by_a_domain_whose_inputs_it_was_not_trained_on():
+    """The 1-object model on 2 objects: its networks would read other inputs, and loading it against that domain
+    names the fields that differ instead of failing inside the first layer."""
+    from tamp_ocp.errors import CheckpointMismatch
+
+    state = torch.load(MODELS[0].parent / "robosuite_1obj.pt", weights_only=True)
+    overrides = list(OmegaConf.create(state["overrides"]))
+    assert policy_from_checkpoint(state, domain=build_domain(load_config(overrides))) is not None
+    with pytest.raises(CheckpointMismatch, match="obs_dim.*differ.*another domain or object count"):
+        policy_from_checkpoint(state, domain=build_domain(load_config([*overrides, "domain.n_objects=2"])))

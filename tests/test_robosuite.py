@@ -204,7 +204,7 @@ def test_the_object_rotation_input_is_continuous_and_sees_the_object_only_up_to_
     about any of its axes, or a cylinder turned about its axis, gives the same input; a box turned a quarter turn
     does not. The entries are the products of the axes' components in the grip frame (computed here from Pinocchio's
     rotations)."""
-    from tamp_ocp.domains.robosuite.observation import object_lines
+    from tamp_ocp.domains.robosuite.observation import object_lines, primitive_axes
 
     grip_down = pin.rpy.rpyToMatrix(np.pi, 0.0, 0.3)  # z down, fingers turned 0.3 rad
     before, after = pin.rpy.rpyToMatrix(1e-3, 0.0, 0.0), pin.rpy.rpyToMatrix(-1e-3, 0.0, 0.0)  # the object tilted ±1 mrad
@@ -223,6 +223,10 @@ def test_the_object_rotation_input_is_continuous_and_sees_the_object_only_up_to_
     upper = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)]
     assert np.allclose(object_lines(grip_down, R, "box"), [x[i] * x[j] for i, j in upper] + [z[i] * z[j] for i, j in upper])
     assert np.allclose(object_lines(grip_down, R, "cylinder")[:6], 0.0)
+    for kind in ("box", "cylinder"):  # primitive_axes inverts them up to the symmetries
+        P = primitive_axes(object_lines(grip_down, R, kind), kind)
+        assert np.allclose(P.T @ P, np.eye(3)) and np.isclose(np.linalg.det(P), 1.0)
+        assert np.allclose(object_lines(np.eye(3), P, kind), object_lines(grip_down, R, kind))
 
 
 def test_the_observation_reads_the_state_and_stage_2_does_not_see_the_last_gripper_command(cereal):

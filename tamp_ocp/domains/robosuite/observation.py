@@ -67,6 +67,24 @@ def object_lines(grip_rot: np.ndarray, primitive_rot: np.ndarray, kind: str) -> 
     return np.concatenate([x, np.outer(R[:, 2], R[:, 2])[_UPPER]])
 
 
+def primitive_axes(lines: np.ndarray, kind: str) -> np.ndarray:
+    """(3, 3) a rotation whose columns are the primitive's axes in the grip frame, from its :func:`object_lines` (12,):
+    one of the rotations the lines cannot tell apart (each axis up to its sign; a cylinder's x any direction across its
+    axis), so ``object_lines`` of it gives ``lines`` back."""
+    def axis(entries: np.ndarray) -> np.ndarray:
+        M = np.zeros((3, 3))
+        M[_UPPER] = entries
+        M = M + np.triu(M, 1).T  # a aᵀ
+        k = int(np.argmax(np.diag(M)))
+        return M[:, k] / np.sqrt(M[k, k])  # a column of a aᵀ is a_k · a
+
+    z = axis(lines[6:])
+    x = axis(lines[:6]) if kind == "box" else np.cross(z, np.eye(3)[int(np.argmin(np.abs(z)))])
+    x = x - (x @ z) * z
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
 def observation(state: RobosuiteState) -> np.ndarray:
     n = state.n_objects
     to_obj, lines, to_bin, goal = [], [], [], np.zeros((n, len(OBJECTS)))
