@@ -46,10 +46,12 @@ def main(dict_cfg: DictConfig) -> None:
     if cfg.mode == "plan":
         sim = domain.make_sim()
         if cfg.checkpoint:  # each OCP starts from the checkpoint's motion policy, as the motion planner's do (τ̂ kept beside it)
+            from tamp_ocp.runtime import motion_policy_from_checkpoint
             from tamp_ocp.workers import policy_initializer
 
             state = load_checkpoint_or_exit(cfg.checkpoint)
-            expert.initializer = policy_initializer(domain, sim, motion_policy_or_exit(state, domain), cfg.train.deviation_weight)
+            motion = or_exit(motion_policy_from_checkpoint, state, domain=domain)
+            expert.initializer = policy_initializer(domain, sim, motion, cfg.train.deviation_weight)
         problem = domain.sample_problem(cfg.seed)
         expert.record_iterates = True  # the viewer draws them (python -m viz)
         result = expert.solve(sim, problem)
@@ -82,11 +84,11 @@ def main(dict_cfg: DictConfig) -> None:
             print("progress: " + ", ".join(f"{p['checkpoint']} {p['success']:.0%}" for p in progress["points"]))
 
     else:
-        from tamp_ocp.runtime import evaluate_held_out
+        from tamp_ocp.runtime import evaluate_held_out, policy_from_checkpoint
 
         path = checkpoint_path(cfg.checkpoint)
         state = load_checkpoint_or_exit(cfg.checkpoint)
-        policy = policy_or_exit(state, domain, cfg.eval.switch_margin)
+        policy = or_exit(policy_from_checkpoint, state, switch_margin=cfg.eval.switch_margin, domain=domain)
         result = evaluate_held_out(domain, policy, cfg.eval.seed_offset, cfg.eval.problems, max_steps=cfg.eval.max_steps,
                                    record=cfg.eval.record, record_dir=out_dir / "rollouts")
         result["checkpoint"], result["switch_margin"] = str(path), cfg.eval.switch_margin
@@ -119,23 +121,11 @@ def load_checkpoint_or_exit(checkpoint) -> dict:
         sys.exit(2)
 
 
-def policy_or_exit(state: dict, domain, switch_margin: float = 0.0):
-    """The checkpoint's policy; exit 2 naming the inputs where it was trained on other ones than ``domain`` gives."""
-    from tamp_ocp.runtime import policy_from_checkpoint
-
+def or_exit(make, *args, **kwargs):
+    """``make(*args, **kwargs)``; exit 2 with its named error (e.g. a checkpoint trained on other inputs than the domain
+    gives)."""
     try:
-        return policy_from_checkpoint(state, switch_margin=switch_margin, domain=domain)
-    except TampOcpError as e:
-        print(f"error: {e}", file=sys.stderr)
-        sys.exit(2)
-
-
-def motion_policy_or_exit(state: dict, domain):
-    """The checkpoint's motion policy; exit 2 as :func:`policy_or_exit`."""
-    from tamp_ocp.runtime import motion_policy_from_checkpoint
-
-    try:
-        return motion_policy_from_checkpoint(state, domain=domain)
+        return make(*args, **kwargs)
     except TampOcpError as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)

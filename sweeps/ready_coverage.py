@@ -227,7 +227,7 @@ def hover_inputs(domain, datasets: str, checkpoint: str, seeds: list[int], o: st
     R, sl = np.stack(ready_grasps), observation_slices(domain.n_objects)
     entries = {n: np.arange(sl[n].start, sl[n].stop) for n in ("grip_to_obj", "obj_lines")}
     key = np.r_[entries["grip_to_obj"].reshape(-1, 3)[i], entries["obj_lines"].reshape(-1, 12)[i]]
-    weight = np.r_[[1 / 0.3] * 3, [1.0] * 9]
+    weight = np.r_[[1 / 0.3] * 3, [1.0] * 12]
 
     def margin(x):
         with torch.no_grad():

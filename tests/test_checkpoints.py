@@ -56,6 +56,14 @@ def test_mode_eval_refuses_a_hostile_checkpoint_with_a_named_error(tmp_path):
     assert "Traceback" not in r.stderr and not marker.exists()
 
 
+def test_mode_eval_refuses_a_model_trained_on_other_inputs_with_a_named_error(tmp_path):
+    """The 1-object model on 2 objects: the fields that differ are named, nothing is evaluated."""
+    r = subprocess.run([sys.executable, "run.py", "mode=eval", "+experiment=robosuite_2obj", f"checkpoint={ROOT / 'models' / 'robosuite_1obj.pt'}",
+                        "eval.problems=1", f"hydra.run.dir={tmp_path / 'eval'}"], cwd=ROOT, capture_output=True, text=True, timeout=180)
+    assert r.returncode == 2 and "error: the checkpoint's policy was trained on other inputs" in r.stderr and "obs_dim" in r.stderr, r.stderr[-2000:]
+    assert "Traceback" not in r.stderr and not (tmp_path / "eval" / "eval.json").exists()
+
+
 def test_a_resume_from_a_damaged_checkpoint_is_a_named_error(tmp_path):
     (tmp_path / "old").mkdir()
     (tmp_path / "old" / "checkpoint.pt").write_bytes(b"\x00" * 100)

@@ -15,8 +15,8 @@ Three departures from the report, each a discontinuity, an ambiguity or a shortc
 - The rotation is seen only up to the primitive's symmetries (:func:`object_lines`): a box turned half a turn about
   any of its axes is the same box, and the expert grasps it the same way (``grasp_rotations`` takes the narrow axis
   as a line), but its signed axes differ. With the signed axes (R_gripᵀ R_obj) the 2-object policy of 2824dea
-  failed or succeeded differently on 18–20 of 50 held-out problems when every yaw was turned by π, against 2 of 50
-  for ±0.01 rad (docs/notes/learning_robosuite.md#the-objects-symmetry).
+  changed its outcome on 20 of 50 held-out problems when every yaw was turned by π, against 2 of 50 for ±0.01 rad;
+  with the lines, 0 of 50 (docs/notes/learning_robosuite.md#the-objects-symmetry).
 - Stage 2 does not see the last gripper command (``PolicySpec.motion_masked_obs``). Its label is the next command,
   which differs from it only at the one step per grasp or release where it switches: a network that copies the
   input is right on 99 % of the rows and learns to close late or never. The task net sees it: the 99.5 % policy
