@@ -114,11 +114,7 @@ def load_checkpoint_or_exit(checkpoint) -> dict:
     the named error of a damaged, hostile or foreign file."""
     from tamp_ocp.runtime import load_checkpoint
 
-    try:
-        return load_checkpoint(checkpoint_path(checkpoint))
-    except TampOcpError as e:
-        print(f"error: {e}", file=sys.stderr)
-        sys.exit(2)
+    return or_exit(load_checkpoint, checkpoint_path(checkpoint))
 
 
 def or_exit(make, *args, **kwargs):
