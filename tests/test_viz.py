@@ -273,25 +273,29 @@ def test_labelling_keys_in_the_page_append_the_reports_tuples(rollouts, tmp_path
     folder, domain = rollouts
     labels = tmp_path / "labels.jsonl"
     lab = Labeller(folder, labels, port=0)
+
+    def views():  # each client's camera position and look-at point: a turn moves either
+        return [np.concatenate([c.camera.position, c.camera.look_at]) for c in lab.server.get_clients().values()]
+
     try:
         if CHROMIUM is not None and _has_playwright():
             with _page(lab.url, "mistake in this segment (space)") as page:
                 time.sleep(1.0)
-                before = [c.camera.position.copy() for c in lab.server.get_clients().values()]
+                before = views()
                 page.keyboard.down("ArrowRight")  # held: viser's camera controls turn the view meanwhile
                 time.sleep(0.3)
                 page.keyboard.up("ArrowRight")
                 moved, start = False, time.monotonic()
                 while time.monotonic() < start + 15.0:  # the controls ease the view after the key; the labeller puts it back
                     time.sleep(0.1)
-                    after = [c.camera.position.copy() for c in lab.server.get_clients().values()]
+                    after = views()
                     moved |= not np.allclose(before, after, atol=1e-3)
                     if np.allclose(before, after, atol=1e-3) and (moved or time.monotonic() > start + 4.0):
                         break
                 time.sleep(1.0)
-                after = [c.camera.position.copy() for c in lab.server.get_clients().values()]
-                views = {i: (v.current, v.target, v.rested) for i, v in lab._views.items()}  # to read a failure by
-                assert len(before) == 1 and np.allclose(before, after, atol=1e-3), (before, after, views)  # put back, and it stays
+                after = views()
+                held = {i: (v.current, v.target, v.rested) for i, v in lab._views.items()}  # to read a failure by
+                assert len(before) == 1 and np.allclose(before, after, atol=1e-3), (before, after, held)  # put back, and it stays
                 for key in ("Space", "u", "q"):
                     page.keyboard.press(key)
                     time.sleep(0.5)  # one key at a time, as a person presses them

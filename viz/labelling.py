@@ -31,8 +31,8 @@ from tamp_ocp.workers.labels import SEGMENT, LabelFile, LabelsError, SegmentCurs
 from viz.recording import Recording, RecordingError
 
 WAIT_S = 1.0  # online: how often the folder is looked at again while no new rollout has come
-VIEW_HOLD_S = 3.0  # after an arrow key, and after each camera report since, a client's camera is put back whenever it moved (s)
-KEY_REPORT_S = 10.0  # how long after an arrow key the hold waits for the client's first camera report (a busy page is slow) (s)
+VIEW_HOLD_S = 3.0  # after each camera report during a hold, a client's camera is still put back whenever it moved (s)
+KEY_REPORT_S = 10.0  # how long after an arrow key, and after each correction, the hold waits for the client's report (s)
 REST_S = 0.5  # a view a client reported and kept this long is where its camera rests: what an arrow key puts back (s)
 
 
@@ -181,7 +181,9 @@ class Labeller:
     # puts each client's camera back where it rested before the key. Nothing orders the key's message before the
     # camera reports of the turn the key starts (CI saw the view kept turned), so the view to put back is not the one
     # at the key's callback but the last one the client kept for REST_S, judged by when its reports came; corrections
-    # are made as the reports come, not by a poll. Everything below runs on viser's event loop (async callbacks).
+    # are made as the reports come, not by a poll. A hold only grows: on a busy page the turn's first report came 3.2 s
+    # after the key's first one, after a hold cut to 3 s from that report had ended (the view was kept turned).
+    # Everything below runs on viser's event loop (async callbacks).
     async def _client_connected(self, client) -> None:
         self._views[client.client_id] = _View(_pose(client.camera), time.monotonic())
         client.camera.on_update(self._camera_reported)
@@ -202,10 +204,13 @@ class Labeller:
             return
         view.report(_pose(camera), now)
         if now <= view.hold_until:
-            view.hold_until = now + VIEW_HOLD_S  # until the reports stop: the controls ease the view after the key is let go
-            if not np.allclose(view.current, view.target, atol=1e-4):
-                # viser sends nothing for a value equal to its copy, which is the client's report: this one is sent
-                camera.look_at, camera.up_direction, camera.position = view.target[3:6], view.target[6:], view.target[:3]
+            if np.allclose(view.current, view.target, atol=1e-4):
+                view.hold_until = max(view.hold_until, now + VIEW_HOLD_S)  # the controls may still ease the view
+                return
+            # Position first: viser's position setter moves the look-at point with it (a look-at set before would
+            # be shifted by the turn). Each setter sends only a value that differs from its copy, the client's report.
+            camera.position, camera.look_at, camera.up_direction = view.target[:3], view.target[3:6], view.target[6:]
+            view.hold_until = max(view.hold_until, now + KEY_REPORT_S)  # until the client's report of it (a busy page is slow)
 
     @property
     def start(self) -> int:
