@@ -397,3 +397,51 @@ def test_the_scripted_labeller_finds_a_knocked_box_on_robosuite_from_recorded_st
     assert labeller.first_mistake(c) == 23  # 0.15 m by row 23: the first sum past 0.12 m
     assert labeller.keys(c) == ["right", "right", "space"]  # the segment of steps 12-23 holds it
     assert ScriptedLabeller(domain, threshold=0.12).first_mistake(c[:20]) is None
+
+
+def test_carrying_keeps_carry_d_safe_from_the_other_objects_by_coal():
+    """moveholding: the robot and the held object keep ``carry_d_safe`` from the other objects (``clear_of_objects``)
+    and ``d_safe`` from the bins (``clear``). The held milk's distance to the cereal at every knot, by coal from the
+    milk's pose in the hand measured in MuJoCo: at the 0.02 m of d_safe this plan passes 2 cm from the cereal."""
+    import dataclasses
+
+    import coal
+
+    from tamp_ocp.domains.robosuite.actions import object_geometry, object_placement
+
+    domain = make_domain("robosuite", n_objects=2, ocp=SMALL)
+    sim = domain.make_sim()
+    state = domain.reset(sim, domain.sample_problem(100005))
+    plan = FastDownwardPlanner(timeout_s=20).plan(domain.task_problem(state))
+    options = SqpOptions(**domain.solver_defaults)
+    for action in plan[:2]:  # moveto and grasp of the first object
+        prob, init = domain.build_ocp(action, state)
+        domain.execute(sim, solve(prob, init=init, options=options).xs, action=action, record=False)
+        state = sim.state()
+        assert domain.failed_post(action, state) == [], action
+    carry, (o,) = plan[2], plan[2].args
+    assert carry.name == "moveholding" and o == "milk"
+    i, j = state.names.index("milk"), state.names.index("cereal")
+    in_hand = pin.SE3(state.grip_rot, state.grip_pos).inverse() * object_placement(state, i)
+    milk, cereal, at = object_geometry(state.shapes[i]), object_geometry(state.shapes[j]), object_placement(state, j)
+    data, site = domain.robot.model.createData(), domain.robot.frame_id("grip_site")
+
+    def closest(xs):
+        out = []
+        for q in xs[1:]:
+            pin.framesForwardKinematics(domain.robot.model, data, q)
+            M = data.oMf[site] * in_hand
+            out.append(coal.distance(milk, coal.Transform3s(M.rotation, M.translation), cereal, coal.Transform3s(at.rotation, at.translation),
+                                     coal.DistanceRequest(), coal.DistanceResult()))
+        return min(out)
+
+    found = {}
+    for margin in (SMALL.d_safe, SMALL.carry_d_safe):
+        domain.ocp = dataclasses.replace(SMALL, carry_d_safe=margin)
+        prob, init = domain.build_ocp(carry, state)
+        assert prob.linearised["clear_of_objects"].scene.names == ["cereal"] and prob.linearised["clear_of_objects"].d_safe == margin
+        assert not {"cereal", "milk"} & set(prob.linearised["clear"].scene.names) and prob.linearised["clear"].d_safe == SMALL.d_safe
+        sol = solve(prob, init=init, options=options)
+        assert max(prob.violations(sol.xs).values()) <= 1e-3
+        found[margin] = closest(sol.xs)
+    assert found[SMALL.d_safe] < 0.03 and found[SMALL.carry_d_safe] >= SMALL.carry_d_safe - 1e-3, found
