@@ -41,7 +41,7 @@ class RobosuiteOcpParams:
     knot_steps: int = 3  # control steps per knot (0.15 s)
     d_safe: float = 0.02
     # while carrying, the robot and the held object stay this far from the other objects (m); d_safe still holds for
-    # the bins. At d_safe the expert's carried milk passed the cereal within 2.5 cm in 7 of 12 plans, and the policy's
+    # the bins. At d_safe the expert's carried milk passed the cereal 2 cm off in 5 of 12 plans, and the policy's
     # few centimetres of error knocked the cereal over (16 of its 18 failures on 2 objects; docs/notes).
     carry_d_safe: float = 0.06
     approach: float = 0.10
