@@ -40,10 +40,6 @@ ARM = list(range(7))
 class RobosuiteOcpParams:
     knot_steps: int = 3  # control steps per knot (0.15 s)
     d_safe: float = 0.02
-    # while carrying, the robot and the held object stay this far from the other objects (m); d_safe still holds for
-    # the bins. At d_safe the expert's carried milk passed the cereal 2 cm off in 5 of 12 plans, and the policy's
-    # few centimetres of error knocked the cereal over (16 of its 18 failures on 2 objects; docs/notes).
-    carry_d_safe: float = 0.06
     approach: float = 0.10
     grasp_depth: float = 0.03  # grip site this far below the object's top (at most its half height)
     lift: float = 0.15
@@ -71,10 +67,9 @@ class PlanningScene:
 
     bin_boxes: list = field(default_factory=list)
 
-    def scene(self, state: RobosuiteState, exclude: tuple[str, ...] = (), bins: bool = True) -> Scene:
-        """The bins' boxes (unless not ``bins``) and every object not in ``exclude``, where the state has them."""
+    def scene(self, state: RobosuiteState, exclude: tuple[str, ...] = ()) -> Scene:
         scene = Scene()
-        for name, size, pos, rot in self.bin_boxes if bins else ():
+        for name, size, pos, rot in self.bin_boxes:
             scene.add(name, coal.Box(*size), pin.SE3(rot, pos))
         for i, o in enumerate(state.names):
             if o not in exclude:
@@ -262,10 +257,8 @@ def build_ocp(action: GroundAction, state: RobosuiteState, robot: RobotModel, sc
         _gripper(prob, "gripper_closed", 1.0, list(range(1, T + 1)))
         R_obj = state.grip_rot.T @ object_placement(state, i).rotation
         carried = robot.with_attached(f"held_{o}", object_geometry(sh), "grip_site", pin.SE3(R_obj, local))
-        prob.add_constraint("clear", constraints.Collision(scene.scene(state, exclude=state.names), d_safe=prm.d_safe, activation=prm.activation,
+        prob.add_constraint("clear", constraints.Collision(scene.scene(state, exclude=(o,)), d_safe=prm.d_safe, activation=prm.activation,
                                                            robot=carried, knots=list(range(1, T + 1))))
-        prob.add_constraint("clear_of_objects", constraints.Collision(scene.scene(state, exclude=(o,), bins=False), d_safe=prm.carry_d_safe,
-                                                                   activation=prm.activation, robot=carried, knots=list(range(1, T + 1))))
         return prob, np.vstack([_line(q0, q1, n), np.tile(q1, (prm.hold_knots, 1))])
     if action.name == "putdown":
         centre_now = state.grip_pos + state.grip_rot @ local
