@@ -1,8 +1,8 @@
 """Which objects a robosuite policy knocks: the checkpoint alone on given seeds (or on the failed seeds of an
 ``eval.json``), and per episode, for each object, the first control step at which it had moved more than 1 cm or
 tilted more than 5° from where it started, before it was first held and while the task action was about another
-object, the task action then, and the grip site's horizontal
-distance from the object's axis and height above its top at that step (docs/notes/learning_robosuite.md#the-carried-milk-knocks-the-cereal-over).
+object; the task action then, and the grip site's horizontal distance from the object's axis and height above its
+top at that step (docs/notes/learning_robosuite.md#the-carried-milk-knocks-the-cereal-over).
 
     python sweeps/disturbed.py models/robosuite_2obj.pt --from-eval RUN/eval/eval.json --out disturbed.json
     python sweeps/disturbed.py RUN/checkpoint.pt --seeds 1000002 1000035
