@@ -22,6 +22,12 @@ from tamp_ocp.runtime import load_checkpoint, policy_from_checkpoint
 MOVED_M, TILTED_DEG = 0.01, 5.0
 
 
+def displacement(s, i: int, start: tuple[np.ndarray, np.ndarray]) -> tuple[float, float]:
+    """(m, deg) how far object i's centre has moved, and its vertical axis tilted, from ``start`` = (centre, axis)."""
+    p0, z0 = start
+    return float(np.linalg.norm(s.objects[i, :3] - p0)), float(np.degrees(np.arccos(np.clip(s.object_rot(i)[:, 2] @ z0, -1, 1))))
+
+
 def episode(env, policy, domain, max_steps: int) -> dict:
     """One episode of ``policy`` on ``env``'s next problem: its outcome, and each object's first disturbance or None."""
     td = env.reset()
@@ -37,8 +43,7 @@ def episode(env, policy, domain, max_steps: int) -> dict:
             for i, o in enumerate(s.names):
                 if first[o] is not None or o in held or action.endswith(f"({o})"):  # moved on purpose, or being grasped
                     continue
-                p0, z0 = start[o]
-                moved, tilt = float(np.linalg.norm(s.objects[i, :3] - p0)), float(np.degrees(np.arccos(np.clip(s.object_rot(i)[:, 2] @ z0, -1, 1))))
+                moved, tilt = displacement(s, i, start[o])
                 if moved > MOVED_M or tilt > TILTED_DEG:
                     first[o] = {"step": steps, "action": action, "grip_from_axis_m": float(np.linalg.norm(s.grip_pos[:2] - s.objects[i, :2])),
                                 "grip_above_top_m": float(s.grip_pos[2] - top(s, o))}
@@ -47,8 +52,7 @@ def episode(env, policy, domain, max_steps: int) -> dict:
                 success = bool(nxt["terminated"])
                 break
             td = nxt
-    ends = {o: {"moved_m": float(np.linalg.norm(s.objects[i, :3] - start[o][0])),
-                "tilted_deg": float(np.degrees(np.arccos(np.clip(s.object_rot(i)[:, 2] @ start[o][1], -1, 1))))} for i, o in enumerate(s.names)}
+    ends = {o: dict(zip(("moved_m", "tilted_deg"), displacement(s, i, start[o]))) for i, o in enumerate(s.names)}
     return {"seed": env.problem.seed, "success": success, "steps": steps, "first_disturbed": first, "at_the_end": ends}
 
 
