@@ -1,6 +1,6 @@
 """How far from ``ready`` a straight grasp still holds in MuJoCo (docs/notes/learning_robosuite.md): the hand offset
 along or across the fingers' closing axis, or tilted about it or about the other horizontal axis, held through a
-resolved-rate descent to the expert's grasp point, then 15 steps closing and a 15 cm lift; held and lifted out of
+resolved-rate descent to the expert's grasp point, then 15 steps closing and the expert's lift; held and lifted out of
 6 problems (seeds 1000-1005) per object and variant.
 
     python sweeps/grasp_tolerance.py grasp_tolerance.json      # about 8 minutes on one core

@@ -7,9 +7,10 @@ import pytest
 
 from tamp_ocp.domains import make_domain
 from tamp_ocp.domains.robosuite import RobosuiteOcpParams
+from tamp_ocp.domains.robosuite.layout import BIN_WALL_TOP
 from tamp_ocp.domains.robosuite.observation import observation_slices
 from tamp_ocp.domains.robosuite.probes import straight_grasp
-from tamp_ocp.domains.robosuite.symbolic import finger_misalignment, ready
+from tamp_ocp.domains.robosuite.symbolic import LIFT_CLEARANCE, finger_misalignment, ready
 from tamp_ocp.errors import ConfigError
 from tamp_ocp.ocp import SqpOptions, solve
 from tamp_ocp.robot.sawyer import sawyer_finger_axis
@@ -111,6 +112,43 @@ def test_each_action_refined_executed_and_its_post_conditions_hold_in_mujoco(cer
     # robosuite's own test, on the MuJoCo state
     assert sim.env._check_success() and domain.success(state)
     assert state.in_bin.tolist() == [True]
+
+
+def mujoco_z_range(sim, name: str) -> tuple[float, float]:
+    """Lowest and highest world z (m) of object ``name``'s contact mesh, from MuJoCo's vertices and geom pose."""
+    m, d = sim.env.sim.model, sim.env.sim.data
+    gid = m.geom_name2id(sim.objects[name].contact_geoms[0])
+    mesh = m.geom_dataid[gid]
+    z = d.geom_xpos[gid][2] + m.mesh_vert[m.mesh_vertadr[mesh]: m.mesh_vertadr[mesh] + m.mesh_vertnum[mesh]] @ d.geom_xmat[gid].reshape(3, 3)[2]
+    return float(z.min()), float(z.max())
+
+
+def test_grasp_lifts_the_milk_over_the_taller_cereal_and_lifted_waits_for_it():
+    """Two objects, the milk grasped first, the cereal box standing 7 cm above the bin walls: the grasp rises until
+    the milk's bottom clears the cereal's top in MuJoCo, and grasp's post-conditions (so D_task's relabelling) hold
+    only from there, not as soon as the milk has cleared the walls."""
+    domain = make_domain("robosuite", n_objects=2, ocp=SMALL)
+    sim = domain.make_sim()
+    state = domain.reset(sim, domain.sample_problem(100000))
+    plan = FastDownwardPlanner(timeout_s=20).plan(domain.task_problem(state))
+    assert [str(a) for a in plan[:2]] == ["moveto(milk)", "grasp(milk)"]
+    for action in plan[:2]:
+        prob, init = domain.build_ocp(action, state)
+        assert prob.horizon <= 10
+        sol = solve(prob, init=init, options=SqpOptions(**domain.solver_defaults))
+        heights = []  # (the milk's bottom, the cereal's top) in MuJoCo (m) before each step and after the last
+
+        def measure(_):
+            heights.append((mujoco_z_range(sim, "milk")[0], mujoco_z_range(sim, "cereal")[1]))
+
+        _, _, _, held = domain.execute(sim, sol.xs, action=action, on_step=measure)
+        state = sim.state()
+    assert domain.failed_post(plan[1], state) == []
+    bottom, cereal_top = np.array(heights[:-1]).T  # when each observation was taken
+    clearance = bottom - cereal_top
+    assert clearance[0] < -0.1 and clearance[-1] >= LIFT_CLEARANCE
+    assert held[-1] and np.all(clearance[held] >= LIFT_CLEARANCE - 1e-3)
+    assert np.any(~held & (bottom > BIN_WALL_TOP + 0.01))  # over the walls, below the cereal's top: not lifted yet
 
 
 def test_grasp_pose_is_reached_in_mujoco(cereal):

@@ -8,7 +8,8 @@ guess, and its length sets the horizon.
 
 - moveto(o): the open gripper stops ``approach`` m above o's grasp point, pointing down with the fingers
   across o's narrowest horizontal side;
-- grasp(o): straight down to the grasp point, close the fingers while still, lift ``lift`` m;
+- grasp(o): straight down to the grasp point, close the fingers while still, lift :func:`grasp_rise` m (``lift``, or
+  more where o must clear a taller object);
 - moveholding(o): carry o (attached to the grip frame at its measured offset, so it collides as part of the
   robot) until it is ``carry_clearance`` m above the bin walls over its compartment, gripper kept down;
 - putdown(o): lower o to ``release_height`` m above the compartment floor, open while still, retreat up.
@@ -24,7 +25,7 @@ import pinocchio as pin
 
 from tamp_ocp.domains.robosuite.layout import BIN_FLOOR_TOP, BIN_WALL_TOP, compartment_centre
 from tamp_ocp.domains.robosuite.sim import ObjectShape, RobosuiteState
-from tamp_ocp.domains.robosuite.symbolic import index, narrow_axis, object_in_grip, top
+from tamp_ocp.domains.robosuite.symbolic import bottom, clear_height, index, narrow_axis, object_in_grip, top
 from tamp_ocp.ocp import TrajectoryProblem, constraints, costs
 from tamp_ocp.robot import RobotModel, Scene
 from tamp_ocp.robot.kinematics import inverse_kinematics
@@ -42,7 +43,8 @@ class RobosuiteOcpParams:
     d_safe: float = 0.02
     approach: float = 0.10
     grasp_depth: float = 0.03  # grip site this far below the object's top (at most its half height)
-    lift: float = 0.15
+    lift: float = 0.15  # m: the grasp's rise at least
+    lift_slack: float = 0.02  # m the rise goes beyond ``lifted``'s height (about 1 cm is lost as o settles in the hand)
     carry_clearance: float = 0.06  # object bottom above the bin walls when over its compartment
     release_height: float = 0.01  # object bottom above the compartment floor at release
     retreat: float = 0.12
@@ -140,6 +142,12 @@ def grasp_point(state: RobosuiteState, o: str, prm: RobosuiteOcpParams) -> np.nd
     return np.array([centre[0], centre[1], max(top(state, o) - depth, BIN_FLOOR_TOP + FINGERTIP_BELOW_SITE + prm.d_safe)])
 
 
+def grasp_rise(state: RobosuiteState, o: str, prm: RobosuiteOcpParams) -> float:
+    """How far (m) grasp(o) lifts: ``lift``, or ``lift_slack`` beyond what brings o's bottom from where it stands to
+    the symbolic ``lifted`` height (:func:`~tamp_ocp.domains.robosuite.symbolic.clear_height`)."""
+    return max(prm.lift, clear_height(state, o) - bottom(state, o) + prm.lift_slack)
+
+
 def _knots(q_from: np.ndarray, q_to: np.ndarray, robot: RobotModel, dt: float, prm: RobosuiteOcpParams, minimum: int | None = None) -> int:
     """Knots for a joint-space move at ``speed_fraction`` of the velocity limit, at least ``minimum``."""
     dist = np.max(np.abs(q_to[:7] - q_from[:7]) / robot.velocity_limit[:7])
@@ -230,7 +238,7 @@ def build_ocp(action: GroundAction, state: RobosuiteState, robot: RobotModel, sc
     if action.name == "grasp":
         R = grasp_rotation(state, o, robot)
         down = grasp_point(state, o, prm)
-        return _down_switch_up(robot, data, state, o, q0, scene, dt, prm, str(action), R, down, prm.lift, (-1.0, 1.0),
+        return _down_switch_up(robot, data, state, o, q0, scene, dt, prm, str(action), R, down, grasp_rise(state, o, prm), (-1.0, 1.0),
                                (prm.descend_knots, prm.close_knots, prm.lift_knots), ("grasp", "lift"),
                                (R, (0, 1, 2), 0.02), from_switch=True)
     i = index(state, o)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from tamp_ocp.domains.robosuite.actions import ARM, grasp_point, grasp_rotations
+from tamp_ocp.domains.robosuite.actions import ARM, grasp_point, grasp_rise, grasp_rotations
 from tamp_ocp.domains.robosuite.symbolic import holding, lifted, top
 from tamp_ocp.robot.kinematics import inverse_kinematics
 
@@ -15,8 +15,8 @@ def straight_grasp(domain, sim, problem, o: str, yaw: float = 0.0, offset=(0.0, 
     """Whether object ``o`` is held and lifted after a straight grasp: the hand placed by IK 8 cm above o's top, in
     the expert's grasp rotation turned ``yaw`` (rad) about the vertical and tilted ``tilt`` (rad) about the grip's x
     (the fingers' closing axis) then y, ``offset`` (m) along the expert's grip x and y off o's axis; a resolved-rate
-    descent to the expert's grasp point (shifted by the same offset, the orientation held), 15 steps closing, a
-    15 cm lift."""
+    descent to the expert's grasp point (shifted by the same offset, the orientation held), 15 steps closing, the
+    expert's lift (:func:`grasp_rise`) in 30 steps."""
     robot = domain.robot
     data, frame = robot.model.createData(), robot.frame_id("grip_site")
     state = domain.reset(sim, problem)
@@ -29,6 +29,7 @@ def straight_grasp(domain, sim, problem, o: str, yaw: float = 0.0, offset=(0.0, 
     q, _ = inverse_kinematics(robot, robot.create_data(), "grip_site", pin.SE3(R, above), state.robot, dofs=ARM)
     state = sim.reset(q[:7], problem.positions, problem.yaws)
     target = grasp_point(state, o, domain.ocp) + shift
+    rise = grasp_rise(state, o, domain.ocp)
 
     def step(p, close):
         q = np.r_[sim.state().robot[:7], 0.0]
@@ -46,5 +47,5 @@ def straight_grasp(domain, sim, problem, o: str, yaw: float = 0.0, offset=(0.0, 
     for _ in range(15):
         step(target, True)
     for t in range(1, 31):
-        step(target + np.array([0.0, 0.0, 0.005 * t]), True)
+        step(target + np.array([0.0, 0.0, rise * t / 30]), True)
     return bool(holding(sim.state(), o) and lifted(sim.state(), o))

@@ -4,8 +4,10 @@ and the report's four actions moveto / grasp / moveholding / putdown.
 - ``ready(o)``: the open gripper is above o, pointing down, centred on it, its fingers across o's narrow side;
 - ``holding(o)``: the closed fingers hold o (they stopped on it, and o is between them): not yet while they close,
   which takes 4–6 control steps after the command;
-- ``lifted(o)``: o's bottom is above the bin walls, so that it can be carried sideways (grasp ends with it: a task
-  policy that switched to carrying once the fingers had closed dragged o along bin1's floor);
+- ``lifted(o)``: o's bottom is above the bin walls and LIFT_CLEARANCE above the tops of the other objects not yet in
+  their bins, so that it can be carried sideways (grasp ends with it: a task policy that switched to carrying once the
+  fingers had closed dragged o along bin1's floor, and one that switched with the milk below the cereal's top knocked
+  the cereal over);
 - ``overbin(o)``: o is held above its compartment of bin2;
 - ``inbin(o)``: robosuite's own ``objects_in_bins`` (o in its compartment, the gripper away from it).
 """
@@ -30,6 +32,8 @@ CLOSED_GAP = -0.015  # finger gap (m) below which the fingers closed on nothing
 # grasps of the four objects: 32–106 mm/s while they close, at most 23 mm/s (the bread's slow squeeze) and
 # mostly under 3 mm/s after (docs/notes/learning_robosuite.md#holding-once-the-fingers-have-stopped)
 FINGERS_STILL = 0.02
+# m: a lifted object's bottom clears the other objects' tops by this (docs/notes/learning_robosuite.md)
+LIFT_CLEARANCE = 0.01
 
 
 def index(state: RobosuiteState, o: str) -> int:
@@ -39,6 +43,17 @@ def index(state: RobosuiteState, o: str) -> int:
 def top(state: RobosuiteState, o: str) -> float:
     i = index(state, o)
     return float(state.object_centre(i)[2] + state.shapes[i].half_height(state.object_rot(i)))
+
+
+def bottom(state: RobosuiteState, o: str) -> float:
+    i = index(state, o)
+    return float(state.object_centre(i)[2] - state.shapes[i].half_height(state.object_rot(i)))
+
+
+def clear_height(state: RobosuiteState, o: str) -> float:
+    """Height (m, world z) o's bottom must reach to be carried sideways: the bin walls' top, and LIFT_CLEARANCE
+    above the top of every other object not in its compartment."""
+    return max([BIN_WALL_TOP] + [top(state, x) + LIFT_CLEARANCE for x in state.names if x != o and not inbin(state, x)])
 
 
 def object_in_grip(state: RobosuiteState, o: str) -> np.ndarray:
@@ -99,8 +114,8 @@ def handempty(state: RobosuiteState) -> bool:
 
 
 def lifted(state: RobosuiteState, o: str) -> bool:
-    i = index(state, o)
-    return bool(state.object_centre(i)[2] - state.shapes[i].half_height(state.object_rot(i)) >= BIN_WALL_TOP)
+    """o's bottom at :func:`clear_height` or above."""
+    return bottom(state, o) >= clear_height(state, o)
 
 
 def overbin(state: RobosuiteState, o: str) -> bool:
@@ -122,7 +137,7 @@ def make_domain(ready_yaw: float | None = None) -> SymbolicDomain:
         "handempty": Predicate("handempty", (), handempty, doc="no object is held"),
         "ready": Predicate("ready", (("?o", OBJ),), partial(ready, yaw_tolerance=tolerance), doc="open gripper above o, pointing down"),
         "holding": Predicate("holding", (("?o", OBJ),), holding, doc="o between the closed fingers"),
-        "lifted": Predicate("lifted", (("?o", OBJ),), lifted, doc="o's bottom above the bin walls"),
+        "lifted": Predicate("lifted", (("?o", OBJ),), lifted, doc="o's bottom above the bin walls and the other objects"),
         "overbin": Predicate("overbin", (("?o", OBJ),), overbin, doc="o held above its compartment"),
         "inbin": Predicate("inbin", (("?o", OBJ),), inbin, doc="o in its compartment (robosuite's objects_in_bins)"),
     }
