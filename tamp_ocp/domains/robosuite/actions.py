@@ -44,7 +44,9 @@ class RobosuiteOcpParams:
     approach: float = 0.10
     grasp_depth: float = 0.03  # grip site this far below the object's top (at most its half height)
     lift: float = 0.15  # m: the grasp's rise at least
-    lift_slack: float = 0.02  # m the rise goes beyond ``lifted``'s height (about 1 cm is lost as o settles in the hand)
+    # m the rise goes beyond ``lifted``'s height: about 1 cm is lost as o settles in the hand, up to 2 more under the
+    # training's execution noise (0.3): 4 of 18 noisy grasps of the milk ended short of ``lifted`` at 0.02, none at 0.04
+    lift_slack: float = 0.04
     carry_clearance: float = 0.06  # object bottom above the bin walls when over its compartment
     release_height: float = 0.01  # object bottom above the compartment floor at release
     retreat: float = 0.12
